@@ -1,0 +1,1 @@
+"""The science of qvs_nav: numpy and OpenCV only, never rclpy."""

@@ -1,0 +1,101 @@
+"""Interest points, descriptors, matching and geometric verification (section 2: the sets M_i).
+
+Interest points are FAST corners ranked by the Harris measure, with oriented BRIEF descriptors
+(OpenCV's ORB with HARRIS_SCORE): Harris points, as in the paper, that can be matched across
+the rotations and scale changes between images of the memory. Matches are mutual nearest
+neighbours that pass Lowe's ratio test, then verified by RANSAC on a homography (planar scene)
+or a fundamental matrix (general scene).
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import DegenerateInputError, NotEnoughPointsError
+from .homography import RANSAC_PARAMS, estimate_homography
+from .points import check_correspondences
+
+ORB_PARAMS = dict(nfeatures=1000, scaleFactor=1.2, nlevels=8, edgeThreshold=19, patchSize=19,
+                  fastThreshold=12, scoreType=cv2.ORB_HARRIS_SCORE)
+GFTT_PARAMS = dict(maxCorners=300, qualityLevel=0.01, minDistance=8, blockSize=7,
+                   useHarrisDetector=True, k=0.04)
+
+
+@dataclass
+class Features:
+    """Interest points of one image: pixel positions (n, 2) float32 and descriptors (n, 32) uint8."""
+
+    points: np.ndarray
+    descriptors: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+def _gray(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 3:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    if image.ndim != 2 or image.dtype != np.uint8:
+        raise DegenerateInputError(f"expected a uint8 grey or BGR image, got {image.dtype} {image.shape}")
+    return image
+
+
+def detect(image: np.ndarray, **params) -> Features:
+    """Harris-ranked oriented FAST points with ORB descriptors; params override ORB_PARAMS."""
+    orb = cv2.ORB_create(**{**ORB_PARAMS, **params})
+    keypoints, descriptors = orb.detectAndCompute(_gray(image), None)
+    if descriptors is None:
+        return Features(np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
+    return Features(np.array([k.pt for k in keypoints], np.float32), descriptors)
+
+
+def corners(image: np.ndarray, mask=None, **params) -> np.ndarray:
+    """Harris corners (good features to track) as (n, 2) float32 pixels; params override GFTT_PARAMS."""
+    found = cv2.goodFeaturesToTrack(_gray(image), mask=mask, **{**GFTT_PARAMS, **params})
+    return np.zeros((0, 2), np.float32) if found is None else found.reshape(-1, 2)
+
+
+def match(f1: Features, f2: Features, ratio: float = 0.8) -> tuple:
+    """Indices (i1, i2) of mutual nearest neighbours in Hamming distance passing Lowe's ratio test."""
+    if len(f1) < 2 or len(f2) < 2:
+        return np.zeros(0, int), np.zeros(0, int)
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    forward = matcher.knnMatch(f1.descriptors, f2.descriptors, k=2)
+    backward = {m.queryIdx: m.trainIdx for m in matcher.match(f2.descriptors, f1.descriptors)}
+    pairs = [
+        (m[0].queryIdx, m[0].trainIdx)
+        for m in forward
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance and backward.get(m[0].trainIdx) == m[0].queryIdx
+    ]
+    pairs = np.array(pairs, int).reshape(-1, 2)
+    return pairs[:, 0], pairs[:, 1]
+
+
+def verify(x1, x2, model: str = "homography", threshold: float = 2.0) -> tuple:
+    """RANSAC verification of matches (n, 2) in pixels: (model matrix, inlier mask).
+
+    model 'homography' (planar scene, 4 matches at least) or 'fundamental' (general scene,
+    8 at least; inliers within `threshold` pixels of their epipolar line).
+    """
+    if model == "homography":
+        return estimate_homography(x1, x2, threshold)
+    if model != "fundamental":
+        raise ValueError(f"unknown verification model {model!r}: use 'homography' or 'fundamental'")
+    x1, x2 = check_correspondences(x1, x2, 8, "fundamental matrix estimation")
+    F, mask = cv2.findFundamentalMat(
+        x1, x2, cv2.FM_RANSAC, ransacReprojThreshold=threshold,
+        confidence=RANSAC_PARAMS["confidence"], maxIters=RANSAC_PARAMS["maxIters"],
+    )
+    if F is None or F.shape != (3, 3):
+        raise DegenerateInputError("fundamental matrix estimation: no fundamental matrix fits these matches")
+    return F, mask.ravel().astype(bool)
+
+
+def match_and_verify(f1: Features, f2: Features, model: str = "homography", threshold: float = 2.0, ratio: float = 0.8):
+    """Matched and verified indices (i1, i2) between two feature sets, and the verified model."""
+    i1, i2 = match(f1, f2, ratio)
+    needed = 4 if model == "homography" else 8
+    if len(i1) < needed:
+        raise NotEnoughPointsError(f"{model} verification of descriptor matches", needed, len(i1))
+    M, inliers = verify(f1.points[i1], f2.points[i2], model, threshold)
+    return i1[inliers], i2[inliers], M

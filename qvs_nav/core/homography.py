@@ -1,0 +1,95 @@
+"""Homography estimation and its decomposition into (R, t/d, n) (eq. 2, Faugeras and Lustman).
+
+In normalized image coordinates (x = K^-1 p) the homography of a plane pi is
+2Hn1 = 2R1 + 2t1 1n^T / d (eq. 2): with X_2 = R X_1 + t, n the unit normal of pi in camera 1
+pointing from the camera to the plane, and d > 0 the distance of camera 1 to pi.
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import DecompositionError, DegenerateInputError
+from .points import check_correspondences, homogeneous
+
+RANSAC_PARAMS = dict(method=cv2.RANSAC, maxIters=4000, confidence=0.999)
+
+
+@dataclass(frozen=True)
+class PlanarMotion:
+    """One solution of the decomposition: R, t/d and n, as in 2Hn1 = R + (t/d) n^T."""
+
+    R: np.ndarray
+    t_over_d: np.ndarray
+    normal: np.ndarray
+
+
+def estimate_homography(x1, x2, threshold: float, robust: bool = True) -> tuple:
+    """Homography x2 ~ H x1 from (n, 2) matches: (H with H[2,2] = 1, inlier mask).
+
+    `threshold` is the RANSAC reprojection threshold in the units of the points (pixels, or
+    normalized coordinates). With robust=False every point is used (direct linear transform).
+    """
+    x1, x2 = check_correspondences(x1, x2, 4, "homography estimation")
+    if robust:
+        H, mask = cv2.findHomography(x1, x2, ransacReprojThreshold=threshold, **RANSAC_PARAMS)
+    else:
+        H, mask = cv2.findHomography(x1, x2, 0)
+    if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
+        raise DegenerateInputError("homography estimation: no non-singular homography fits these matches")
+    inliers = mask.ravel().astype(bool) if mask is not None else np.ones(len(x1), bool)
+    return H / H[2, 2], inliers
+
+
+def normalized_homography(H_pixels: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """2Hn1 = K^-1 2Hp1 K (eq. 2), unscaled."""
+    return np.linalg.inv(K) @ H_pixels @ K
+
+
+def euclidean_homography(Hn: np.ndarray, m1: np.ndarray) -> np.ndarray:
+    """Scale a normalized-coordinate homography to R + t n^T / d: middle singular value 1,
+    sign such that the points m1 (n, 2) of view 1 map to positive depth ratios Z2/Z1 (eq. 2)."""
+    Hn = np.asarray(Hn, float)
+    if Hn.shape != (3, 3) or not np.all(np.isfinite(Hn)):
+        raise DecompositionError("a homography must be a finite 3x3 matrix")
+    s = np.linalg.svd(Hn, compute_uv=False)
+    if s[2] <= 1e-9 * s[0]:
+        raise DecompositionError(f"the homography is singular (singular values {s}); it maps the plane to a line")
+    Hn = Hn / s[1]
+    ratios = (homogeneous(m1) @ Hn.T)[:, 2]
+    return -Hn if np.median(ratios) < 0 else Hn
+
+
+def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0)) -> list:
+    """Physically valid (R, t/d, n) solutions of a normalized homography, best first.
+
+    OpenCV's decomposition (Malis and Vargas' analytic form of Faugeras and Lustman's) gives
+    up to four solutions. The visibility constraint keeps those that put every plane point in
+    front of both cameras: n^T m1 > 0 and (R n)^T m2 > 0 for all matched points m1, m2 (n, 2)
+    in normalized coordinates. Two solutions generally survive from two views of a plane; they
+    are ordered by the angle between n and `normal_prior` (default the optical axis: a plane
+    facing the camera). Raises DecompositionError when no solution is valid.
+    """
+    m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
+    Hn = euclidean_homography(Hn, m1h[:, :2])
+    count, rotations, translations, normals = cv2.decomposeHomographyMat(Hn, np.eye(3))
+    valid = []
+    for R, t, n in zip(rotations, translations, normals):
+        n, t = n.ravel(), t.ravel()
+        if np.all(m1h @ n > 0) and np.all(m2h @ (R @ n) > 0):
+            valid.append(PlanarMotion(R, t, n))
+    if not valid:
+        raise DecompositionError(
+            f"none of the {count} decompositions of the homography puts all {len(m1h)} points in front of both cameras"
+        )
+    prior = np.asarray(normal_prior, float)
+    prior = prior / np.linalg.norm(prior)
+    unique = {}
+    for motion in valid:  # a pure rotation yields the same (R, 0) several times
+        unique.setdefault(tuple(np.round(np.concatenate([motion.R.ravel(), motion.normal]), 9)), motion)
+    return sorted(unique.values(), key=lambda m: -float(m.normal @ prior))
+
+
+def homography_from_motion(R: np.ndarray, t_over_d: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """2Hn1 = R + (t/d) n^T (eq. 2)."""
+    return np.asarray(R, float) + np.outer(t_over_d, normal)

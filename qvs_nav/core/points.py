@@ -1,0 +1,53 @@
+"""Checks and conversions shared by the estimators: finite, enough, not collinear; homogeneous form."""
+import numpy as np
+
+from .errors import DegenerateInputError, NotEnoughPointsError
+
+
+def as_points(points, what: str) -> np.ndarray:
+    """Points as a float (n, 2) array; NaN or inf raise DegenerateInputError naming `what`."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 3 and p.shape[1:] == (1, 2):  # OpenCV's (n, 1, 2)
+        p = p.reshape(-1, 2)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise DegenerateInputError(f"{what}: expected an (n, 2) array of points, got shape {np.shape(points)}")
+    if not np.all(np.isfinite(p)):
+        raise DegenerateInputError(f"{what}: {int((~np.isfinite(p)).any(axis=1).sum())} points are NaN or infinite")
+    return p
+
+
+def check_correspondences(x1, x2, needed: int, what: str) -> tuple:
+    """Validate matched point arrays: same length, finite, at least `needed`, not all collinear."""
+    x1, x2 = as_points(x1, what), as_points(x2, what)
+    if len(x1) != len(x2):
+        raise DegenerateInputError(f"{what}: {len(x1)} points in the first view but {len(x2)} in the second")
+    if len(x1) < needed:
+        raise NotEnoughPointsError(what, needed, len(x1))
+    for view, p in ((1, x1), (2, x2)):
+        if collinear(p):
+            raise DegenerateInputError(f"{what}: the points of view {view} are collinear")
+    return x1, x2
+
+
+def collinear(points: np.ndarray, rel_tol: float = 1e-6) -> bool:
+    """True when all points lie on one line (or coincide), relative to their spread."""
+    centred = points - points.mean(axis=0)
+    s = np.linalg.svd(centred, compute_uv=False)
+    return s.size < 2 or s[0] == 0 or s[1] <= rel_tol * s[0]
+
+
+def homogeneous(points: np.ndarray) -> np.ndarray:
+    """(n, 2) -> (n, 3) with a third coordinate 1."""
+    return np.column_stack([points, np.ones(len(points))])
+
+
+def dehomogenize(points_h: np.ndarray) -> np.ndarray:
+    """(n, 3) -> (n, 2); points at infinity become NaN."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return points_h[:, :2] / points_h[:, 2:3]
+
+
+def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """x2 ~ H x1 for (n, 2) points."""
+    return dehomogenize(homogeneous(np.asarray(points, float)) @ np.asarray(H).T)
+

@@ -1,0 +1,1 @@
+"""The rendered simulator: scenes as data, a homography renderer, robot kinematics, ground truth."""

@@ -1,0 +1,36 @@
+"""Scene structure from a homography's motion: the depth ratios tau and rho of eq. 5."""
+import numpy as np
+
+from .errors import DegenerateInputError
+from .points import homogeneous
+from .rotation import skew
+
+
+def depth_ratio_tau(R: np.ndarray, t: np.ndarray, m1, m2) -> np.ndarray:
+    """tau_j = Z2/Z1 = ||[t]x R m1|| / ||[t]x m2|| (eq. 5), for normalized points m1, m2 (n, 2).
+
+    t may have any scale (t/d from a homography will do). A point whose view-2 ray passes
+    through the epipole carries no depth information: its ratio is NaN. A zero translation
+    (pure rotation) raises DegenerateInputError.
+    """
+    t = np.asarray(t, float).reshape(3)
+    if np.linalg.norm(t) < 1e-12:
+        raise DegenerateInputError("depth ratios need a non-zero translation between the views")
+    T = skew(t)
+    num = np.linalg.norm(homogeneous(np.asarray(m1, float)) @ (T @ R).T, axis=1)
+    den = np.linalg.norm(homogeneous(np.asarray(m2, float)) @ T.T, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 1e-12 * np.linalg.norm(t), num / den, np.nan)
+
+
+def depth_ratio_rho(R: np.ndarray, t_over_d1: np.ndarray, m1, m2) -> np.ndarray:
+    """rho_j = Z2/d1 = tau ||t/d1|| / ||t/Z1|| with t/Z1 = tau m2 - R m1 (eq. 5).
+
+    d1 is the distance from camera 1 to the reference plane, so t_over_d1 is the t/d of the
+    homography decomposition; rho is the depth of each point in view 2 in units of d1.
+    """
+    m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
+    tau = depth_ratio_tau(R, t_over_d1, m1, m2)
+    t_over_z1 = tau[:, None] * m2h - m1h @ np.asarray(R).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return tau * np.linalg.norm(t_over_d1) / np.linalg.norm(t_over_z1, axis=1)

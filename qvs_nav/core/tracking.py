@@ -1,0 +1,256 @@
+"""Point tracking (step 1 of the control loop, Fig. 3): pyramidal KLT plus affine-photometric refinement.
+
+Each frame, every tracked point is first followed from the previous frame by pyramidal
+Lucas-Kanade with a forward-backward check (OpenCV's lk_track): it must come back within
+`fb_threshold` pixels of where it started. The prediction is then refined against the point's
+own template, the patch around it in the image where tracking started, under an affine warp
+and an affine change of illumination, as in the tracker the paper cites for this step
+[Jin, Favaro and Soatto, 2001]; a point whose refined patch no longer matches its template
+(normalized residual over `max_residual`) is an outlier, occluded or lost, and is dropped. So
+positions do not drift with the frame-to-frame errors, and points leaving the image or hidden
+behind another surface are dropped rather than kept at a wrong position.
+
+The refinement is the inverse-compositional image alignment of Baker and Matthews (2004),
+batched over all points; illumination is compensated by matching the mean and standard
+deviation of the warped patch to the template's at each iteration.
+"""
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+LK_PARAMS = dict(winSize=(15, 15), maxLevel=3,
+                 criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+
+
+def track_klt(previous: np.ndarray, current: np.ndarray, points: np.ndarray, fb_threshold: float = 1.0,
+              border: float = 4.0, **lk_params) -> tuple:
+    """Pyramidal LK of (n, 2) pixel points with a forward-backward check: (positions, kept mask)."""
+    lk = {**LK_PARAMS, **lk_params}
+    p0 = np.asarray(points, np.float32).reshape(-1, 1, 2)
+    if len(p0) == 0:
+        return np.zeros((0, 2), np.float32), np.zeros(0, bool)
+    forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, None, **lk)
+    backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, None, **lk)
+    forward, backward = forward.reshape(-1, 2), backward.reshape(-1, 2)
+    h, w = current.shape[:2]
+    kept = (
+        (status_f.ravel() == 1) & (status_b.ravel() == 1)
+        & (np.linalg.norm(backward - p0.reshape(-1, 2), axis=1) < fb_threshold)
+        & (forward[:, 0] >= border) & (forward[:, 0] <= w - 1 - border)
+        & (forward[:, 1] >= border) & (forward[:, 1] <= h - 1 - border)
+    )
+    return forward, kept
+
+
+@dataclass
+class Templates:
+    """Per-point template patches and the constant parts of the inverse-compositional update."""
+
+    values: np.ndarray   # (n, P) template grey levels on the patch grid
+    gain: np.ndarray     # (n, k, P) H^-1 SD^T: maps the patch error to the k warp parameters' step
+    usable: np.ndarray   # (n,) enough texture for a well-posed alignment
+
+
+class AffineRefiner:
+    """Batched inverse-compositional alignment with gain and bias compensation.
+
+    model 'affine' (6 parameters) or 'similarity' (4: scale, rotation, translation), which
+    cannot squeeze a partly occluded patch onto its visible part.
+    """
+
+    def __init__(self, radius: int = 7, iterations: int = 12, step_tolerance: float = 0.01, model: str = "affine"):
+        if model not in ("affine", "similarity"):
+            raise ValueError(f"unknown warp model {model!r}: use 'affine' or 'similarity'")
+        self.model = model
+        self.radius = radius
+        self.iterations = iterations
+        self.step_tolerance = step_tolerance
+        r = np.arange(-radius, radius + 1, dtype=np.float32)
+        uy, ux = np.meshgrid(r, r, indexing="ij")
+        self.u = np.stack([ux.ravel(), uy.ravel()], axis=1)  # (P, 2) patch grid, template frame
+
+    def empty(self) -> Templates:
+        """No templates, to start a tracker with."""
+        p, k = len(self.u), 6 if self.model == "affine" else 4
+        return Templates(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool))
+
+    def _sample(self, image: np.ndarray, affine: np.ndarray, offsets: np.ndarray) -> tuple:
+        """Grey levels at A u + c for each point's warp (n, 2, 3): (values (n, P), inside mask (n,))."""
+        ux, uy = offsets[None, :, 0], offsets[None, :, 1]
+        a = affine.astype(np.float32)
+        map_x = a[:, 0, 0:1] * ux + a[:, 0, 1:2] * uy + a[:, 0, 2:3]
+        map_y = a[:, 1, 0:1] * ux + a[:, 1, 1:2] * uy + a[:, 1, 2:3]
+        values = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        h, w = image.shape[:2]
+        inside = ((map_x >= 0) & (map_x <= w - 1) & (map_y >= 0) & (map_y <= h - 1)).all(axis=1)
+        return values.astype(np.float32), inside
+
+    def templates(self, image: np.ndarray, points: np.ndarray) -> Templates:
+        """Template patches around (n, 2) points of `image`, and their steepest-descent images."""
+        n = len(points)
+        grid = np.arange(-self.radius - 1, self.radius + 2, dtype=np.float32)
+        gy, gx = np.meshgrid(grid, grid, indexing="ij")
+        wide = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        affine = np.zeros((n, 2, 3), np.float32)
+        affine[:, 0, 0] = affine[:, 1, 1] = 1.0
+        affine[:, :, 2] = points
+        side = len(grid)
+        patch = self._sample(image, affine, wide)[0].reshape(n, side, side)
+        tx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2]).reshape(n, -1)
+        ty = 0.5 * (patch[:, 2:, 1:-1] - patch[:, :-2, 1:-1]).reshape(n, -1)
+        ux, uy = self.u[:, 0], self.u[:, 1]
+        if self.model == "affine":
+            steepest = np.stack([tx * ux, tx * uy, ty * ux, ty * uy, tx, ty], axis=2)
+        else:
+            steepest = np.stack([tx * ux + ty * uy, ty * ux - tx * uy, tx, ty], axis=2)
+        steepest_t = steepest.transpose(0, 2, 1).astype(np.float64)
+        hessian = steepest_t @ steepest_t.transpose(0, 2, 1)
+        usable = np.linalg.cond(hessian) < 1e7
+        hessian[~usable] = np.eye(hessian.shape[1])
+        gain = (np.linalg.inv(hessian) @ steepest_t).astype(np.float32)
+        return Templates(patch[:, 1:-1, 1:-1].reshape(n, -1), gain, usable)
+
+    def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
+        """Align each template in `image` from the warps (n, 2, 3): (warps, normalized residual, inside)."""
+        affine = affine.astype(np.float64).copy()
+        t_mean = templates.values.mean(axis=1, keepdims=True)
+        t_std = templates.values.std(axis=1, keepdims=True) + 1e-6
+        active = np.ones(len(affine), bool)
+        for _ in range(self.iterations):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            warped, _ = self._sample(image, affine[idx], self.u)
+            w_mean = warped.mean(axis=1, keepdims=True)
+            w_std = warped.std(axis=1, keepdims=True) + 1e-6
+            error = (warped - w_mean) * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
+            dp = (templates.gain[idx] @ error[:, :, None])[:, :, 0].astype(np.float64)
+            if self.model == "similarity":
+                dp = np.column_stack([dp[:, 0], -dp[:, 1], dp[:, 1], dp[:, 0], dp[:, 2], dp[:, 3]])
+            affine[idx] = _compose_inverse(affine[idx], dp)
+            active[idx] = np.linalg.norm(dp[:, 4:], axis=1) > self.step_tolerance
+        residual, inside = self.residual(image, templates, affine)
+        return affine, residual, inside
+
+    def residual(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
+        """RMS difference of the zero-mean, unit-variance patch and template: (residual (n,), inside (n,))."""
+        warped, inside = self._sample(image, affine, self.u)
+        return np.sqrt(np.mean((_standardize(warped) - _standardize(templates.values)) ** 2, axis=1)), inside
+
+
+def _standardize(patches: np.ndarray) -> np.ndarray:
+    return (patches - patches.mean(axis=1, keepdims=True)) / (patches.std(axis=1, keepdims=True) + 1e-6)
+
+
+def _compose_inverse(affine: np.ndarray, dp: np.ndarray) -> np.ndarray:
+    """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update)."""
+    n = len(affine)
+    delta = np.zeros((n, 3, 3))
+    delta[:, 0, 0] = 1.0 + dp[:, 0]
+    delta[:, 0, 1] = dp[:, 1]
+    delta[:, 1, 0] = dp[:, 2]
+    delta[:, 1, 1] = 1.0 + dp[:, 3]
+    delta[:, 0, 2] = dp[:, 4]
+    delta[:, 1, 2] = dp[:, 5]
+    delta[:, 2, 2] = 1.0
+    full = np.zeros((n, 3, 3))
+    full[:, :2] = affine
+    full[:, 2, 2] = 1.0
+    return (full @ np.linalg.inv(delta))[:, :2]
+
+
+class PointTracker:
+    """Tracks identified points from frame to frame; each keeps the template of the image it entered in.
+
+    `add(points)` registers points of the latest image; `track(image)` follows every live point
+    into the next image and returns (ids, positions) of those still tracked. A point that fails
+    the forward-backward check, leaves the image by `border` pixels or no longer matches its
+    template (`max_residual`) or whose patch deforms implausibly (`max_deformation` per frame,
+    `max_anisotropy` in all) is dropped for good.
+    """
+
+    def __init__(self, fb_threshold: float = 1.0, max_residual: float = 0.3, border: float = 4.0,
+                 max_correction: float = 2.0, max_deformation: float = 0.25, max_anisotropy: float = 1.5,
+                 refine: bool = True, model: str = "affine", **lk_params):
+        self.fb_threshold = fb_threshold
+        self.max_residual = max_residual
+        self.max_deformation = max_deformation
+        self.max_anisotropy = max_anisotropy
+        self.border = border
+        self.max_correction = max_correction
+        self.refine = refine
+        self.lk_params = lk_params
+        self.refiner = AffineRefiner(model=model)
+        self._image = None
+        self._next_id = 0
+        self.ids = np.zeros(0, int)
+        self.points = np.zeros((0, 2), np.float32)
+        self._affine = np.zeros((0, 2, 3))
+        self._templates = self.refiner.empty()
+
+    def reset(self, image: np.ndarray) -> None:
+        """Forget every point; `image` becomes the latest frame."""
+        self._image = image
+        self.ids = np.zeros(0, int)
+        self.points = np.zeros((0, 2), np.float32)
+        self._affine = np.zeros((0, 2, 3))
+        self._templates = self.refiner.empty()
+
+    def add(self, points: np.ndarray, ids=None) -> np.ndarray:
+        """Start tracking (n, 2) pixel points of the latest frame; returns their ids."""
+        points = np.asarray(points, np.float32).reshape(-1, 2)
+        if ids is None:
+            ids = np.arange(self._next_id, self._next_id + len(points))
+        ids = np.asarray(ids, int)
+        self._next_id = max(self._next_id, int(ids.max(initial=-1)) + 1)
+        affine = np.zeros((len(points), 2, 3))
+        affine[:, 0, 0] = affine[:, 1, 1] = 1.0
+        affine[:, :, 2] = points
+        templates = self.refiner.templates(self._image, points)
+        keep = templates.usable
+        self.ids = np.concatenate([self.ids, ids[keep]])
+        self.points = np.concatenate([self.points, points[keep]])
+        self._affine = np.concatenate([self._affine, affine[keep]])
+        self._templates = _concat_templates(self._templates, _select_templates(templates, keep))
+        return ids[keep]
+
+    def track(self, image: np.ndarray) -> tuple:
+        """Follow the live points into `image`: (ids, positions (n, 2)) of the points still tracked."""
+        predicted, kept = track_klt(self._image, image, self.points, self.fb_threshold, self.border, **self.lk_params)
+        self._image = image
+        affine = self._affine.copy()
+        affine[:, :, 2] = predicted
+        if self.refine and len(affine):
+            affine, residual, inside = self.refiner.refine(image, self._templates, affine)
+            correction = np.linalg.norm(affine[:, :, 2] - predicted, axis=1)
+            kept &= inside & (residual < self.max_residual) & (correction < self.max_correction)
+            kept &= self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
+            # a partly occluded patch can be fitted by squeezing the warp onto its visible part;
+            # with the last frame's shape at the new position it no longer matches its template
+            rigid = self._affine.copy()
+            rigid[:, :, 2] = affine[:, :, 2]
+            kept &= self.refiner.residual(image, self._templates, rigid)[0] < self.max_residual
+        self._keep(kept, affine)
+        return self.ids.copy(), self.points.copy()
+
+    def _plausible_deformation(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """The patch's affine shape changed little since the last frame and stays well-conditioned."""
+        change = np.linalg.norm(np.linalg.solve(before, after) - np.eye(2), axis=(1, 2))
+        singular = np.linalg.svd(after, compute_uv=False)
+        return (change < self.max_deformation) & (singular[:, 0] < self.max_anisotropy * singular[:, 1])
+
+    def _keep(self, kept: np.ndarray, affine: np.ndarray) -> None:
+        self.ids = self.ids[kept]
+        self.points = affine[kept, :, 2].astype(np.float32)
+        self._affine = affine[kept]
+        self._templates = _select_templates(self._templates, kept)
+
+
+def _select_templates(t: Templates, keep: np.ndarray) -> Templates:
+    return Templates(t.values[keep], t.gain[keep], t.usable[keep])
+
+
+def _concat_templates(a: Templates, b: Templates) -> Templates:
+    return Templates(np.concatenate([a.values, b.values]), np.concatenate([a.gain, b.gain]),
+                     np.concatenate([a.usable, b.usable]))

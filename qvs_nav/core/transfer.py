@@ -1,0 +1,168 @@
+"""Point transfer between views: homography plus parallax (eqs. 1-4) and homography chaining (eq. 21).
+
+All coordinates here are normalized image coordinates (x = K^-1 p) in homogeneous form, so that
+the homography of the reference plane pi is 2Hn1 ~ R + t n^T / d and the epipole c2 ~ t.
+
+Two views psi_1, psi_2 with matches (1x_j, 2x_j) give (eq. 1) 2x_j ~ 2H1 1x_j + beta_j c2. The
+reference plane is the dominant plane of the matches (the RANSAC homography), c2 is the common
+point of the parallax lines (2H1 1x_j) x 2x_j, and beta_j comes from eq. 3. Scaling by a
+reference point X0 off the plane (Shashua and Navab) makes beta'_j = beta_j / beta_0 invariant
+to the view: in any third view psi_3, 3x_j ~ 3H'1 1x_j + beta'_j c3 (eq. 4).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DegenerateInputError, NotEnoughPointsError
+from .homography import estimate_homography
+from .points import check_correspondences, dehomogenize, homogeneous
+from .rotation import skew_stack
+
+_PARALLAX_FACTOR = 3.0
+
+
+def parallax(H: np.ndarray, epipole: np.ndarray, x1h: np.ndarray, x2h: np.ndarray) -> np.ndarray:
+    """beta_j = -((H 1x_j) x 2x_j)^T (c2 x 2x_j) / ||c2 x 2x_j||^2 (eq. 3), for (n, 3) points."""
+    a = np.cross(x1h @ H.T, x2h)
+    b = np.cross(epipole, x2h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -np.einsum("ij,ij->i", a, b) / np.einsum("ij,ij->i", b, b)
+
+
+def epipolar_residual(H, epipole, x1h, x2h) -> np.ndarray:
+    """Distance of 2x_j from the epipolar line through c2 and 2H1 1x_j (normalized units)."""
+    if epipole is None:
+        return np.linalg.norm(dehomogenize(x1h @ H.T) - dehomogenize(x2h), axis=1)
+    lines = np.cross(epipole, x1h @ H.T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.abs(np.einsum("ij,ij->i", lines, x2h)) / np.linalg.norm(lines[:, :2], axis=1)
+
+
+def _line_intersection(lines: np.ndarray) -> np.ndarray:
+    """Least-squares common point of (n, 3) lines, each normalized to a unit normal."""
+    normed = lines / np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
+    return np.linalg.svd(normed)[2][-1]
+
+
+def estimate_epipole(H, x1h, x2h, threshold: float, rng=None, iterations: int = 300) -> tuple:
+    """The epipole c2 as the common point of the parallax lines (H 1x_j) x 2x_j (eq. 1).
+
+    RANSAC over pairs of lines, then least squares on the inliers: points whose distance to the
+    line through c2 and H 1x_j is under `threshold`. Returns (c2, inlier mask). Needs at least
+    two points off the plane.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    lines = np.cross(x1h @ H.T, x2h)
+    n = len(lines)
+    if n < 2:
+        raise NotEnoughPointsError("epipole estimation (points off the reference plane)", 2, n)
+    best, best_count = None, -1
+    for _ in range(iterations):
+        i, j = rng.choice(n, 2, replace=False)
+        e = np.cross(lines[i], lines[j])
+        if np.linalg.norm(e) < 1e-15:
+            continue
+        count = int((epipolar_residual(H, e, x1h, x2h) < threshold).sum())
+        if count > best_count:
+            best, best_count = e, count
+    if best is None:
+        raise DegenerateInputError("epipole estimation: the parallax lines are all parallel or identical")
+    inliers = epipolar_residual(H, best, x1h, x2h) < threshold
+    if inliers.sum() >= 2:
+        best = _line_intersection(lines[inliers])
+        inliers = epipolar_residual(H, best, x1h, x2h) < threshold
+    return best, inliers
+
+
+@dataclass
+class PlaneParallax:
+    """Geometry between a reference view psi_1 and a view psi_2 for transfer to other views.
+
+    H: 2H1 (normalized coordinates) of the reference plane, scaled so the reference point has
+    parallax 1; epipole: c2 (None for a planar scene); beta: beta'_j of every match (0 on the
+    plane); reference: index of X0; on_plane: matches fitting H; outliers: matches consistent
+    with neither the plane nor the epipolar geometry.
+    """
+
+    H: np.ndarray
+    epipole: np.ndarray
+    beta: np.ndarray
+    reference: int
+    on_plane: np.ndarray
+    outliers: np.ndarray
+
+    @property
+    def planar(self) -> bool:
+        return self.epipole is None
+
+
+def fit_plane_parallax(m1, m2, threshold: float, rng=None) -> PlaneParallax:
+    """Fit eqs. 1-3 to matches (m1, m2) (n, 2) between psi_1 and psi_2, in normalized coordinates.
+
+    The reference plane is the dominant plane (RANSAC homography, inlier `threshold`); if fewer
+    than two matches sit off it by more than 3 x threshold, or no epipole is supported by them,
+    the scene is treated as planar (beta = 0, eq. 21 applies). Otherwise the epipole c2 comes
+    from the parallax lines and beta'_j = beta_j / beta_0 from eq. 3, X0 being the off-plane
+    point of largest parallax (Shashua-Navab scaling).
+    """
+    m1, m2 = check_correspondences(m1, m2, 4, "plane + parallax")
+    x1h, x2h = homogeneous(m1), homogeneous(m2)
+    H, on_plane = estimate_homography(m1, m2, threshold)
+    off = epipolar_residual(H, None, x1h, x2h) > _PARALLAX_FACTOR * threshold
+    if off.sum() >= 2:
+        epipole, supported = estimate_epipole(H, x1h[off], x2h[off], threshold, rng)
+        if supported.sum() >= 2:
+            beta = parallax(H, epipole, x1h, x2h)
+            candidates = np.flatnonzero(off)[supported]
+            reference = int(candidates[np.argmax(np.abs(beta[candidates]))])
+            scale = beta[reference]
+            outliers = epipolar_residual(H, epipole, x1h, x2h) >= threshold
+            return PlaneParallax(H / scale, epipole, beta / scale, reference, on_plane, outliers)
+    return PlaneParallax(H, None, np.zeros(len(m1)), -1, on_plane, ~on_plane)
+
+
+def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> tuple:
+    """3H'1 and c3 of a third view from matches of some model points (indices) seen there.
+
+    The scale of 3H'1 against c3 is the Shashua-Navab normalization: eq. 4 holds with the
+    psi_2 parallaxes beta'_j. Rather than fixing it from the reference point alone, (s, c3) in
+    3x_j ~ s 3H1 1x_j + beta'_j c3 is solved by least squares over every tracked point: with
+    X0 alone this is the paper's normalization; with all points it averages the noise. 3H1 is
+    the homography of the same reference plane, fitted to the tracked points on it.
+    Returns (H31 scaled, c3) with c3 None for a planar model.
+    """
+    indices = np.asarray(indices)
+    m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 4, "transfer to a new view")
+    plane = model.on_plane[indices] & ~model.outliers[indices]
+    if plane.sum() < 4:
+        raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
+    H31, _ = estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)
+    if model.planar:
+        return H31, None
+    x1h, x3h = homogeneous(m1_tracked), homogeneous(m3_tracked)
+    beta = model.beta[indices]
+    use = ~model.outliers[indices]
+    if (np.abs(beta[use]) > 1e-3).sum() < 1:
+        raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 1, 0)
+    # each point gives [x3]x (s H31 x1 + beta c3) = 0: three rows in the unknowns (s, c3)
+    cross = skew_stack(x3h[use])
+    first = np.einsum("nij,nj->ni", cross, x1h[use] @ H31.T)
+    A = np.concatenate([first[:, :, None], beta[use, None, None] * cross], axis=2).reshape(-1, 4)
+    solution = np.linalg.svd(A)[2][-1]
+    if abs(solution[0]) < 1e-12:
+        raise DegenerateInputError("transfer to a new view: the homography scale is undetermined")
+    return H31, solution[1:] / solution[0]
+
+
+def transfer(H31: np.ndarray, epipole3, m1, beta) -> np.ndarray:
+    """3x_j ~ 3H'1 1x_j + beta'_j c3 (eq. 4); with no epipole, 3x_j ~ 3H1 1x_j (planar scene)."""
+    x = homogeneous(np.asarray(m1, float)) @ np.asarray(H31).T
+    if epipole3 is not None:
+        x = x + np.asarray(beta, float)[:, None] * np.asarray(epipole3, float)[None, :]
+    return dehomogenize(x)
+
+
+def chain_homographies(H_ti: np.ndarray, H_ij: np.ndarray) -> np.ndarray:
+    """tHj = tHi iHj (eq. 21), normalized to H[2, 2] = 1."""
+    H = np.asarray(H_ti) @ np.asarray(H_ij)
+    return H / H[2, 2]

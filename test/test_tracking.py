@@ -1,0 +1,113 @@
+"""KLT tracking on rendered frames against the simulator's exact projections."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from qvs_nav.core import features
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.sim import truth
+from qvs_nav.core.sim.renderer import Renderer
+from qvs_nav.core.sim.scene import parse_scene
+from qvs_nav.core.tracking import PointTracker, track_klt
+
+
+def surface_corners(scene, pose, image, radius=5):
+    """Harris corners that are images of one 3-D surface point: not on a depth edge, not on a sprite.
+
+    A corner whose neighbourhood sees two surfaces (a silhouette, a T-junction) or a free point's
+    mark has no single 3-D point to be tracked against; the ground truth excludes them.
+    """
+    pts = features.corners(image)
+    X, index = truth.raycast(scene, scene.camera, pose, pts)
+    keep = index >= 0
+    for dx in (-radius, 0, radius):
+        for dy in (-radius, 0, radius):
+            keep &= truth.raycast(scene, scene.camera, pose, pts + [dx, dy])[1] == index
+    if len(scene.points):
+        sprites, _ = truth.project(scene.camera, pose, scene.points)
+        keep &= np.min(np.linalg.norm(pts[:, None] - sprites[None], axis=2), axis=1) > 25
+    return pts[keep], X[keep]
+
+
+MOTIONS = {
+    # a smooth 100-frame motion like a navigation segment: 0.25 m across, rotations of a few degrees
+    "planar": lambda k: [-0.45 + 0.0025 * k, -0.4 + 0.001 * k, -0.7 + 0.001 * k, 0.0005 * k, -0.0008 * k, 0.001 * k],
+    "object": lambda k: [-0.2 + 0.002 * k, -0.25, -0.9 + 0.001 * k, 0.0, -0.0008 * k, 0.0005 * k],
+}
+
+
+@pytest.mark.parametrize("name", sorted(MOTIONS))
+def test_points_staying_in_view_are_tracked_within_one_pixel_over_100_frames(scenes, renderers, name):
+    scene, renderer = scenes[name], renderers[name]
+    poses = [pose_from_vector(MOTIONS[name](k)) for k in range(101)]
+    first = renderer.render(poses[0])
+    pts, X = surface_corners(scene, poses[0], first)
+    tracker = PointTracker()
+    tracker.reset(first)
+    ids = tracker.add(pts)  # ids index pts and X
+    errors = {}
+    for pose in poses[1:]:
+        ids_k, positions = tracker.track(renderer.render(pose))
+        gt, _ = truth.project(scene.camera, pose, X[ids_k])
+        errors = dict(zip(ids_k, np.linalg.norm(gt - positions, axis=1)))
+    stays = ids[truth.visible(scene, scene.camera, poses[-1], X[ids], margin=5)]
+    within = np.array([errors.get(i, np.inf) < 1.0 for i in stays])
+    assert len(stays) >= 40
+    assert within.mean() >= 0.90, f"{within.mean():.3f} of {len(stays)} points tracked within 1 px"
+
+
+def test_points_leaving_the_image_are_dropped_not_kept_outside(scenes, renderers):
+    scene, renderer = scenes["planar"], renderers["planar"]
+    poses = [pose_from_vector([-0.2 + 0.006 * k, -0.4, -0.7, 0, 0, 0]) for k in range(60)]
+    first = renderer.render(poses[0])
+    pts, X = surface_corners(scene, poses[0], first)
+    tracker = PointTracker()
+    tracker.reset(first)
+    tracker.add(pts)
+    for pose in poses[1:]:
+        ids, positions = tracker.track(renderer.render(pose))
+        assert scene.camera.in_image(positions, margin=4).all()
+        gt, _ = truth.project(scene.camera, pose, X[ids])
+        assert np.all(np.linalg.norm(gt - positions, axis=1) < 1.0)
+    left = ~scene.camera.in_image(truth.project(scene.camera, poses[-1], X)[0])
+    assert left.sum() > 0.3 * len(X)  # the motion really takes many points out of view
+    assert not np.isin(np.flatnonzero(left), ids).any()
+
+
+def test_occluded_points_are_dropped(scenes):
+    """An occluder between the camera and the posters sweeps over tracked points as the camera moves."""
+    base = scenes["planar"]
+    occluder = parse_scene({"name": "o", "planes": [{
+        "corners": [[-0.75, -0.75, -0.3], [-0.55, -0.75, -0.3], [-0.55, -0.05, -0.3], [-0.75, -0.05, -0.3]],
+        "texture": {"procedural": "blobs", "seed": 9}}]})
+    scene = dataclasses.replace(base, planes=base.planes + occluder.planes)
+    renderer = Renderer(scene)
+    poses = [pose_from_vector([-0.40 - 0.003 * k, -0.4, -0.7, 0, 0, 0]) for k in range(101)]
+    first = renderer.render(poses[0])
+    pts, X = surface_corners(scene, poses[0], first)
+    on_posters = ~truth.occluded(scene, poses[0], X) & (X[:, 2] > -0.1)
+    tracker = PointTracker()
+    tracker.reset(first)
+    tracker.add(pts[on_posters])
+    X = X[on_posters]
+    hidden_for = np.zeros(len(X), int)
+    worst = 0
+    for pose in poses[1:]:
+        hidden = truth.occluded(scene, pose, X)
+        hidden_for = np.where(hidden, hidden_for + 1, 0)
+        ids, _ = tracker.track(renderer.render(pose))
+        worst = max(worst, hidden_for[ids].max(initial=0))
+    assert truth.occluded(scene, poses[-1], X).sum() >= 20  # the occluder did cover many points
+    # a point may survive while its centre is just covered (its patch still mostly visible),
+    # but never for more than 3 frames of being hidden
+    assert worst <= 3
+
+
+def test_klt_forward_backward_rejects_a_point_in_a_blank_area(renderers):
+    renderer = renderers["planar"]
+    a = renderer.render(pose_from_vector([0.0, 0.3, -0.7, 0, 0, 0]))
+    b = renderer.render(pose_from_vector([0.01, 0.3, -0.7, 0, 0, 0]))
+    # (20, 460) sees the uniform background left of the L: no texture to track
+    _, kept = track_klt(a, b, np.array([[20.0, 460.0]]))
+    assert not kept[0]
