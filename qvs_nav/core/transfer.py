@@ -16,7 +16,6 @@ import numpy as np
 from .errors import DegenerateInputError, NotEnoughPointsError
 from .homography import estimate_homography
 from .points import check_correspondences, dehomogenize, homogeneous
-from .rotation import skew_stack
 
 _PARALLAX_FACTOR = 3.0
 
@@ -38,10 +37,19 @@ def epipolar_residual(H, epipole, x1h, x2h) -> np.ndarray:
         return np.abs(np.einsum("ij,ij->i", lines, x2h)) / np.linalg.norm(lines[:, :2], axis=1)
 
 
-def _line_intersection(lines: np.ndarray) -> np.ndarray:
-    """Least-squares common point of (n, 3) lines, each normalized to a unit normal."""
-    normed = lines / np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
-    return np.linalg.svd(normed)[2][-1]
+def _refine_epipole(H, epipole, x1h, x2h, iterations: int = 5) -> np.ndarray:
+    """Epipole minimizing the distances of 2x_j to their epipolar lines (c2, H 1x_j).
+
+    Each point gives e . ((H 1x_j) x 2x_j) = 0; weighting that row by the inverse length of the
+    line (c2 x H 1x_j) turns the algebraic residual into the distance of 2x_j from the line, so
+    iterating the weighted SVD solves the geometric least-squares problem.
+    """
+    hx = homogeneous(dehomogenize(x1h @ H.T))
+    lines = np.cross(hx, x2h)
+    for _ in range(iterations):
+        weights = 1.0 / np.linalg.norm(np.cross(epipole, hx)[:, :2], axis=1)
+        epipole = np.linalg.svd(lines * weights[:, None])[2][-1]
+    return epipole
 
 
 def estimate_epipole(H, x1h, x2h, threshold: float, rng=None, iterations: int = 300) -> tuple:
@@ -69,7 +77,7 @@ def estimate_epipole(H, x1h, x2h, threshold: float, rng=None, iterations: int = 
         raise DegenerateInputError("epipole estimation: the parallax lines are all parallel or identical")
     inliers = epipolar_residual(H, best, x1h, x2h) < threshold
     if inliers.sum() >= 2:
-        best = _line_intersection(lines[inliers])
+        best = _refine_epipole(H, best, x1h[inliers], x2h[inliers])
         inliers = epipolar_residual(H, best, x1h, x2h) < threshold
     return best, inliers
 
@@ -121,19 +129,20 @@ def fit_plane_parallax(m1, m2, threshold: float, rng=None) -> PlaneParallax:
     return PlaneParallax(H, None, np.zeros(len(m1)), -1, on_plane, ~on_plane)
 
 
-def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> tuple:
-    """3H'1 and c3 of a third view from matches of some model points (indices) seen there.
+def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float, rng=None) -> tuple:
+    """3H'1 and c3 of a third view psi_3 from model points (indices) tracked there (eq. 4).
 
-    The scale of 3H'1 against c3 is the Shashua-Navab normalization: eq. 4 holds with the
-    psi_2 parallaxes beta'_j. Rather than fixing it from the reference point alone, (s, c3) in
-    3x_j ~ s 3H1 1x_j + beta'_j c3 is solved by least squares over every tracked point: with
-    X0 alone this is the paper's normalization; with all points it averages the noise. 3H1 is
-    the homography of the same reference plane, fitted to the tracked points on it.
-    Returns (H31 scaled, c3) with c3 None for a planar model.
+    3H1 is the homography of the same reference plane, fitted to the tracked points that lie on
+    it; c3 is the common point of the parallax lines (3H1 1x_j) x 3x_j of the tracked points off
+    it, as for c2. The Shashua-Navab scaling then makes eq. 4 hold with the invariant beta'_j:
+    the view-3 parallaxes beta_3j of eq. 3 must equal k beta'_j, and c3 is scaled by k. With the
+    reference point tracked alone, k = beta_30 exactly as in the paper; with more points k is
+    their least-squares ratio, which averages the noise. Returns (3H1, k c3), c3 None if planar.
     """
     indices = np.asarray(indices)
     m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 4, "transfer to a new view")
-    plane = model.on_plane[indices] & ~model.outliers[indices]
+    usable = ~model.outliers[indices]
+    plane = model.on_plane[indices] & usable
     if plane.sum() < 4:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
     H31, _ = estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)
@@ -141,17 +150,16 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
         return H31, None
     x1h, x3h = homogeneous(m1_tracked), homogeneous(m3_tracked)
     beta = model.beta[indices]
-    use = ~model.outliers[indices]
-    if (np.abs(beta[use]) > 1e-3).sum() < 1:
-        raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 1, 0)
-    # each point gives [x3]x (s H31 x1 + beta c3) = 0: three rows in the unknowns (s, c3)
-    cross = skew_stack(x3h[use])
-    first = np.einsum("nij,nj->ni", cross, x1h[use] @ H31.T)
-    A = np.concatenate([first[:, :, None], beta[use, None, None] * cross], axis=2).reshape(-1, 4)
-    solution = np.linalg.svd(A)[2][-1]
-    if abs(solution[0]) < 1e-12:
-        raise DegenerateInputError("transfer to a new view: the homography scale is undetermined")
-    return H31, solution[1:] / solution[0]
+    off = usable & (epipolar_residual(H31, None, x1h, x3h) > _PARALLAX_FACTOR * threshold)
+    if off.sum() < 2:
+        raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 2, int(off.sum()))
+    epipole, supported = estimate_epipole(H31, x1h[off], x3h[off], threshold, rng)
+    if supported.sum() < 2:
+        raise DegenerateInputError("transfer to a new view: no epipole is supported by the tracked points")
+    beta3 = parallax(H31, epipole, x1h[off][supported], x3h[off][supported])
+    beta_ref = beta[off][supported]
+    k = float(beta3 @ beta_ref / (beta_ref @ beta_ref))
+    return H31, k * epipole
 
 
 def transfer(H31: np.ndarray, epipole3, m1, beta) -> np.ndarray:

@@ -1,0 +1,125 @@
+"""Homography decomposition (eq. 2), depth ratios (eq. 5) and degenerate input, against exact geometry."""
+import numpy as np
+import pytest
+
+from conftest import surface_points
+from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
+from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
+from qvs_nav.core.pose import look_at, relative_motion
+from qvs_nav.core.rotation import angle_between_rotations_deg
+from qvs_nav.core.sim import truth
+from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
+
+
+def angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+
+
+def view_pairs():
+    target = np.array([0.1, -0.2, 0.0])
+    yield look_at(target + [-0.2, 0.05, -0.8], target), look_at(target + [0.25, -0.1, -0.7], target)
+    yield look_at(target + [0.0, 0.0, -0.9], target), look_at(target + [0.1, 0.2, -0.5], target + [0.1, 0.0, 0.0])
+    yield look_at(target + [-0.3, -0.2, -0.6], target), look_at(target + [0.3, 0.2, -0.8], target, down=(0.3, 1.0, 0.0))
+
+
+@pytest.mark.parametrize("pair", list(view_pairs()))
+def test_decomposition_recovers_rotation_translation_and_normal(scenes, pair):
+    scene, cam = scenes["planar"], scenes["planar"].camera
+    pose1, pose2 = pair
+    X = surface_points(scene, 200, np.random.default_rng(0))
+    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+    p1, p2 = truth.project(cam, pose1, X)[0], truth.project(cam, pose2, X)[0]
+    H, inliers = estimate_homography(p1, p2, threshold=1.0)
+    assert inliers.all()
+    n_true, _ = truth.plane_in_camera(scene.planes[0], pose1)
+    R_true, t_true = relative_motion(pose1, pose2)
+    solutions = decompose_homography(normalized_homography(H, cam.K), cam.to_normalized(p1), cam.to_normalized(p2))
+    assert 1 <= len(solutions) <= 2
+    best = solutions[0]
+    assert angle_between_rotations_deg(best.R, R_true) < 0.1
+    assert angle_deg(best.t_over_d, t_true) < 1.0
+    assert angle_deg(best.normal, n_true) < 1.0
+    d_true = n_true @ truth.to_camera(pose1, X[:1])[0]
+    assert np.linalg.norm(best.t_over_d) == pytest.approx(np.linalg.norm(t_true) / d_true, rel=1e-3)
+    for s in solutions:  # every returned solution explains the homography
+        Hn = homography_from_motion(s.R, s.t_over_d, s.normal)
+        H_back = cam.K @ Hn @ cam.K_inv
+        np.testing.assert_allclose(H_back / H_back[2, 2], H, atol=1e-6 * np.abs(H).max())
+
+
+def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
+    """Two views of a plane leave two solutions that pass the visibility test; a prior picks one."""
+    scene, cam = scenes["planar"], scenes["planar"].camera
+    ambiguous = 0
+    for pose1, pose2 in view_pairs():
+        X = surface_points(scene, 200, np.random.default_rng(1))
+        X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+        p1, p2 = truth.project(cam, pose1, X)[0], truth.project(cam, pose2, X)[0]
+        Hn = normalized_homography(estimate_homography(p1, p2, 1.0)[0], cam.K)
+        m1, m2 = cam.to_normalized(p1), cam.to_normalized(p2)
+        solutions = decompose_homography(Hn, m1, m2)
+        ambiguous += len(solutions) == 2
+        for s in solutions:
+            picked = decompose_homography(Hn, m1, m2, normal_prior=s.normal + 0.05)[0]
+            np.testing.assert_allclose(picked.normal, s.normal)
+    assert ambiguous >= 1
+
+
+def test_depth_ratios_tau_and_rho_within_one_percent(scenes):
+    """Eq. 5 with (R, t/d) decomposed from the homography of the front face; points of every face."""
+    scene, cam = scenes["object"], scenes["object"].camera
+    pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])
+    pose2 = look_at([0.2, -0.3, -0.7], [0.0, 0.0, 0.2])
+    rng = np.random.default_rng(2)
+    X = np.vstack([surface_points(scene, 300, rng), scene.points])
+    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+    Xf = surface_points(scene, 60, rng, planes=[0])
+    p1f, p2f = truth.project(cam, pose1, Xf)[0], truth.project(cam, pose2, Xf)[0]
+    Hn = normalized_homography(estimate_homography(p1f, p2f, 1.0)[0], cam.K)
+    n_true, d1 = truth.plane_in_camera(scene.planes[0], pose1)
+    motion = decompose_homography(Hn, cam.to_normalized(p1f), cam.to_normalized(p2f), normal_prior=n_true)[0]
+    m1, m2 = cam.to_normalized(truth.project(cam, pose1, X)[0]), cam.to_normalized(truth.project(cam, pose2, X)[0])
+    Z1, Z2 = truth.to_camera(pose1, X)[:, 2], truth.to_camera(pose2, X)[:, 2]
+    tau = depth_ratio_tau(motion.R, motion.t_over_d, m1, m2)
+    rho = depth_ratio_rho(motion.R, motion.t_over_d, m1, m2)
+    assert len(X) > 50
+    np.testing.assert_allclose(tau, Z2 / Z1, rtol=0.01)
+    np.testing.assert_allclose(rho, Z2 / d1, rtol=0.01)
+
+
+def test_depth_ratio_undefined_without_translation():
+    with pytest.raises(DegenerateInputError, match="non-zero translation"):
+        depth_ratio_tau(np.eye(3), np.zeros(3), np.zeros((3, 2)), np.zeros((3, 2)))
+
+
+def test_point_at_the_epipole_has_no_depth_ratio():
+    t = np.array([0.0, 0.0, 1.0])  # forward motion: the epipole is the image centre
+    m = np.array([[0.0, 0.0], [0.1, 0.2]])
+    tau = depth_ratio_tau(np.eye(3), t, m, m * 0.5)
+    assert np.isnan(tau[0]) and np.isfinite(tau[1])
+
+
+def test_degenerate_homography_inputs_raise():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 600, (10, 2))
+    with pytest.raises(NotEnoughPointsError, match="needs at least 4 point correspondences, got 3"):
+        estimate_homography(x[:3], x[:3], 1.0)
+    line = np.column_stack([np.arange(10.0), 2 * np.arange(10.0)])
+    with pytest.raises(DegenerateInputError, match="collinear"):
+        estimate_homography(line, x, 1.0)
+    with pytest.raises(DegenerateInputError, match="NaN or infinite"):
+        estimate_homography(np.vstack([x[:9], [np.inf, 0]]), x, 1.0)
+    with pytest.raises(DegenerateInputError, match="first view but"):
+        estimate_homography(x, x[:9], 1.0)
+
+
+def test_homography_that_does_not_decompose_raises():
+    m = np.random.default_rng(4).uniform(-0.3, 0.3, (8, 2))
+    singular = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    with pytest.raises(DecompositionError, match="singular"):
+        decompose_homography(singular, m, m)
+    with pytest.raises(DecompositionError, match="finite"):
+        decompose_homography(np.full((3, 3), np.nan), m, m)
+    # a valid homography, but with the second view's points behind the camera: no solution survives
+    with pytest.raises(DecompositionError, match="in front of both cameras"):
+        decompose_homography(np.eye(3), m, -m - 5.0)
