@@ -25,7 +25,10 @@ def scene_path(name_or_path: str) -> Path:
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.exists():
         return path
-    return config_dir() / "scenes" / f"{name_or_path}.yaml"
+    shipped = config_dir() / "scenes" / f"{name_or_path}.yaml"
+    if not shipped.exists():
+        raise FileNotFoundError(f"unknown scene {name_or_path!r}; shipped scenes: {', '.join(scene_names())}")
+    return shipped
 
 
 def scene_names() -> list:

@@ -1,5 +1,6 @@
-"""Shared fixtures: the shipped scenes, their renderers, and ground-truth point sets."""
-import numpy as np
+"""Shared fixtures: the shipped scenes and their renderers; a ROS 2 domain per test run."""
+import os
+
 import pytest
 
 from qvs_nav.core.sim.renderer import Renderer
@@ -17,13 +18,10 @@ def renderers(scenes):
     return {name: Renderer(scene) for name, scene in scenes.items()}
 
 
-def surface_points(scene, count: int, rng, planes=None) -> np.ndarray:
-    """Random points on the scene's planes (uniform in each parallelogram)."""
-    planes = range(len(scene.planes)) if planes is None else planes
-    chosen = rng.choice(list(planes), count)
-    a, b = rng.random(count), rng.random(count)
-    out = []
-    for k, plane_index in enumerate(chosen):
-        c = scene.planes[plane_index].corners
-        out.append(c[0] + a[k] * (c[1] - c[0]) + b[k] * (c[3] - c[0]))
-    return np.array(out)
+
+def pytest_configure(config):
+    """A ROS 2 domain of its own for this run (and for each xdist worker), discovery on localhost."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    offset = int(worker[2:]) if worker[2:].isdigit() else 0
+    os.environ.setdefault("ROS_DOMAIN_ID", str(10 + (os.getpid() + offset) % 90))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from conftest import surface_points
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
 from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
 from qvs_nav.core.pose import look_at, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg
 from qvs_nav.core.sim import truth
+from qvs_nav.core.sim.truth import sample_surface_points
 from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
 
 
@@ -26,7 +26,7 @@ def view_pairs():
 def test_decomposition_recovers_rotation_translation_and_normal(scenes, pair):
     scene, cam = scenes["planar"], scenes["planar"].camera
     pose1, pose2 = pair
-    X = surface_points(scene, 200, np.random.default_rng(0))
+    X = sample_surface_points(scene, 200, np.random.default_rng(0))
     X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
     p1, p2 = truth.project(cam, pose1, X)[0], truth.project(cam, pose2, X)[0]
     H, inliers = estimate_homography(p1, p2, threshold=1.0)
@@ -52,7 +52,7 @@ def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
     scene, cam = scenes["planar"], scenes["planar"].camera
     ambiguous = 0
     for pose1, pose2 in view_pairs():
-        X = surface_points(scene, 200, np.random.default_rng(1))
+        X = sample_surface_points(scene, 200, np.random.default_rng(1))
         X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
         p1, p2 = truth.project(cam, pose1, X)[0], truth.project(cam, pose2, X)[0]
         Hn = normalized_homography(estimate_homography(p1, p2, 1.0)[0], cam.K)
@@ -71,9 +71,9 @@ def test_depth_ratios_tau_and_rho_within_one_percent(scenes):
     pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])
     pose2 = look_at([0.2, -0.3, -0.7], [0.0, 0.0, 0.2])
     rng = np.random.default_rng(2)
-    X = np.vstack([surface_points(scene, 300, rng), scene.points])
+    X = np.vstack([sample_surface_points(scene, 300, rng), scene.points])
     X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
-    Xf = surface_points(scene, 60, rng, planes=[0])
+    Xf = sample_surface_points(scene, 60, rng, planes=[0])
     p1f, p2f = truth.project(cam, pose1, Xf)[0], truth.project(cam, pose2, Xf)[0]
     Hn = normalized_homography(estimate_homography(p1f, p2f, 1.0)[0], cam.K)
     n_true, d1 = truth.plane_in_camera(scene.planes[0], pose1)

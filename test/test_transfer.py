@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from conftest import surface_points
 from qvs_nav.core.errors import NotEnoughPointsError
 from qvs_nav.core.homography import estimate_homography
 from qvs_nav.core.pose import look_at, pose_from_vector
 from qvs_nav.core.sim import truth
+from qvs_nav.core.sim.truth import sample_surface_points
 from qvs_nav.core.transfer import chain_homographies, fit_plane_parallax, transfer, view_geometry
 
 # psi_1 and psi_2 are consecutive path images; psi_3, the current view, lies between them.
@@ -17,7 +17,7 @@ POSES = (look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], 
 def object_views(scene, rng, noise_px=0.0, outlier_share=0.0):
     """Points of two faces, a third face and the free points, seen in the three views."""
     cam = scene.camera
-    X = np.vstack([surface_points(scene, 150, rng, planes=[0, 1]), scene.points, surface_points(scene, 60, rng, planes=[2])])
+    X = np.vstack([sample_surface_points(scene, 150, rng, planes=[0, 1]), scene.points, sample_surface_points(scene, 60, rng, planes=[2])])
     seen = np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in POSES])
     X = X[seen]
     exact = [truth.project(cam, p, X)[0] for p in POSES]
@@ -85,7 +85,7 @@ def planar_views(scene, rng, noise_px, outlier_share):
     cam = scene.camera
     poses = [pose_from_vector(v) for v in ([-0.3, -0.4, -0.7, 0, 0, 0], [-0.12, -0.45, -0.65, 0.05, -0.1, 0.2],
                                             [0.02, -0.35, -0.75, -0.05, 0.1, -0.3])]
-    X = surface_points(scene, 600, rng)
+    X = sample_surface_points(scene, 600, rng)
     X = X[np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in poses])]
     exact = [truth.project(cam, p, X)[0] for p in poses]
     measured = [q + rng.normal(0, noise_px, q.shape) for q in exact]

@@ -55,26 +55,27 @@ def _refine_epipole(H, epipole, x1h, x2h, iterations: int = 5) -> np.ndarray:
 def estimate_epipole(H, x1h, x2h, threshold: float, rng=None, iterations: int = 300) -> tuple:
     """The epipole c2 as the common point of the parallax lines (H 1x_j) x 2x_j (eq. 1).
 
-    RANSAC over pairs of lines, then least squares on the inliers: points whose distance to the
-    line through c2 and H 1x_j is under `threshold`. Returns (c2, inlier mask). Needs at least
-    two points off the plane.
+    RANSAC over pairs of lines (all hypotheses scored at once), then the geometric least
+    squares of _refine_epipole on the inliers: points within `threshold` of their epipolar
+    line through c2 and H 1x_j. Returns (c2, inlier mask). Needs two points off the plane.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
-    lines = np.cross(x1h @ H.T, x2h)
-    n = len(lines)
+    n = len(x1h)
     if n < 2:
         raise NotEnoughPointsError("epipole estimation (points off the reference plane)", 2, n)
-    best, best_count = None, -1
-    for _ in range(iterations):
-        i, j = rng.choice(n, 2, replace=False)
-        e = np.cross(lines[i], lines[j])
-        if np.linalg.norm(e) < 1e-15:
-            continue
-        count = int((epipolar_residual(H, e, x1h, x2h) < threshold).sum())
-        if count > best_count:
-            best, best_count = e, count
-    if best is None:
+    hx = homogeneous(dehomogenize(x1h @ H.T))
+    lines = np.cross(hx, x2h)
+    first = rng.integers(0, n, iterations)
+    second = (first + rng.integers(1, n, iterations)) % n
+    hypotheses = np.cross(lines[first], lines[second])
+    hypotheses = hypotheses[np.linalg.norm(hypotheses, axis=1) > 1e-15]
+    if len(hypotheses) == 0:
         raise DegenerateInputError("epipole estimation: the parallax lines are all parallel or identical")
+    # distance of each 2x_j from the line through each hypothesis and H 1x_j
+    epipolar = np.cross(hypotheses[:, None, :], hx[None, :, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        distance = np.abs(np.einsum("hnk,nk->hn", epipolar, x2h)) / np.linalg.norm(epipolar[..., :2], axis=2)
+    best = hypotheses[np.argmax((distance < threshold).sum(axis=1))]
     inliers = epipolar_residual(H, best, x1h, x2h) < threshold
     if inliers.sum() >= 2:
         best = _refine_epipole(H, best, x1h[inliers], x2h[inliers])

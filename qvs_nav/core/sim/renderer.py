@@ -35,16 +35,11 @@ def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
 
 
 def _composite(roi: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> None:
-    """roi <- colour where alpha is 255; blend where 0 < alpha < 255 (the few border pixels)."""
+    """roi <- colour * a + roi * (1 - a), with a = alpha / 255 (painter's compositing, in place)."""
     if roi.ndim == 2:
         colour = colour[..., 0]
-    np.copyto(roi, colour, where=(alpha == 255)[..., None] if roi.ndim == 3 else alpha == 255)
-    edge = np.nonzero((alpha > 0) & (alpha < 255))
-    if edge[0].size:
-        a = alpha[edge].astype(np.float32) / 255.0
-        if roi.ndim == 3:
-            a = a[:, None]
-        roi[edge] = (colour[edge] * a + roi[edge] * (1.0 - a) + 0.5).astype(np.uint8)
+    a = alpha.astype(np.float32) * np.float32(1.0 / 255.0)
+    roi[...] = cv2.blendLinear(np.ascontiguousarray(colour), np.ascontiguousarray(roi), a, 1.0 - a)
 
 
 class Renderer:

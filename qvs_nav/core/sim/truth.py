@@ -86,3 +86,12 @@ def plane_homography(camera: Camera, plane, pose1: np.ndarray, pose2: np.ndarray
     n, d = plane_in_camera(plane, pose1)
     H = camera.K @ (R + np.outer(t, n) / d) @ camera.K_inv
     return H / H[2, 2]
+
+
+def sample_surface_points(scene: Scene, count: int, rng, planes=None) -> np.ndarray:
+    """`count` random scene points on the given planes (all by default), uniform in each parallelogram."""
+    planes = list(range(len(scene.planes)) if planes is None else planes)
+    chosen = rng.choice(planes, count)
+    a, b = rng.random((2, count))
+    corners = np.array([scene.planes[i].corners for i in chosen])
+    return corners[:, 0] + a[:, None] * (corners[:, 1] - corners[:, 0]) + b[:, None] * (corners[:, 3] - corners[:, 0])

@@ -1,0 +1,33 @@
+# The two commands of README.md: `make demo` and `make test`. Both create (or reuse) a virtual
+# environment in .venv from requirements.txt and install qvs_nav into it, as `pip install .` does
+# on any machine: console scripts in .venv/bin, ros2-run wrappers in .venv/lib/qvs_nav, the ament
+# index marker and package data in .venv/share.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+DEPS := $(VENV)/.deps-installed
+# ROS 2 discovery stays on this machine, in a domain of its own per run (see test/conftest.py).
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: demo test install bench clean
+
+$(DEPS): requirements.txt
+	@$(PYTHON) -c 'import sys; assert (3, 11) <= sys.version_info[:2] <= (3, 12), "qvs_nav needs Python 3.11 or 3.12 (ROS 2 Jazzy wheels)"'
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet -r requirements.txt
+	touch $@
+
+install: $(DEPS)
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation --force-reinstall .
+
+demo: install
+	$(BIN)/qvs-nav selfcheck --out out
+
+test: install
+	$(BIN)/python -m pytest
+
+bench: install
+	$(BIN)/qvs-nav bench --json out/bench.json
+
+clean:
+	rm -rf $(VENV) build out *.egg-info

@@ -1,0 +1,134 @@
+"""`qvs-nav bench`: median and p95 wall time of the hot paths, printed and written as flat JSON.
+
+Each benchmark is a function returning a zero-argument callable (its setup done); the runner
+calls it `warmup` times unmeasured, then `repeat` times under time.perf_counter.
+"""
+import itertools
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .core import features
+from .core.pose import look_at, pose_from_vector
+from .core.sim import truth
+from .core.sim.renderer import Renderer
+from .core.sim.scene import load_scene
+from .core.tracking import PointTracker, track_klt
+from .core.transfer import fit_plane_parallax, transfer, view_geometry
+from .resources import scene_path
+from .selfcheck import OVERVIEW_POSES
+
+TARGETS_MS = {"render_object": 5.0, "render_corridor": 5.0, "render_planar": 5.0, "klt_300": 2.0,
+              "transfer_500": 1.0, "match_verify": 30.0}
+
+
+def _render(name):
+    renderer = Renderer(load_scene(scene_path(name)))
+    pose = OVERVIEW_POSES[name]
+    return lambda: renderer.render(pose)
+
+
+def _planar_frames(count=2):
+    renderer = Renderer(load_scene(scene_path("planar")))
+    return [renderer.render(pose_from_vector([-0.3 + 0.004 * k, -0.4, -0.7, 0, 0, 0.002 * k])) for k in range(count)]
+
+
+def _klt_300():
+    """Pyramidal LK with the forward-backward check, 300 points, consecutive frames."""
+    a, b = _planar_frames()
+    points = features.corners(a, maxCorners=300, qualityLevel=0.001, minDistance=5)[:300]
+    return lambda: track_klt(a, b, points)
+
+
+def _tracker_300():
+    """The navigation's tracker, one frame: LK prediction plus affine-photometric refinement, 300 points.
+
+    The tracker goes back and forth between two frames, so its points stay the same 300.
+    """
+    a, b = _planar_frames()
+    points = features.corners(a, maxCorners=300, qualityLevel=0.001, minDistance=5)[:300]
+    tracker = PointTracker(fb_threshold=2.0)
+    tracker.reset(a)
+    tracker.add(points)
+    frames = itertools.cycle([b, a])
+    return lambda: tracker.track(next(frames))
+
+
+def _transfer_setup():
+    scene = load_scene(scene_path("object"))
+    cam = scene.camera
+    poses = [look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
+             look_at([-0.05, -0.5, -0.8], [0, 0, 0.2])]
+    X = np.vstack([truth.sample_surface_points(scene, 4000, np.random.default_rng(0), planes=[0, 1, 2]), scene.points])
+    X = X[np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in poses])][:500]
+    m = [cam.to_normalized(truth.project(cam, p, X)[0]) for p in poses]
+    model = fit_plane_parallax(m[0], m[1], 1.0 / cam.fx)
+    tracked = np.arange(len(X)) % 5 == 0
+    return m, model, tracked, cam
+
+
+def _transfer_500():
+    """Eq. 4 for 500 points, the geometry of the current view already known."""
+    m, model, tracked, cam = _transfer_setup()
+    H31, c3 = view_geometry(model, m[0][tracked], m[2][tracked], np.flatnonzero(tracked), 1.0 / cam.fx)
+    return lambda: transfer(H31, c3, m[0], model.beta)
+
+
+def _view_geometry_100():
+    """3H1 and c3 of the current view from 100 tracked points (RANSAC homography and epipole)."""
+    m, model, tracked, cam = _transfer_setup()
+    idx = np.flatnonzero(tracked)
+    return lambda: view_geometry(model, m[0][idx], m[2][idx], idx, 1.0 / cam.fx)
+
+
+def _match_verify():
+    renderer = Renderer(load_scene(scene_path("planar")))
+    target = np.array([0.1, -0.2, 0.0])
+    a, b = (renderer.render(look_at(target + 0.8 * np.array([np.sin(t), 0, -np.cos(t)]), target)) for t in np.radians([-15, 15]))
+    return lambda: features.match_and_verify(features.detect(a), features.detect(b), "homography")
+
+
+BENCHMARKS = {
+    "render_object": lambda: _render("object"),
+    "render_corridor": lambda: _render("corridor"),
+    "render_planar": lambda: _render("planar"),
+    "klt_300": _klt_300,
+    "tracker_300": _tracker_300,
+    "transfer_500": _transfer_500,
+    "view_geometry_100": _view_geometry_100,
+    "match_verify": _match_verify,
+}
+
+
+def measure(step, repeat: int, warmup: int = 3) -> dict:
+    """Median and 95th percentile, in milliseconds, of `repeat` timed calls."""
+    for _ in range(warmup):
+        step()
+    times = np.empty(repeat)
+    for i in range(repeat):
+        start = time.perf_counter()
+        step()
+        times[i] = time.perf_counter() - start
+    return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3)}
+
+
+def run(names=None, repeat: int = 100, json_path=None, echo=print) -> dict:
+    """Run the named benchmarks (all by default), print a table, write JSON; returns the results."""
+    names = list(BENCHMARKS) if not names else names
+    unknown = set(names) - set(BENCHMARKS)
+    if unknown:
+        raise KeyError(f"unknown benchmarks {sorted(unknown)}; known: {', '.join(BENCHMARKS)}")
+    results = {}
+    echo(f"{'benchmark':<20} {'median ms':>10} {'p95 ms':>10} {'target ms':>10}")
+    for name in names:
+        results[name] = measure(BENCHMARKS[name](), repeat)
+        target = TARGETS_MS.get(name)
+        echo(f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "
+             f"{'' if target is None else f'{target:.1f}':>10}")
+    if json_path:
+        path = Path(json_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results, indent=2))
+    return results

@@ -1,0 +1,96 @@
+"""The qvs-nav command (also `python -m qvs_nav`)."""
+import argparse
+import sys
+from pathlib import Path
+
+from .core.errors import QvsNavError
+
+
+def _pose(text: str):
+    from .core.pose import pose_from_vector
+
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"pose must be six numbers 'tx ty tz rx ry rz', got {text!r}") from None
+    if len(values) != 6:
+        raise argparse.ArgumentTypeError(f"pose must be six numbers 'tx ty tz rx ry rz', got {len(values)}")
+    return pose_from_vector(values)
+
+
+def cmd_render(args) -> int:
+    import cv2
+
+    from .core.sim.renderer import Renderer
+    from .core.sim.scene import load_scene
+    from .resources import scene_path
+
+    scene = load_scene(scene_path(args.scene))
+    image = Renderer(scene, color=not args.gray).render(args.pose, gain=args.gain, noise_sigma=args.noise)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(args.out), image):
+        raise QvsNavError(f"cannot write {args.out} (unknown image extension or unwritable folder)")
+    print(f"wrote {args.out} ({image.shape[1]}x{image.shape[0]}, scene {scene.name})")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+
+    bench.run(args.only, repeat=args.repeat, json_path=args.json)
+    if args.json:
+        print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_selfcheck(args) -> int:
+    from . import selfcheck
+
+    for path in selfcheck.render_overview(args.out):
+        print(f"rendered {path}")
+    checks = selfcheck.run(args.out)
+    width = max(len(c.name) for c in checks)
+    for c in checks:
+        print(f"{'PASS' if c.passed else 'FAIL'}  {c.name:<{width}}  {c.detail}  (floor: {c.floor})")
+    print(f"wrote {args.out / 'selfcheck.json'}")
+    return 0 if all(c.passed for c in checks) else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="qvs-nav", description="Image-based navigation from a visual memory "
+                                     "with qualitative visual servoing (Remazeilles & Chaumette 2007).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    render = sub.add_parser("render", help="render a view of a scene to an image file")
+    render.add_argument("--scene", default="planar", help="scene name (config/scenes) or YAML path")
+    render.add_argument("--pose", type=_pose, default="0 0 -1 0 0 0",
+                        help="camera pose 'tx ty tz rx ry rz' in the scene frame (theta-u, radians)")
+    render.add_argument("--out", type=Path, default=Path("out/render.png"))
+    render.add_argument("--gray", action="store_true", help="render mono8 as the navigation camera does")
+    render.add_argument("--gain", type=float, default=1.0, help="illumination gain")
+    render.add_argument("--noise", type=float, default=0.0, help="Gaussian pixel noise sigma, grey levels")
+    render.set_defaults(run=cmd_render)
+
+    bench = sub.add_parser("bench", help="time the hot paths: median and p95, printed and as JSON")
+    bench.add_argument("--json", type=Path, help="write {name: {median_ms, p95_ms}} here")
+    bench.add_argument("--repeat", type=int, default=100, help="timed calls per benchmark")
+    bench.add_argument("--only", nargs="*", help="benchmark names to run (default all)")
+    bench.set_defaults(run=cmd_bench)
+
+    check = sub.add_parser("selfcheck", help="render the scenes and check the geometry core against ground truth")
+    check.add_argument("--out", type=Path, default=Path("out"))
+    check.set_defaults(run=cmd_selfcheck)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (QvsNavError, KeyError, FileNotFoundError) as err:
+        print(f"qvs-nav {args.command}: error: {err.args[0] if isinstance(err, KeyError) else err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
