@@ -2,66 +2,39 @@
 # holonomic robot moves on the floor, driven by v_z and omega_y.
 # Scene frame: y down; the floor is y = 0.3 (the camera, at y = 0, is 0.3 m above it), the walls
 # are x = -0.75 and x = 0.75 from y = -0.7 to the floor, the corridor runs along +z to the end
-# wall at z = 8. Floor and walls come in 1.5 m segments so their textures stay sharp.
+# wall at z = 8. Floor and walls come in 3 m segments, each with its own texture.
 name: corridor
 description: A corridor of textured planes (exp3)
 background: 30
 camera: {fx: 500.0, fy: 500.0, cx: 319.5, cy: 239.5, width: 640, height: 480}
 planes:
 - name: floor0
-  corners: [[-0.75, 0.3, 0.5], [0.75, 0.3, 0.5], [0.75, 0.3, -1.0], [-0.75, 0.3, -1.0]]
-  texture: {procedural: blobs, seed: 10, size: 512}
+  corners: [[-0.75, 0.3, 2.0], [0.75, 0.3, 2.0], [0.75, 0.3, -1.0], [-0.75, 0.3, -1.0]]
+  texture: {procedural: blobs, seed: 10, size: 1024}
 - name: left0
-  corners: [[-0.75, -0.7, -1.0], [-0.75, -0.7, 0.5], [-0.75, 0.3, 0.5], [-0.75, 0.3, -1.0]]
+  corners: [[-0.75, -0.7, -1.0], [-0.75, -0.7, 2.0], [-0.75, 0.3, 2.0], [-0.75, 0.3, -1.0]]
   texture: {photo: astronaut}
 - name: right0
-  corners: [[0.75, -0.7, 0.5], [0.75, -0.7, -1.0], [0.75, 0.3, -1.0], [0.75, 0.3, 0.5]]
+  corners: [[0.75, -0.7, 2.0], [0.75, -0.7, -1.0], [0.75, 0.3, -1.0], [0.75, 0.3, 2.0]]
   texture: {photo: rocket}
 - name: floor1
-  corners: [[-0.75, 0.3, 2.0], [0.75, 0.3, 2.0], [0.75, 0.3, 0.5], [-0.75, 0.3, 0.5]]
-  texture: {procedural: blobs, seed: 11, size: 512}
+  corners: [[-0.75, 0.3, 5.0], [0.75, 0.3, 5.0], [0.75, 0.3, 2.0], [-0.75, 0.3, 2.0]]
+  texture: {procedural: blobs, seed: 11, size: 1024}
 - name: left1
-  corners: [[-0.75, -0.7, 0.5], [-0.75, -0.7, 2.0], [-0.75, 0.3, 2.0], [-0.75, 0.3, 0.5]]
+  corners: [[-0.75, -0.7, 2.0], [-0.75, -0.7, 5.0], [-0.75, 0.3, 5.0], [-0.75, 0.3, 2.0]]
   texture: {photo: coffee}
 - name: right1
-  corners: [[0.75, -0.7, 2.0], [0.75, -0.7, 0.5], [0.75, 0.3, 0.5], [0.75, 0.3, 2.0]]
-  texture: {procedural: blobs, seed: 21, size: 512}
+  corners: [[0.75, -0.7, 5.0], [0.75, -0.7, 2.0], [0.75, 0.3, 2.0], [0.75, 0.3, 5.0]]
+  texture: {procedural: blobs, seed: 21, size: 1024}
 - name: floor2
-  corners: [[-0.75, 0.3, 3.5], [0.75, 0.3, 3.5], [0.75, 0.3, 2.0], [-0.75, 0.3, 2.0]]
-  texture: {procedural: blobs, seed: 12, size: 512}
+  corners: [[-0.75, 0.3, 8.0], [0.75, 0.3, 8.0], [0.75, 0.3, 5.0], [-0.75, 0.3, 5.0]]
+  texture: {procedural: blobs, seed: 12, size: 1024}
 - name: left2
-  corners: [[-0.75, -0.7, 2.0], [-0.75, -0.7, 3.5], [-0.75, 0.3, 3.5], [-0.75, 0.3, 2.0]]
+  corners: [[-0.75, -0.7, 5.0], [-0.75, -0.7, 8.0], [-0.75, 0.3, 8.0], [-0.75, 0.3, 5.0]]
   texture: {photo: chelsea}
 - name: right2
-  corners: [[0.75, -0.7, 3.5], [0.75, -0.7, 2.0], [0.75, 0.3, 2.0], [0.75, 0.3, 3.5]]
+  corners: [[0.75, -0.7, 8.0], [0.75, -0.7, 5.0], [0.75, 0.3, 5.0], [0.75, 0.3, 8.0]]
   texture: {photo: retina}
-- name: floor3
-  corners: [[-0.75, 0.3, 5.0], [0.75, 0.3, 5.0], [0.75, 0.3, 3.5], [-0.75, 0.3, 3.5]]
-  texture: {procedural: blobs, seed: 13, size: 512}
-- name: left3
-  corners: [[-0.75, -0.7, 3.5], [-0.75, -0.7, 5.0], [-0.75, 0.3, 5.0], [-0.75, 0.3, 3.5]]
-  texture: {photo: rocket}
-- name: right3
-  corners: [[0.75, -0.7, 5.0], [0.75, -0.7, 3.5], [0.75, 0.3, 3.5], [0.75, 0.3, 5.0]]
-  texture: {procedural: blobs, seed: 23, size: 512}
-- name: floor4
-  corners: [[-0.75, 0.3, 6.5], [0.75, 0.3, 6.5], [0.75, 0.3, 5.0], [-0.75, 0.3, 5.0]]
-  texture: {procedural: blobs, seed: 14, size: 512}
-- name: left4
-  corners: [[-0.75, -0.7, 5.0], [-0.75, -0.7, 6.5], [-0.75, 0.3, 6.5], [-0.75, 0.3, 5.0]]
-  texture: {photo: motorcycle_left}
-- name: right4
-  corners: [[0.75, -0.7, 6.5], [0.75, -0.7, 5.0], [0.75, 0.3, 5.0], [0.75, 0.3, 6.5]]
-  texture: {photo: gravel}
-- name: floor5
-  corners: [[-0.75, 0.3, 8.0], [0.75, 0.3, 8.0], [0.75, 0.3, 6.5], [-0.75, 0.3, 6.5]]
-  texture: {procedural: blobs, seed: 15, size: 512}
-- name: left5
-  corners: [[-0.75, -0.7, 6.5], [-0.75, -0.7, 8.0], [-0.75, 0.3, 8.0], [-0.75, 0.3, 6.5]]
-  texture: {photo: retina}
-- name: right5
-  corners: [[0.75, -0.7, 8.0], [0.75, -0.7, 6.5], [0.75, 0.3, 6.5], [0.75, 0.3, 8.0]]
-  texture: {procedural: blobs, seed: 25, size: 512}
 - name: end
   corners: [[-0.75, -0.7, 8.0], [0.75, -0.7, 8.0], [0.75, 0.3, 8.0], [-0.75, 0.3, 8.0]]
-  texture: {photo: astronaut}
+  texture: {photo: hubble_deep_field}
