@@ -1,0 +1,125 @@
+"""The three objective functions of the qualitative law (sections 2.3.2-2.3.4).
+
+Each term returns its error (the gradient of its objective function V with respect to its
+visual measure, the feature that replaces s in eq. 6) and the interaction matrix the paper
+gives for it (rows over (vx, vy, vz, wx, wy, wz), camera frame). All image coordinates are
+normalized (x = K^-1 p).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..rotation import sinc, skew
+from .smoothing import interval_gradient, interval_penalty
+
+
+@dataclass
+class Term:
+    """One stacked block of the law: objective value V, error e = grad V (m,), interaction matrix L (m, 6)."""
+
+    value: float
+    error: np.ndarray
+    L: np.ndarray
+
+    def weighted(self, weight: float) -> "Term":
+        return Term(self.value, weight * self.error, weight * self.L)
+
+
+# ---------------------------------------------------------------- V_an, progress along the path
+def centred_moments(points: np.ndarray) -> dict:
+    """Centre of gravity and centred moments mu_ij = sum (x - xg)^i (y - yg)^j, i + j <= 3 (section 2.3.2)."""
+    x, y = np.asarray(points, float).T
+    xg, yg = x.mean(), y.mean()
+    dx, dy = x - xg, y - yg
+    mu = {(i, j): float(np.sum(dx**i * dy**j)) for i in range(4) for j in range(4) if 2 <= i + j <= 3}
+    return {"xg": float(xg), "yg": float(yg), "mu": mu}
+
+
+def area_measure(points: np.ndarray) -> float:
+    """a = mu_20 + mu_02 (section 2.3.2)."""
+    mu = centred_moments(points)["mu"]
+    return mu[(2, 0)] + mu[(0, 2)]
+
+
+def normalized_area(points: np.ndarray, desired_points: np.ndarray) -> float:
+    """a_n = sqrt(a* / a) (eq. 8), a* measured on the same points in the next path image."""
+    return float(np.sqrt(area_measure(desired_points) / area_measure(points)))
+
+
+def normalized_area_interaction(points: np.ndarray, an: float, z_star: float = 1.0) -> np.ndarray:
+    """L_an = [0, 0, -1/Z*, -a_n eps1, a_n eps2, 0] (eq. 17), the eps terms from the moments.
+
+    Exact for a set of points on a plane parallel to the image at depth Z* (Tahri and
+    Chaumette 2005); elsewhere an approximation, which the paper uses with Z* = 1.
+    """
+    m = centred_moments(points)
+    xg, yg, mu = m["xg"], m["yg"], m["mu"]
+    a = mu[(2, 0)] + mu[(0, 2)]
+    eps1 = yg + (yg * mu[(0, 2)] + xg * mu[(1, 1)] + mu[(2, 1)] + mu[(0, 3)]) / a
+    eps2 = xg + (xg * mu[(2, 0)] + yg * mu[(1, 1)] + mu[(1, 2)] + mu[(3, 0)]) / a
+    return np.array([[0.0, 0.0, -1.0 / z_star, -an * eps1, an * eps2, 0.0]])
+
+
+def progress_term(points, desired_points, freedom: float, k: float, z_star: float = 1.0) -> Term:
+    """V_an with the interval [a_n* (1 - p), a_n* (1 + p)], a_n* = 1 (eqs. 9-12, 17)."""
+    an = normalized_area(points, desired_points)
+    low, high = 1.0 - freedom, 1.0 + freedom
+    return Term(float(interval_penalty(an, low, high, k)), np.array([interval_gradient(an, low, high, k)]),
+                normalized_area_interaction(points, an, z_star))
+
+
+# ---------------------------------------------------------------- V_s, feature positions
+def point_interaction(points: np.ndarray, inverse_depth: np.ndarray) -> np.ndarray:
+    """Interaction matrix of image points, rows (x_j, y_j): [S/d Q] with S_j/d = [-1, 0, x; 0, -1, y]/Z_j.
+
+    Section 2.3.3 writes 1/Z_j = 1/(rho_j d_{i+1}); the caller passes 1/Z_j.
+    """
+    x, y = np.asarray(points, float).T
+    iz = np.asarray(inverse_depth, float)
+    zero = np.zeros_like(x)
+    rows_x = np.column_stack([-iz, zero, x * iz, x * y, -(1.0 + x * x), y])
+    rows_y = np.column_stack([zero, -iz, y * iz, 1.0 + y * y, -x * y, -x])
+    return np.stack([rows_x, rows_y], axis=1).reshape(-1, 6)
+
+
+def visibility_term(points, inverse_depth, free_area, k: float) -> Term:
+    """V_s = sum_j g(x_m - x_j) + g(x_j - x_M) + g(y_m - y_j) + g(y_j - y_M) over I_free (section 2.3.3).
+
+    free_area = (x_m, x_M, y_m, y_M), the image bounds shrunk by alpha, normalized coordinates.
+    The error stacks (dV/dx_j, dV/dy_j); the interaction matrix is that of the points (L_s).
+    """
+    x, y = np.asarray(points, float).T
+    xm, xM, ym, yM = free_area
+    value = float(np.sum(interval_penalty(x, xm, xM, k) + interval_penalty(y, ym, yM, k)))
+    error = np.column_stack([interval_gradient(x, xm, xM, k), interval_gradient(y, ym, yM, k)]).ravel()
+    return Term(value, error, point_interaction(points, inverse_depth))
+
+
+# ---------------------------------------------------------------- V_thetau, orientation
+def thetau_interaction(thetau: np.ndarray) -> np.ndarray:
+    """d(theta u)/dt = L_w omega for theta u of the rotation from the current frame to psi_{i+1}'s.
+
+    Eq. 20 gives L_w = I - theta/2 [u]x + (1 - sinc theta / sinc^2(theta/2)) [u]x^2 with u the
+    axis of t R_{i+1}, the inverse rotation; with the axis of the rotation used here it reads
+    L_w = I + theta/2 [u]x + (1 - sinc theta / sinc^2(theta/2)) [u]x^2.
+    """
+    thetau = np.asarray(thetau, float)
+    theta = np.linalg.norm(thetau)
+    if theta < 1e-12:
+        return np.eye(3)
+    U = skew(thetau / theta)
+    return np.eye(3) + 0.5 * theta * U + (1.0 - sinc(theta) / sinc(theta / 2.0) ** 2) * (U @ U)
+
+
+def orientation_term(thetau, bound: float, k: float, axes=(0, 1)) -> Term:
+    """V_thetau = sum_i g(thetau_i - p) + g(-p - thetau_i) over the chosen axes (eqs. 18-20).
+
+    The paper controls the rotations about x and y only (axes=(0, 1)).
+    """
+    thetau = np.asarray(thetau, float)
+    axes = list(axes)
+    L = np.zeros((3, 6))
+    L[:, 3:] = thetau_interaction(thetau)
+    values = thetau[axes]
+    return Term(float(np.sum(interval_penalty(values, -bound, bound, k))),
+                interval_gradient(values, -bound, bound, k), L[axes])
