@@ -44,8 +44,9 @@ def test_penalty_shape_is_flat_inside_and_parabolic_outside():
     k = 50.0
     # inside, V is the small tail of h_k: below 1e-3 here, against 0.5 one unit outside
     assert smoothing.interval_penalty(0.1, -0.3, 0.5, k) < 1e-3
-    assert smoothing.interval_penalty(1.5, -0.3, 0.5, k) == pytest.approx(0.5 * 1.0**2, rel=1e-3)
-    assert smoothing.interval_gradient(-1.3, -0.3, 0.5, k) == pytest.approx(-1.0, rel=1e-3)  # eq. 14
+    # one unit outside, V is the parabola of eq. 9 up to the tails of h_k, of order 1/(k pi^2 x)
+    assert smoothing.interval_penalty(1.5, -0.3, 0.5, k) == pytest.approx(0.5 * 1.0**2, rel=5e-3)
+    assert smoothing.interval_gradient(-1.3, -0.3, 0.5, k) == pytest.approx(-1.0, rel=5e-3)  # eq. 14
 
 
 def scene_points(rng, n=30, depth=1.0, spread=0.4):
