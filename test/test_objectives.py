@@ -5,11 +5,12 @@ import pytest
 
 from qvs_nav.core.control import smoothing
 from qvs_nav.core.control.objectives import (
-    normalized_area, normalized_area_interaction, orientation_term, point_interaction, progress_term,
+    normalized_area, normalized_area_interaction, optical_axis_tilt, optical_axis_tilt_interaction, orientation_term,
+    point_interaction, progress_term,
     thetau_interaction, visibility_term,
 )
 from qvs_nav.core.pose import invert, look_at, pose_from_vector, relative_motion, twist_exponential
-from qvs_nav.core.rotation import thetau_from_rotation
+from qvs_nav.core.rotation import rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.sim import truth
 from qvs_nav.core.camera import Camera
 
@@ -145,3 +146,21 @@ def test_progress_term_pulls_forward_when_the_set_looks_small():
     term = progress_term(far, desired, freedom=0.1, k=20.0)
     v = -np.linalg.pinv(term.L) @ term.error  # one-term law
     assert term.error[0] > 0 and v[2] > 0      # a_n too large -> move along +z, towards the scene
+
+
+@pytest.mark.parametrize("goal", [[0, 0, 0, 0.1, -0.2, 0.3], [0, 0, 0, 0.6, 0.4, 3.0], [0, 0, 0, -0.3, 0.05, -1.5]])
+def test_optical_axis_tilt_interaction_is_exact(goal):
+    pose = pose_from_vector([0.1, 0.2, -0.5, 0.2, -0.1, 0.05])
+    goal_pose = pose @ pose_from_vector(goal)
+    tilt = lambda T: optical_axis_tilt(relative_motion(T, goal_pose)[0])  # noqa: E731
+    fd = fd_jacobian(tilt, pose)
+    assert relative_error(optical_axis_tilt_interaction(relative_motion(pose, goal_pose)[0]), fd) < 1e-3
+
+
+def test_tilt_ignores_rotation_about_the_optical_axis_and_matches_thetau_to_first_order():
+    R = rotation_from_thetau([0.05, -0.03, 0.0])
+    # R maps current to goal coordinates; turning the goal image about its axis left-multiplies R
+    turned = rotation_from_thetau([0.0, 0.0, np.pi]) @ R
+    np.testing.assert_allclose(optical_axis_tilt(turned), optical_axis_tilt(R), atol=1e-12)
+    assert np.linalg.norm(thetau_from_rotation(turned)[:2] - thetau_from_rotation(R)[:2]) > 0.05  # theta u does change
+    np.testing.assert_allclose(optical_axis_tilt(R), thetau_from_rotation(R.T)[:2], atol=2e-3)

@@ -111,6 +111,51 @@ def thetau_interaction(thetau: np.ndarray) -> np.ndarray:
     return np.eye(3) + 0.5 * theta * U + (1.0 - sinc(theta) / sinc(theta / 2.0) ** 2) * (U @ U)
 
 
+def optical_axis_tilt(R: np.ndarray) -> np.ndarray:
+    """theta u (x, y) of the smallest rotation taking the current optical axis onto psi_{i+1}'s.
+
+    R is the rotation from the current frame to psi_{i+1}'s (X_{i+1} = R X); z = R^T e_z is
+    psi_{i+1}'s optical axis in the current frame, so the tilt is expressed in the current frame
+    and does not change when psi_{i+1} is turned about its optical axis, a rotation V_thetau does
+    not control (section 2.3.4). To first order it is the (x, y) part of theta u(R^T).
+    """
+    z = np.asarray(R, float)[2]
+    s = np.hypot(z[0], z[1])
+    if s < 1e-12:
+        return np.zeros(2)
+    return np.arctan2(s, z[2]) / s * np.array([-z[1], z[0]])
+
+
+def optical_axis_tilt_interaction(R: np.ndarray) -> np.ndarray:
+    """(2, 6) interaction matrix of optical_axis_tilt: z = R^T e_z moves as dz/dt = [z]x omega."""
+    z = np.asarray(R, float)[2]
+    s = np.hypot(z[0], z[1])
+    L = np.zeros((2, 6))
+    if s < 1e-9:
+        dfdz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]) / z[2]
+    else:
+        r2 = s * s + z[2] * z[2]
+        phi = np.arctan2(s, z[2])
+        dphi = np.array([z[2] * z[0] / (s * r2), z[2] * z[1] / (s * r2), -s / r2])
+        ds = np.array([z[0] / s, z[1] / s, 0.0])
+        dc = (dphi * s - phi * ds) / (s * s)
+        a = np.array([-z[1], z[0]])
+        dfdz = np.outer(a, dc) + phi / s * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+    L[:, 3:] = dfdz @ skew(z)
+    return L
+
+
+def tilt_term(R: np.ndarray, bound: float, k: float) -> Term:
+    """V_thetau (eq. 18) on the optical-axis tilt instead of theta u's x and y components.
+
+    Identical to orientation_term to first order; unlike theta u of the full rotation, it does
+    not change when psi_{i+1} is turned about its optical axis (exp4-rotated).
+    """
+    values = optical_axis_tilt(R)
+    return Term(float(np.sum(interval_penalty(values, -bound, bound, k))),
+                interval_gradient(values, -bound, bound, k), optical_axis_tilt_interaction(R))
+
+
 def orientation_term(thetau, bound: float, k: float, axes=(0, 1)) -> Term:
     """V_thetau = sum_i g(thetau_i - p) + g(-p - thetau_i) over the chosen axes (eqs. 18-20).
 

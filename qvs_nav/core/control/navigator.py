@@ -1,0 +1,260 @@
+"""One control iteration of the navigation loop (Fig. 3, steps 3-5) for the three methods.
+
+Method 3, `qualitative` (the paper's): the interest set is the furthest M_i with visible points
+(step 4); the velocity comes from the stacked V_s, V_an and V_thetau (step 5); when enough of
+M_{N-1} is visible, classical IBVS (eq. 6) on psi_N finishes the motion (section 2.3.5).
+Method 1, `ibvs-each`: IBVS converging on each psi_j in turn. Method 2, `ibvs-skip` (Mezouar
+et al. 2002): IBVS on psi_j, switching to psi_{j+1} as soon as enough of M_j is visible.
+The navigator is a pure state machine: positions in, velocity out, time as an argument.
+"""
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import QvsNavError
+from ..homography import decompose_homography, estimate_homography
+from ..path import ImagePath
+from ..rotation import thetau_from_rotation
+from ..structure import depth_ratio_rho
+from .law import ibvs_term, saturate, solve
+from .objectives import orientation_term, progress_term, tilt_term, visibility_term
+
+METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
+
+
+@dataclass
+class ControlParams:
+    """Every constant of the law, with its default; see README.md for the choices they encode."""
+
+    method: str = "qualitative"
+    gain: float = 0.5                 # lambda of eqs. 6-7
+    k: float = 10.0                   # sharpness of h_k (eq. 11)
+    area_freedom: float = 0.2         # p: a_n kept in [1 - p, 1 + p] (section 2.3.2)
+    free_margin_px: float = 40.0      # alpha: I_free is the image shrunk by this (section 2.3.3)
+    theta_bound: float = 0.2          # p_theta (rad): theta u_i kept in [-p_theta, p_theta] (eq. 18)
+    thetau_axes: tuple = (0, 1)       # rotations controlled by V_thetau (the paper: x and y)
+    orientation: str = "tilt"         # V_thetau on "thetau" (x, y of theta u, literal) or the optical-axis "tilt"
+    z_star: float = 1.0               # Z* of eq. 17
+    plane_distance: float = 1.0       # d_{i+1} of L_s (unknown; it scales the translation gain)
+    points_in_vs: str = "predicted"   # V_s and V_an on every predicted point in front, or "visible" only
+    balance_vs: bool = True           # scale the V_s block by 1/sqrt(n) against the 1-row V_an
+    thetau_weight: float = 3.0        # weight of the theta u rows
+    min_visible: int = 4              # points of M_i in view for it to be an interest set ...
+    interest_share: float = 0.0       # ... and at least this share of M_i (0: the literal "some points")
+    final_share: float = 0.8          # share of M_{N-1} in view to switch to IBVS on psi_N ...
+    final_in_intervals: bool = False  # ... and, if set, a_n and the orientation inside their intervals
+    skip_share: float = 0.5           # Method 2: share of M_j in view to switch to psi_{j+1}
+    switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
+    goal_tolerance: float = 0.001     # RMS error (normalized) on psi_N that ends the task
+    stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
+    stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
+    recovery: str = "tighten"         # on a stall: "tighten" I_free by tighten_px, or "advance" to M_{i+1}
+    tighten_px: float = 60.0          # margin added to alpha at each stall on the same interest set
+    max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
+    homography_threshold_px: float = 2.0
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; use one of {', '.join(METHODS)}")
+        if self.orientation not in ("tilt", "thetau"):
+            raise ValueError(f"orientation must be 'tilt' or 'thetau', got {self.orientation!r}")
+        if self.recovery not in ("tighten", "advance"):
+            raise ValueError(f"recovery must be 'tighten' or 'advance', got {self.recovery!r}")
+        if self.points_in_vs not in ("predicted", "visible"):
+            raise ValueError(f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}")
+
+
+@dataclass
+class Observation:
+    """Current normalized positions of each set's points (NaN where unknown) and which are in view."""
+
+    positions: list
+    visible: list
+
+
+@dataclass
+class Command:
+    velocity: np.ndarray
+    state: str                  # qualitative | final | ibvs | done | lost
+    interest: int               # index i of the interest set M_i (or of the set servoed on)
+    visible: int                # points of that set in view
+    objectives: dict = field(default_factory=dict)
+
+
+class Navigator:
+    """The control side of the loop for one image path."""
+
+    def __init__(self, path: ImagePath, camera: Camera, dof_mask, params: ControlParams = None):
+        self.path = path
+        self.camera = camera
+        self.dof_mask = np.asarray(dof_mask, bool)
+        self.params = params or ControlParams()
+        self.interest = 0
+        self.tightened = 0
+        self.target = 1
+        self.state = "qualitative" if self.params.method == "qualitative" else "ibvs"
+        self.switches = []
+        self.stalls = []
+        self._recent = deque()
+        self._normal = np.array([0.0, 0.0, 1.0])
+
+    @property
+    def free_area(self) -> tuple:
+        """I_free (x_m, x_M, y_m, y_M), normalized: the image shrunk by alpha, more after stalls."""
+        cam, p = self.camera, self.params
+        m = min(p.free_margin_px + self.tightened * p.tighten_px, 0.45 * min(cam.width, cam.height))
+        return ((m - cam.cx) / cam.fx, (cam.width - 1 - m - cam.cx) / cam.fx,
+                (m - cam.cy) / cam.fy, (cam.height - 1 - m - cam.cy) / cam.fy)
+
+    # ------------------------------------------------------------------ geometry
+    def geometry(self, index: int, positions: np.ndarray, visible: np.ndarray) -> tuple:
+        """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
+
+        From the homography between psi_{i+1} and the current view, fitted to the points in view
+        and decomposed (eq. 2); the solution kept is the one whose plane normal is closest to the
+        previous iteration's. Returns (R or None, rho (n,)).
+        """
+        S = self.path.sets[index]
+        n = len(S)
+        use = visible & np.all(np.isfinite(positions), axis=1)
+        if use.sum() < 4:
+            return None, np.ones(n)
+        threshold = self.params.homography_threshold_px / self.camera.fx
+        try:
+            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
+            motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
+        except QvsNavError:
+            return None, np.ones(n)
+        self._normal = motion.normal
+        if np.linalg.norm(motion.t_over_d) < 1e-9:
+            rho = np.ones(n) / np.clip(np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None)
+        else:
+            with np.errstate(invalid="ignore"):
+                rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
+        rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
+        return motion.R.T, rho
+
+    # ------------------------------------------------------------------ one iteration
+    def step(self, obs: Observation, t: float) -> Command:
+        """The velocity for this frame (zero once done or when nothing usable is in view)."""
+        counts = [int(v.sum()) for v in obs.visible]
+        if self.state == "done":
+            return Command(np.zeros(6), "done", self.interest, counts[self.interest])
+        if self.params.method == "qualitative":
+            command = self._qualitative(obs, counts, t)
+        else:
+            command = self._baseline(obs, counts, t)
+        command.velocity = saturate(command.velocity, self.params.max_velocity)
+        return command
+
+    def _select_interest(self, counts, t):
+        """Step 4: the furthest set with enough visible points; never going back (monotone)."""
+        p = self.params
+        sizes = [len(S) for S in self.path.sets]
+        candidates = [i for i, c in enumerate(counts) if c >= max(p.min_visible, p.interest_share * sizes[i])]
+        if candidates and max(candidates) > self.interest:
+            self._advance(max(candidates), t)
+
+    def _advance(self, index, t):
+        self.interest = index
+        self.switches.append(t)
+        self.tightened = 0
+        self._recent.clear()
+
+    def _qualitative(self, obs, counts, t) -> Command:
+        p = self.params
+        last = self.path.N - 1
+        self._select_interest(counts, t)
+        i = self.interest
+        if self.state == "final":
+            return self._ibvs(obs, last, "final", goal=True)
+        S = self.path.sets[i]
+        positions, visible = obs.positions[i], obs.visible[i]
+        use = visible if p.points_in_vs == "visible" else np.all(np.isfinite(positions), axis=1)
+        if use.sum() < 3:
+            return self._stop("lost", i, counts)
+        rotation, rho = self.geometry(i, positions, visible)
+        inverse_depth = 1.0 / (rho[use] * p.plane_distance)
+        vs = visibility_term(positions[use], inverse_depth, self.free_area, p.k)
+        if p.balance_vs:
+            vs = vs.weighted(1.0 / np.sqrt(use.sum()))
+        an = progress_term(positions[use], S.in_next[use], p.area_freedom, p.k, p.z_star)
+        terms = [vs, an]
+        objectives = {"V_s": vs.value, "V_an": an.value}
+        in_intervals = abs(np.sqrt(2.0 * an.value)) < 1e-2 or abs(an.error[0]) < 1e-2
+        if rotation is not None:
+            if p.orientation == "tilt":
+                tu = tilt_term(rotation, p.theta_bound, p.k)
+            else:
+                tu = orientation_term(thetau_from_rotation(rotation), p.theta_bound, p.k, p.thetau_axes)
+            in_intervals &= bool(np.all(np.abs(tu.error) < 1e-2))
+            terms.append(tu.weighted(p.thetau_weight))
+            objectives["V_thetau"] = tu.value
+        if i == last and counts[last] >= p.final_share * len(S) and (in_intervals or not p.final_in_intervals):
+            self.state = "final"
+            return self._ibvs(obs, last, "final", goal=True)
+        v = solve(terms, p.gain, self.dof_mask)
+        self._watch_stall(v, t, i)
+        return Command(v, self.state, i, counts[i], objectives)
+
+    def _watch_stall(self, v, t, i):
+        """A stall: the mean velocity over stall_time stays under stall_speed, no new interest set.
+
+        The mean of the commands over the window catches both a slow creep into a local minimum
+        and chattering in place. Recovery "tighten" shrinks I_free by tighten_px at each stall,
+        so V_s pulls the points of M_i towards the image centre, over the area between psi_i and
+        psi_{i+1}, where M_{i+1} comes into view; "advance" makes M_{i+1} the interest set
+        although few of its points are in view. Unlike servoing on psi_{i+1}, neither depends on
+        the pose of psi_{i+1} (its rotation about the optical axis, say). A stall on the last set
+        starts the final IBVS.
+        """
+        p = self.params
+        self._recent.append((t, v))
+        while self._recent and self._recent[0][0] < t - p.stall_time:
+            self._recent.popleft()
+        if t - self._recent[0][0] < 0.95 * p.stall_time:
+            return
+        if np.linalg.norm(np.mean([w for _, w in self._recent], axis=0)) >= p.stall_speed:
+            return
+        self.stalls.append({"t": t, "interest": i})
+        self._recent.clear()
+        if i + 1 >= self.path.N:
+            self.state = "final"
+        elif p.recovery == "advance":
+            self._advance(i + 1, t)
+        else:
+            self.tightened += 1
+
+    def _baseline(self, obs, counts, t) -> Command:
+        """Methods 1 and 2: IBVS on psi_target with the points of M_{target-1}."""
+        p = self.params
+        N = self.path.N
+        j = self.target
+        if p.method == "ibvs-skip" and j < N and counts[j] >= p.skip_share * len(self.path.sets[j]):
+            self.target = j = j + 1
+            self.switches.append(t)
+        command = self._ibvs(obs, j - 1, "ibvs", goal=(j == N))
+        if p.method == "ibvs-each" and j < N and command.objectives.get("rms", np.inf) < p.switch_tolerance:
+            self.target += 1
+            self.switches.append(t)
+        return command
+
+    def _ibvs(self, obs, index, state, goal: bool) -> Command:
+        """IBVS (eq. 6) of the points of M_index in view towards their positions in psi_{index+1}."""
+        p = self.params
+        S = self.path.sets[index]
+        positions, visible = obs.positions[index], obs.visible[index]
+        if visible.sum() < 3:
+            return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
+        _, rho = self.geometry(index, positions, visible)
+        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance))
+        rms = float(np.sqrt(np.mean((positions[visible] - S.in_next[visible]) ** 2)))
+        if goal and rms < p.goal_tolerance and visible.sum() >= p.final_share * len(S):
+            self.state = "done"
+            return Command(np.zeros(6), "done", index, int(visible.sum()), {"rms": rms})
+        return Command(solve([term], p.gain, self.dof_mask), state, index, int(visible.sum()), {"rms": rms})
+
+    def _stop(self, state, index, counts) -> Command:
+        return Command(np.zeros(6), state, index, counts[index] if index < len(counts) else 0)

@@ -1,0 +1,1 @@
+"""The paper's experiments (section 3) in closed loop on the simulator."""
