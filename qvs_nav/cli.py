@@ -56,6 +56,22 @@ def cmd_selfcheck(args) -> int:
     return 0 if all(c.passed for c in checks) else 1
 
 
+def cmd_experiment(args) -> int:
+    import json
+
+    from .experiments import run_experiments
+
+    runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
+        args.json.write_text(json.dumps(payload, indent=1, default=float))
+        print(f"wrote {args.json}")
+    if args.plot:
+        print(f"wrote {args.plot}")
+    return 0 if all(r.success for r in runs) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="qvs-nav", description="Image-based navigation from a visual memory "
                                      "with qualitative visual servoing (Remazeilles & Chaumette 2007).")
@@ -76,6 +92,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeat", type=int, default=100, help="timed calls per benchmark")
     bench.add_argument("--only", nargs="*", help="benchmark names to run (default all)")
     bench.set_defaults(run=cmd_bench)
+
+    from .core.control.navigator import METHODS
+
+    experiment = sub.add_parser("experiment", help="run the paper's experiments in closed loop (section 3)")
+    experiment.add_argument("scenarios", nargs="+", help="exp1 exp2 exp3 exp4 exp4-rotated (config/experiments.yaml)")
+    experiment.add_argument("--method", dest="methods", nargs="+", default=["qualitative"], choices=METHODS)
+    experiment.add_argument("--features", choices=["ideal", "tracked"], default="ideal",
+                            help="ideal: exact projections, as the paper's simulations; tracked: rendered pixels")
+    experiment.add_argument("--json", type=Path, help="the run's result (several runs: {runs: [...]})")
+    experiment.add_argument("--plot", type=Path, help="trajectory and pose plot; several runs: one comparison")
+    experiment.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    experiment.set_defaults(run=cmd_experiment)
 
     check = sub.add_parser("selfcheck", help="render the scenes and check the geometry core against ground truth")
     check.add_argument("--out", type=Path, default=Path("out"))

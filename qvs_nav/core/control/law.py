@@ -24,7 +24,16 @@ def saturate(v: np.ndarray, limits: np.ndarray) -> np.ndarray:
     return v / ratio if ratio > 1.0 else v
 
 
-def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray) -> Term:
-    """Classical image-based visual servoing: e = s - s*, L_s at the current points (eq. 6)."""
+def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray, matrix: str = "mean") -> Term:
+    """Classical image-based visual servoing: e = s - s*, v = -lambda L+ e (eq. 6).
+
+    matrix "current" is L_s at the current points; "mean" is (L_s + L_s*) / 2 (Malis 2004), the
+    usual choice for large rotations, with the current depths standing in for the desired ones.
+    """
     error = (np.asarray(points, float) - np.asarray(desired, float)).ravel()
-    return Term(float(0.5 * error @ error), error, point_interaction(points, inverse_depth))
+    L = point_interaction(points, inverse_depth)
+    if matrix == "mean":
+        L = 0.5 * (L + point_interaction(desired, inverse_depth))
+    elif matrix != "current":
+        raise ValueError(f"IBVS interaction matrix must be 'current' or 'mean', got {matrix!r}")
+    return Term(float(0.5 * error @ error), error, L)

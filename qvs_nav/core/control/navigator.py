@@ -47,6 +47,7 @@ class ControlParams:
     final_in_intervals: bool = False  # ... and, if set, a_n and the orientation inside their intervals
     skip_share: float = 0.5           # Method 2: share of M_j in view to switch to psi_{j+1}
     switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
+    ibvs_matrix: str = "mean"         # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
     goal_tolerance: float = 0.001     # RMS error (normalized) on psi_N that ends the task
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
@@ -249,7 +250,7 @@ class Navigator:
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
         _, rho = self.geometry(index, positions, visible)
-        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance))
+        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
         rms = float(np.sqrt(np.mean((positions[visible] - S.in_next[visible]) ** 2)))
         if goal and rms < p.goal_tolerance and visible.sum() >= p.final_share * len(S):
             self.state = "done"

@@ -1,0 +1,63 @@
+"""`qvs-nav experiment`: the paper's experiments run in closed loop, with a progress bar, a table and plots."""
+from tqdm import tqdm
+
+from .core.control.navigator import ControlParams
+from .core.errors import QvsNavError
+from .core.experiments import plots
+from .core.experiments.runner import RunSettings, run
+from .core.experiments.scenarios import load_scenarios
+from .core.sim.scene import load_scene
+from .resources import config_dir, scene_path
+
+TABLE_COLUMNS = ("scenario", "method", "success", "iterations", "path_length", "final_translation_error",
+                 "final_rotation_error_deg", "min_visible_points", "stalls")
+
+
+def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None) -> list:
+    """Run every scenario with every method; print a table; plot one run or compare several."""
+    if features != "ideal":
+        raise QvsNavError("--features tracked (rendered pixels through detection, KLT and transfer) is not "
+                          "available yet: the closed loop runs on ideal features for now")
+    scenarios = load_scenarios(config_dir() / "experiments.yaml")
+    unknown = [n for n in names if n not in scenarios]
+    if unknown:
+        raise QvsNavError(f"unknown scenario(s) {unknown}; known: {', '.join(scenarios)}")
+    settings = settings or RunSettings()
+    results = []
+    for name in names:
+        scenario = scenarios[name]
+        scene = load_scene(scene_path(scenario.scene))
+        for method in methods:
+            bar = tqdm(total=settings.max_iterations, desc=f"{name} {method}", leave=False, disable=not progress,
+                       mininterval=0.5)
+            result = run(scenario, scene, ControlParams(method=method), settings,
+                         progress=lambda it, cmd: (bar.set_postfix_str(f"{cmd.state} M_{cmd.interest}", refresh=False), bar.update(1)))
+            bar.close()
+            results.append(result)
+    if progress:
+        print_table(results)
+    if plot:
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        scene_name = scenarios[names[0]].scene
+        if len(results) == 1:
+            plots.plot_run(results[0], scene_name, plot)
+        else:
+            labels = [f"{r.scenario} {r.method} ({r.path_length:.2f} m)" for r in results]
+            plots.plot_comparison(results, scene_name, plot, " vs ".join(dict.fromkeys(names)), labels)
+    return results
+
+
+def table_rows(results) -> list:
+    rows = []
+    for r in results:
+        values = r.summary()
+        values["stalls"] = len(values["stalls"])
+        rows.append([values[c] for c in TABLE_COLUMNS])
+    return rows
+
+
+def print_table(results) -> None:
+    header = ["scenario", "method", "ok", "iter", "path m", "err m", "err deg", "min vis", "stalls"]
+    print(" | ".join(f"{h:>12}" for h in header))
+    for row in table_rows(results):
+        print(" | ".join(f"{v:>12.4f}" if isinstance(v, float) else f"{str(v):>12}" for v in row))
