@@ -1,0 +1,78 @@
+"""The paper's claims (section 3) in closed loop, ideal features (exact projections)."""
+import numpy as np
+import pytest
+
+from qvs_nav.core.control.navigator import ControlParams
+from qvs_nav.core.experiments.runner import run
+from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.sim.scene import load_scene
+from qvs_nav.resources import config_dir, scene_path
+
+SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
+_cache = {}
+
+
+def result(name, method="qualitative", **params):
+    key = (name, method, tuple(sorted(params.items())))
+    if key not in _cache:
+        scenario = SCENARIOS[name]
+        _cache[key] = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(method=method, **params))
+    return _cache[key]
+
+
+def optical_axis_rotation_deg(trajectory):
+    """Largest rotation about the optical axis (the camera's in-plane angle) along a trajectory."""
+    angles = []
+    for row in trajectory:
+        R = pose_from_vector(row[1:])[:3, :3]
+        angles.append(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
+    return float(np.max(np.abs(angles)))
+
+
+@pytest.mark.parametrize("name", ["exp3", "exp4", "exp4-rotated"])
+def test_qualitative_law_reaches_the_goal(name):
+    r = result(name)
+    assert r.success, r.summary()
+    assert r.final_translation_error < 0.01 and r.final_rotation_error_deg < 0.5
+
+
+def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_method_1():
+    q, m2, m1 = result("exp4"), result("exp4", "ibvs-skip"), result("exp4", "ibvs-each")
+    assert q.success and m1.success and m2.success
+    assert q.path_length < m2.path_length < m1.path_length
+
+
+def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged():
+    a, b = result("exp4"), result("exp4-rotated")
+    assert abs(b.path_length - a.path_length) <= 0.02 * a.path_length
+    ta, tb = np.array(a.trajectory)[:, 1:4], np.array(b.trajectory)[:, 1:4]
+    # farthest point of either trajectory from the other, against 2% of the exp4 path length
+    gap = max(np.min(np.linalg.norm(ta[:, None] - tb[None], axis=2), axis=1).max(),
+              np.min(np.linalg.norm(tb[:, None] - ta[None], axis=2), axis=1).max())
+    assert gap <= 0.02 * a.path_length
+
+
+def test_exp4_rotated_makes_the_ibvs_baselines_turn_about_the_optical_axis():
+    m1, m2 = result("exp4-rotated", "ibvs-each"), result("exp4-rotated", "ibvs-skip")
+    assert optical_axis_rotation_deg(m1.trajectory) > 90.0
+    assert optical_axis_rotation_deg(m2.trajectory) > 20.0
+    # the qualitative law turns too (V_s uses omega_z), but the same with or without the rotated images
+    q_turn = optical_axis_rotation_deg(result("exp4-rotated").trajectory)
+    assert q_turn == pytest.approx(optical_axis_rotation_deg(result("exp4").trajectory), abs=0.5)
+    assert q_turn < optical_axis_rotation_deg(m2.trajectory)
+
+
+def test_exp3_stays_away_from_the_shifted_path_images():
+    r = result("exp3")
+    traj = np.array(r.trajectory)[:, 1:4]
+    for index in (2, 4):  # psi_2 and psi_4 are 0.35 m to the left of the route
+        shifted = np.array(r.path_poses[index][:3])
+        assert np.min(np.linalg.norm(traj - shifted, axis=1)) > 0.2
+
+
+def test_planar_robot_commands_only_its_two_degrees_of_freedom():
+    r = result("exp3")
+    traj = np.array(r.trajectory)
+    assert np.all(traj[:, 2] == traj[0, 2])            # the height never changes
+    assert np.all(traj[:, 4] == 0.0) and np.all(traj[:, 6] == 0.0)  # no roll, no pitch

@@ -1,0 +1,87 @@
+"""The stacked law's solver, saturation and the navigator's state machine."""
+import numpy as np
+import pytest
+
+from qvs_nav.core.camera import Camera
+from qvs_nav.core.control.law import ibvs_term, saturate, solve
+from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
+from qvs_nav.core.control.objectives import Term
+from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.sim.robot import dof_mask
+
+
+def test_solve_uses_only_the_controlled_columns():
+    rng = np.random.default_rng(0)
+    L = rng.normal(size=(8, 6))
+    e = rng.normal(size=8)
+    mask = dof_mask("planar")
+    v = solve([Term(0.0, e[:5], L[:5]), Term(0.0, e[5:], L[5:])], 0.7, mask)
+    assert np.all(v[~mask] == 0.0)
+    np.testing.assert_allclose(v[mask], -0.7 * np.linalg.pinv(L[:, mask]) @ e)
+
+
+def test_saturation_keeps_the_direction():
+    v = np.array([0.5, -0.1, 0.05, 0.0, 2.0, 0.0])
+    limits = np.array([0.2, 0.2, 0.2, 0.6, 0.6, 0.6])
+    s = saturate(v, limits)
+    assert np.all(np.abs(s) <= limits + 1e-15)
+    assert np.max(np.abs(s) / limits) == pytest.approx(1.0)
+    np.testing.assert_allclose(s / np.linalg.norm(s), v / np.linalg.norm(v))
+    np.testing.assert_array_equal(saturate(v * 0.01, limits), v * 0.01)
+
+
+def test_ibvs_converges_exponentially_on_a_small_displacement():
+    """Eq. 6 to first order: e(t + dt) = (1 - lambda dt) e(t) when L is exact."""
+    x = np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.12]])
+    desired = x + 1e-4
+    term = ibvs_term(x, desired, np.ones(4), matrix="current")
+    v = solve([term], 1.0, np.ones(6, bool))
+    np.testing.assert_allclose(term.L @ v, -term.error, atol=1e-12)
+    with pytest.raises(ValueError, match="current' or 'mean"):
+        ibvs_term(x, desired, np.ones(4), matrix="median")
+
+
+def one_set_path():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-0.3, 0.3, (20, 2))
+    return ImagePath([MatchedSet(np.arange(20), pts, pts)])
+
+
+def test_navigator_stops_when_nothing_of_the_interest_set_is_known():
+    nav = Navigator(one_set_path(), Camera(), dof_mask("arm6"))
+    unknown = np.full((20, 2), np.nan)
+    command = nav.step(Observation([unknown], [np.zeros(20, bool)]), 0.0)
+    assert command.state == "lost" and np.all(command.velocity == 0.0)
+
+
+def test_navigator_reports_done_and_then_commands_zero():
+    path = one_set_path()
+    nav = Navigator(path, Camera(), dof_mask("arm6"))
+    at_goal = Observation([path.sets[0].in_next.copy()], [np.ones(20, bool)])
+    first = nav.step(at_goal, 0.0)
+    assert first.state == "done" and np.all(first.velocity == 0.0)
+    assert nav.step(at_goal, 0.05).state == "done"
+
+
+def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
+    """Two sets; the robot is where M_0 is satisfied and M_1 is out of view: the law gives ~0."""
+    rng = np.random.default_rng(2)
+    near = rng.uniform(-0.2, 0.2, (20, 2))
+    far = near + [3.0, 0.0]  # M_1 projects far right, outside the image
+    path = ImagePath([MatchedSet(np.arange(20), near, near), MatchedSet(np.arange(20, 40), far, far)])
+    params = ControlParams(stall_time=1.0, orientation="tilt")
+    nav = Navigator(path, Camera(), dof_mask("arm6"), params)
+    obs = Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)])
+    margins = []
+    for k in range(60):
+        command = nav.step(obs, k * 0.05)
+        margins.append(nav.free_area[1])
+    assert len(nav.stalls) == 2 and nav.stalls[0]["t"] == pytest.approx(1.0, abs=0.06)
+    assert nav.tightened == 2 and margins[-1] < margins[0]  # I_free shrank twice
+    assert command.state == "qualitative"
+
+
+def test_unknown_choices_are_rejected():
+    for bad in (dict(method="teleport"), dict(orientation="euler"), dict(recovery="pray"), dict(points_in_vs="all")):
+        with pytest.raises(ValueError):
+            ControlParams(**bad)
