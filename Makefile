@@ -22,6 +22,9 @@ install: $(DEPS)
 
 demo: install
 	$(BIN)/qvs-nav selfcheck --out out
+	$(BIN)/qvs-nav experiment exp4 --method qualitative ibvs-each ibvs-skip \
+		--plot out/exp4_methods.png --json out/exp4_methods.json
+	$(BIN)/qvs-nav experiment exp4 exp4-rotated --plot out/exp4_rotated.png --json out/exp4_rotated.json
 
 test: install
 	$(BIN)/python -m pytest

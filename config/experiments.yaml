@@ -50,6 +50,7 @@ exp4:
   description: "6-DOF arm over posters laid out in an L: a straight move is impossible"
   scene: planar
   kinematics: arm6
+  verification: homography
   start: [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
   path:
     - [-0.2, -0.4, -0.8, 0.0, 0.0, 0.0]

@@ -21,7 +21,7 @@ from .resources import scene_path
 from .selfcheck import OVERVIEW_POSES
 
 TARGETS_MS = {"render_object": 5.0, "render_corridor": 5.0, "render_planar": 5.0, "klt_300": 2.0,
-              "transfer_500": 1.0, "match_verify": 30.0}
+              "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5}
 
 
 def _render(name):
@@ -90,6 +90,50 @@ def _match_verify():
     return lambda: features.match_and_verify(features.detect(a), features.detect(b), "homography")
 
 
+def _control_law_200():
+    """One evaluation of the qualitative law on 200 interest points: V_s, V_an, V_thetau and the solve."""
+    from .core.control.law import solve
+    from .core.control.objectives import progress_term, tilt_term, visibility_term
+    from .core.rotation import rotation_from_thetau
+
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.7, 0.7, (200, 2))
+    desired = points * 1.1
+    rho = rng.uniform(0.8, 1.2, 200)
+    R = rotation_from_thetau([0.1, -0.2, 0.05])
+    free = (-0.56, 0.56, -0.4, 0.4)
+    mask = np.ones(6, bool)
+
+    def step():
+        vs = visibility_term(points, 1.0 / rho, free, 10.0).weighted(1.0 / np.sqrt(200))
+        terms = [vs, progress_term(points, desired, 0.2, 10.0), tilt_term(R, 0.2, 10.0).weighted(3.0)]
+        return solve(terms, 0.5, mask)
+
+    return step
+
+
+def _exp4_ideal_iteration():
+    """One closed-loop iteration of exp4 (ideal features): observation, geometry, law, integration."""
+    from .core.control.navigator import ControlParams, Navigator
+    from .core.experiments.runner import RunSettings, ideal_observation, ideal_path
+    from .core.experiments.scenarios import load_scenarios
+    from .core.sim.robot import dof_mask, integrate
+    from .resources import config_dir
+
+    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
+    scene = load_scene(scene_path(scenario.scene))
+    path, X = ideal_path(scene, scene.camera, [scenario.start] + scenario.path, RunSettings())
+    navigator = Navigator(path, scene.camera, dof_mask("arm6"), ControlParams())
+    state = {"pose": scenario.start.copy(), "t": 0.0}
+
+    def step():
+        command = navigator.step(ideal_observation(scene, scene.camera, state["pose"], path, X), state["t"])
+        state["pose"] = integrate(state["pose"], command.velocity, 0.05, "arm6")
+        state["t"] += 0.05
+
+    return step
+
+
 BENCHMARKS = {
     "render_object": lambda: _render("object"),
     "render_corridor": lambda: _render("corridor"),
@@ -99,6 +143,8 @@ BENCHMARKS = {
     "transfer_500": _transfer_500,
     "view_geometry_100": _view_geometry_100,
     "match_verify": _match_verify,
+    "control_law_200": _control_law_200,
+    "exp4_ideal_iteration": _exp4_ideal_iteration,
 }
 
 

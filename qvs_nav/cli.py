@@ -18,6 +18,30 @@ def _pose(text: str):
     return pose_from_vector(values)
 
 
+def _param(text: str):
+    from dataclasses import fields
+
+    from .core.control.navigator import ControlParams
+
+    name, sep, value = text.partition("=")
+    known = {f.name: f.type for f in fields(ControlParams)}
+    if not sep or name not in known:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(known)}; got {text!r}")
+    kind = known[name]
+    try:
+        if kind in ("bool", bool):
+            return name, value.lower() in ("1", "true", "yes", "on")
+        if kind in ("float", float):
+            return name, float(value)
+        if kind in ("int", int):
+            return name, int(value)
+        if kind in ("tuple", tuple):
+            return name, tuple(int(v) if v.strip().lstrip("-").isdigit() else float(v) for v in value.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: cannot read {value!r} as {kind}") from None
+    return name, value
+
+
 def cmd_render(args) -> int:
     import cv2
 
@@ -61,7 +85,8 @@ def cmd_experiment(args) -> int:
 
     from .experiments import run_experiments
 
-    runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet)
+    runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet,
+                           overrides=dict(args.param))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
@@ -102,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
                             help="ideal: exact projections, as the paper's simulations; tracked: rendered pixels")
     experiment.add_argument("--json", type=Path, help="the run's result (several runs: {runs: [...]})")
     experiment.add_argument("--plot", type=Path, help="trajectory and pose plot; several runs: one comparison")
+    experiment.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
+                            help="override a control parameter (ControlParams), e.g. orientation=thetau")
     experiment.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     experiment.set_defaults(run=cmd_experiment)
 

@@ -13,11 +13,11 @@ TABLE_COLUMNS = ("scenario", "method", "success", "iterations", "path_length", "
                  "final_rotation_error_deg", "min_visible_points", "stalls")
 
 
-def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None) -> list:
-    """Run every scenario with every method; print a table; plot one run or compare several."""
-    if features != "ideal":
-        raise QvsNavError("--features tracked (rendered pixels through detection, KLT and transfer) is not "
-                          "available yet: the closed loop runs on ideal features for now")
+def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None, overrides=None) -> list:
+    """Run every scenario with every method; print a table; plot one run or compare several.
+
+    overrides: ControlParams fields to change from their defaults, for every run.
+    """
     scenarios = load_scenarios(config_dir() / "experiments.yaml")
     unknown = [n for n in names if n not in scenarios]
     if unknown:
@@ -30,7 +30,7 @@ def run_experiments(names, methods, features="ideal", plot=None, progress=True, 
         for method in methods:
             bar = tqdm(total=settings.max_iterations, desc=f"{name} {method}", leave=False, disable=not progress,
                        mininterval=0.5)
-            result = run(scenario, scene, ControlParams(method=method), settings,
+            result = run(scenario, scene, ControlParams(method=method, **(overrides or {})), settings, features=features,
                          progress=lambda it, cmd: (bar.set_postfix_str(f"{cmd.state} M_{cmd.interest}", refresh=False), bar.update(1)))
             bar.close()
             results.append(result)

@@ -163,12 +163,16 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     return H31, k * epipole
 
 
-def transfer(H31: np.ndarray, epipole3, m1, beta) -> np.ndarray:
-    """3x_j ~ 3H'1 1x_j + beta'_j c3 (eq. 4); with no epipole, 3x_j ~ 3H1 1x_j (planar scene)."""
+def transfer(H31: np.ndarray, epipole3, m1, beta, with_sign: bool = False):
+    """3x_j ~ 3H'1 1x_j + beta'_j c3 (eq. 4); with no epipole, 3x_j ~ 3H1 1x_j (planar scene).
+
+    with_sign also returns the sign of each point's homogeneous scale: points in front of the
+    camera share one sign, so a point of the other sign is behind it.
+    """
     x = homogeneous(np.asarray(m1, float)) @ np.asarray(H31).T
     if epipole3 is not None:
         x = x + np.asarray(beta, float)[:, None] * np.asarray(epipole3, float)[None, :]
-    return dehomogenize(x)
+    return (dehomogenize(x), np.sign(x[:, 2])) if with_sign else dehomogenize(x)
 
 
 def chain_homographies(H_ti: np.ndarray, H_ij: np.ndarray) -> np.ndarray:

@@ -53,8 +53,10 @@ class ControlParams:
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
     recovery: str = "tighten"         # on a stall: "tighten" I_free by tighten_px, or "advance" to M_{i+1}
     tighten_px: float = 60.0          # margin added to alpha at each stall on the same interest set
+    max_tightening: int = 2           # stalls tightened on one set before M_{i+1} is made the interest set
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
     homography_threshold_px: float = 2.0
+    normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one or the "optical_axis"
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -63,6 +65,8 @@ class ControlParams:
             raise ValueError(f"orientation must be 'tilt' or 'thetau', got {self.orientation!r}")
         if self.recovery not in ("tighten", "advance"):
             raise ValueError(f"recovery must be 'tighten' or 'advance', got {self.recovery!r}")
+        if self.normal_prior not in ("previous", "optical_axis"):
+            raise ValueError(f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}")
         if self.points_in_vs not in ("predicted", "visible"):
             raise ValueError(f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}")
 
@@ -128,7 +132,8 @@ class Navigator:
             motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
         except QvsNavError:
             return None, np.ones(n)
-        self._normal = motion.normal
+        if self.params.normal_prior == "previous":
+            self._normal = motion.normal
         if np.linalg.norm(motion.t_over_d) < 1e-9:
             rho = np.ones(n) / np.clip(np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None)
         else:
@@ -207,9 +212,9 @@ class Navigator:
         and chattering in place. Recovery "tighten" shrinks I_free by tighten_px at each stall,
         so V_s pulls the points of M_i towards the image centre, over the area between psi_i and
         psi_{i+1}, where M_{i+1} comes into view; "advance" makes M_{i+1} the interest set
-        although few of its points are in view. Unlike servoing on psi_{i+1}, neither depends on
-        the pose of psi_{i+1} (its rotation about the optical axis, say). A stall on the last set
-        starts the final IBVS.
+        although few of its points are in view, as "tighten" does after max_tightening stalls on
+        one set. Unlike servoing on psi_{i+1}, neither depends on the pose of psi_{i+1} (its
+        rotation about the optical axis, say). A stall on the last set starts the final IBVS.
         """
         p = self.params
         self._recent.append((t, v))
@@ -223,7 +228,7 @@ class Navigator:
         self._recent.clear()
         if i + 1 >= self.path.N:
             self.state = "final"
-        elif p.recovery == "advance":
+        elif p.recovery == "advance" or self.tightened >= p.max_tightening:
             self._advance(i + 1, t)
         else:
             self.tightened += 1
@@ -250,8 +255,9 @@ class Navigator:
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
         _, rho = self.geometry(index, positions, visible)
-        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
-        rms = float(np.sqrt(np.mean((positions[visible] - S.in_next[visible]) ** 2)))
+        desired = S.in_next[visible]
+        term = ibvs_term(positions[visible], desired, 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
+        rms = float(np.sqrt(np.mean((positions[visible] - desired) ** 2)))
         if goal and rms < p.goal_tolerance and visible.sum() >= p.final_share * len(S):
             self.state = "done"
             return Command(np.zeros(6), "done", index, int(visible.sum()), {"rms": rms})
@@ -259,3 +265,4 @@ class Navigator:
 
     def _stop(self, state, index, counts) -> Command:
         return Command(np.zeros(6), state, index, counts[index] if index < len(counts) else 0)
+

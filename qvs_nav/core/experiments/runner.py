@@ -3,7 +3,8 @@
 `ideal` features are the exact projections of the path's 3-D points, as in the paper's own
 simulations: M_i holds the points visible in both psi_i and psi_{i+1}, and at each iteration a
 point counts as visible when it projects inside the image, in front of the camera and is not
-occluded. (Rendered, tracked features are the other feature mode.)
+occluded. `tracked` features come from rendered pixels: detection and matching on the path
+images, KLT tracking and transfer in the loop (tracked.py).
 """
 from dataclasses import dataclass, field
 
@@ -16,8 +17,10 @@ from ..pose import pose_to_vector, relative_motion
 from ..rotation import angle_between_rotations_deg
 from ..sim import truth
 from ..sim.robot import dof_mask, integrate
+from ..sim.renderer import Renderer
 from ..sim.scene import Scene
 from .scenarios import Scenario
+from .tracked import TrackedObserver, rendered_path
 
 
 @dataclass
@@ -78,20 +81,37 @@ def ideal_observation(scene: Scene, camera: Camera, pose: np.ndarray, path: Imag
     return Observation(positions, visible)
 
 
+def observer(scenario: Scenario, scene: Scene, settings: RunSettings, features: str) -> tuple:
+    """(ImagePath, observe(pose) -> Observation) for the chosen feature mode."""
+    camera = scene.camera
+    poses = [scenario.start] + list(scenario.path)
+    if features == "ideal":
+        path, X = ideal_path(scene, camera, poses, settings)
+        return path, lambda pose: ideal_observation(scene, camera, pose, path, X)
+    if features != "tracked":
+        raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
+    renderer = Renderer(scene)
+    images = [renderer.render(p) for p in poses]
+    path, models = rendered_path(images, camera, scenario.verification)
+    path.poses = poses
+    tracked = TrackedObserver(path, models, camera, images)
+    return path, lambda pose: tracked.observe(renderer.render(pose))
+
+
 def run(scenario: Scenario, scene: Scene, params: ControlParams, settings: RunSettings = None,
-        progress=None) -> RunResult:
+        progress=None, features: str = "ideal") -> RunResult:
     """Drive the robot from psi_0 along the scenario's path until done, lost or out of iterations."""
     settings = settings or RunSettings()
     camera = scene.camera
     poses = [scenario.start] + list(scenario.path)
-    path, X = ideal_path(scene, camera, poses, settings)
+    path, observe = observer(scenario, scene, settings, features)
     navigator = Navigator(path, camera, dof_mask(scenario.kinematics), params)
     pose = scenario.start.copy()
     trajectory, length, min_visible, state = [], 0.0, None, "running"
     for iteration in range(settings.max_iterations):
         t = iteration * settings.dt
         trajectory.append([t, *pose_to_vector(pose)])
-        command = navigator.step(ideal_observation(scene, camera, pose, path, X), t)
+        command = navigator.step(observe(pose), t)
         state = command.state
         min_visible = command.visible if min_visible is None else min(min_visible, command.visible)
         if progress:
@@ -107,6 +127,6 @@ def run(scenario: Scenario, scene: Scene, params: ControlParams, settings: RunSe
         final_translation_error=float(np.linalg.norm(pose[:3, 3] - poses[-1][:3, 3])),
         final_rotation_error_deg=angle_between_rotations_deg(pose[:3, :3], poses[-1][:3, :3]),
         min_visible_points=int(min_visible or 0), interest_set_switches=[round(s / settings.dt) for s in navigator.switches],
-        stalls=navigator.stalls, method=params.method, scenario=scenario.name, features="ideal", end_state=state,
+        stalls=navigator.stalls, method=params.method, scenario=scenario.name, features=features, end_state=state,
         trajectory=trajectory, path_poses=[pose_to_vector(p).tolist() for p in poses],
     )

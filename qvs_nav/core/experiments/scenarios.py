@@ -19,6 +19,7 @@ class Scenario:
     kinematics: str
     start: np.ndarray     # 4x4 pose of psi_0
     path: list            # 4x4 poses of psi_1..psi_N
+    verification: str = "fundamental"  # how matches between path images are verified (tracked features)
 
 
 def _pose(path, field: str, spec) -> np.ndarray:
@@ -52,6 +53,9 @@ def load_scenarios(path) -> dict:
             turned = poses[int(index) - 1].copy()
             turned[:3, :3] = turned[:3, :3] @ rotation_from_thetau([0.0, 0.0, np.radians(float(degrees))])
             poses[int(index) - 1] = turned
+        verification = merged.get("verification", "fundamental")
+        if verification not in ("fundamental", "homography"):
+            raise SceneFileError(path, f"{name}.verification", f"expected fundamental or homography, got {verification!r}")
         out[name] = Scenario(name, str(merged.get("description", "")), merged["scene"], merged["kinematics"],
-                             _pose(path, f"{name}.start", merged["start"]), poses)
+                             _pose(path, f"{name}.start", merged["start"]), poses, verification)
     return out
