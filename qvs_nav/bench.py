@@ -21,7 +21,7 @@ from .resources import scene_path
 from .selfcheck import OVERVIEW_POSES
 
 TARGETS_MS = {"render_object": 5.0, "render_corridor": 5.0, "render_planar": 5.0, "klt_300": 2.0,
-              "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5}
+              "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5, "exp4_tracked_iteration": 10.0}
 
 
 def _render(name):
@@ -112,25 +112,33 @@ def _control_law_200():
     return step
 
 
-def _exp4_ideal_iteration():
-    """One closed-loop iteration of exp4 (ideal features): observation, geometry, law, integration."""
+def _exp4_iteration(features: str):
+    """One closed-loop iteration of exp4: observation (ideal, or rendering, tracking and transfer),
+    geometry, law and integration; the loop restarts from psi_0 when the run ends."""
     from .core.control.navigator import ControlParams, Navigator
-    from .core.experiments.runner import RunSettings, ideal_observation, ideal_path
+    from .core.experiments.runner import RunSettings, observer
     from .core.experiments.scenarios import load_scenarios
     from .core.sim.robot import dof_mask, integrate
     from .resources import config_dir
 
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
     scene = load_scene(scene_path(scenario.scene))
-    path, X = ideal_path(scene, scene.camera, [scenario.start] + scenario.path, RunSettings())
-    navigator = Navigator(path, scene.camera, dof_mask("arm6"), ControlParams())
-    state = {"pose": scenario.start.copy(), "t": 0.0}
+    state = {}
+
+    def restart():
+        path, observe = observer(scenario, scene, RunSettings(), features)
+        state.update(observe=observe, pose=scenario.start.copy(), t=0.0,
+                     navigator=Navigator(path, scene.camera, dof_mask("arm6"), ControlParams()))
 
     def step():
-        command = navigator.step(ideal_observation(scene, scene.camera, state["pose"], path, X), state["t"])
+        command = state["navigator"].step(state["observe"](state["pose"]), state["t"])
+        if command.state in ("done", "lost"):
+            restart()
+            return
         state["pose"] = integrate(state["pose"], command.velocity, 0.05, "arm6")
         state["t"] += 0.05
 
+    restart()
     return step
 
 
@@ -144,7 +152,8 @@ BENCHMARKS = {
     "view_geometry_100": _view_geometry_100,
     "match_verify": _match_verify,
     "control_law_200": _control_law_200,
-    "exp4_ideal_iteration": _exp4_ideal_iteration,
+    "exp4_ideal_iteration": lambda: _exp4_iteration("ideal"),
+    "exp4_tracked_iteration": lambda: _exp4_iteration("tracked"),
 }
 
 

@@ -48,7 +48,7 @@ class ControlParams:
     skip_share: float = 0.5           # Method 2: share of M_j in view to switch to psi_{j+1}
     switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
     ibvs_matrix: str = "mean"         # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
-    goal_tolerance: float = 0.001     # RMS error (normalized) on psi_N that ends the task
+    goal_tolerance: float = 0.002     # RMS error (normalized, 1 px at f = 500) on psi_N that ends the task
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
     recovery: str = "tighten"         # on a stall: "tighten" I_free by tighten_px, or "advance" to M_{i+1}
@@ -56,6 +56,7 @@ class ControlParams:
     max_tightening: int = 2           # stalls tightened on one set before M_{i+1} is made the interest set
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
     homography_threshold_px: float = 2.0
+    min_geometry_points: int = 8      # points in view to estimate the homography to psi_{i+1}
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one or the "optical_axis"
 
     def __post_init__(self):
@@ -117,14 +118,19 @@ class Navigator:
     def geometry(self, index: int, positions: np.ndarray, visible: np.ndarray) -> tuple:
         """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
 
-        From the homography between psi_{i+1} and the current view, fitted to the points in view
-        and decomposed (eq. 2); the solution kept is the one whose plane normal is closest to the
-        previous iteration's. Returns (R or None, rho (n,)).
+        From the homography between psi_{i+1} and the current view, fitted to the points of the
+        set whose current position is known (tracked, or predicted by transfer when fewer than
+        min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
+        whose plane normal is closest to the previous iteration's (or to the optical axis).
+        Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
         n = len(S)
-        use = visible & np.all(np.isfinite(positions), axis=1)
-        if use.sum() < 4:
+        finite = np.all(np.isfinite(positions), axis=1)
+        use = visible & finite
+        if use.sum() < self.params.min_geometry_points:
+            use = finite
+        if use.sum() < self.params.min_geometry_points:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
