@@ -13,11 +13,12 @@ SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
 _cache = {}
 
 
-def result(name, method="qualitative", **params):
-    key = (name, method, tuple(sorted(params.items())))
+def result(name, method="qualitative", features="ideal", **params):
+    key = (name, method, features, tuple(sorted(params.items())))
     if key not in _cache:
         scenario = SCENARIOS[name]
-        _cache[key] = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(method=method, **params))
+        _cache[key] = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(method=method, **params),
+                          features=features)
     return _cache[key]
 
 
@@ -34,7 +35,10 @@ def optical_axis_rotation_deg(trajectory):
 def test_qualitative_law_reaches_the_goal(name):
     r = result(name)
     assert r.success, r.summary()
-    assert r.final_translation_error < 0.01 and r.final_rotation_error_deg < 0.5
+    # the task ends at 1 px RMS image error: about 1 mm at the posters' 0.8 m, 2 cm in the
+    # corridor whose points are 2 to 6 m away
+    assert r.final_translation_error < (0.03 if name == "exp3" else 0.005)
+    assert r.final_rotation_error_deg < 0.5
 
 
 def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_method_1():
@@ -69,6 +73,13 @@ def test_exp3_stays_away_from_the_shifted_path_images():
     for index in (2, 4):  # psi_2 and psi_4 are 0.35 m to the left of the route
         shifted = np.array(r.path_poses[index][:3])
         assert np.min(np.linalg.norm(traj - shifted, axis=1)) > 0.2
+
+
+def test_exp4_on_rendered_pixels_reaches_the_goal():
+    """Tracked features: detection and matching on the path images, KLT and transfer in the loop."""
+    r = result("exp4", features="tracked")
+    assert r.success, r.summary()
+    assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.5
 
 
 def test_planar_robot_commands_only_its_two_degrees_of_freedom():
