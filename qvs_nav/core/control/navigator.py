@@ -195,7 +195,7 @@ class Navigator:
         an = progress_term(positions[use], S.in_next[use], p.area_freedom, p.k, p.z_star)
         terms = [vs, an]
         objectives = {"V_s": vs.value, "V_an": an.value}
-        in_intervals = abs(np.sqrt(2.0 * an.value)) < 1e-2 or abs(an.error[0]) < 1e-2
+        in_intervals = abs(an.error[0]) < 1e-2
         if rotation is not None:
             if p.orientation == "tilt":
                 tu = tilt_term(rotation, p.theta_bound, p.k)

@@ -28,7 +28,7 @@ class RunSettings:
     dt: float = 0.05                # s per iteration
     max_iterations: int = 3000
     points: int = 4000              # 3-D points sampled on the scene's planes (ideal features)
-    max_per_set: int = 60           # points kept in each M_i
+    max_per_set: int = 60           # points kept in each M_i (ideal or tracked)
     margin_px: float = 10.0         # a point of M_i is inside both path images by this much
     seed: int = 1
 
@@ -92,7 +92,8 @@ def observer(scenario: Scenario, scene: Scene, settings: RunSettings, features: 
         raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
     renderer = Renderer(scene)
     images = [renderer.render(p) for p in poses]
-    path, models = rendered_path(images, camera, scenario.verification)
+    path, models = rendered_path(images, camera, scenario.verification, max_per_set=settings.max_per_set,
+                                 seed=settings.seed)
     path.poses = poses
     tracked = TrackedObserver(path, models, camera, images)
     return path, lambda pose: tracked.observe(renderer.render(pose))
