@@ -38,12 +38,12 @@ def run_experiments(names, methods, features="ideal", plot=None, progress=True, 
         print_table(results)
     if plot:
         plot.parent.mkdir(parents=True, exist_ok=True)
-        scene_name = scenarios[names[0]].scene
+        scene = load_scene(scene_path(scenarios[names[0]].scene))
         if len(results) == 1:
-            plots.plot_run(results[0], scene_name, plot)
+            plots.plot_run(results[0], scene, plot)
         else:
             labels = [f"{r.scenario} {r.method} ({r.path_length:.2f} m)" for r in results]
-            plots.plot_comparison(results, scene_name, plot, " vs ".join(dict.fromkeys(names)), labels)
+            plots.plot_comparison(results, scene, plot, " vs ".join(dict.fromkeys(names)), labels)
     return results
 
 

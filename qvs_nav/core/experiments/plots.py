@@ -13,9 +13,13 @@ def _path_points(result):
     return np.array(result.path_poses)
 
 
-def trajectory_axes(ax, results, scene_name, labels=None):
-    """2-D trajectories of the camera centre, path images marked psi_0..psi_N."""
+def trajectory_axes(ax, results, scene, labels=None):
+    """2-D trajectories of the camera centre over the scene's planes, path images marked psi_0..psi_N."""
+    scene_name = scene.name
     i, j, xl, yl = _PLANE_AXES.get(scene_name, (0, 1, "x (m)", "y (m)"))
+    for plane in scene.planes:
+        corners = plane.corners[:, [i, j]]
+        ax.fill(corners[:, 0], corners[:, 1], color="0.85", alpha=0.6, lw=0.5, ec="0.6", zorder=0)
     for k, result in enumerate(results):
         traj = np.array(result.trajectory)
         label = labels[k] if labels else f"{result.method} ({result.path_length:.2f} m)"
@@ -56,11 +60,11 @@ def components_axes(ax_t, ax_r, result):
         ax.legend(fontsize=8, loc="best")
 
 
-def plot_run(result, scene_name, path):
+def plot_run(result, scene, path):
     """One run: trajectory beside its pose components."""
     fig = plt.figure(figsize=(12, 5))
     ax = fig.add_subplot(1, 2, 1)
-    trajectory_axes(ax, [result], scene_name)
+    trajectory_axes(ax, [result], scene)
     ax.set_title(f"{result.scenario}, {result.method}: {'success' if result.success else result.end_state}")
     ax_t, ax_r = fig.add_subplot(2, 2, 2), fig.add_subplot(2, 2, 4)
     components_axes(ax_t, ax_r, result)
@@ -69,10 +73,10 @@ def plot_run(result, scene_name, path):
     plt.close(fig)
 
 
-def plot_comparison(results, scene_name, path, title, labels=None):
+def plot_comparison(results, scene, path, title, labels=None):
     """Several runs on one trajectory plot (Fig. 22: three methods; Fig. 23: exp4 vs exp4-rotated)."""
     fig, ax = plt.subplots(figsize=(7, 6))
-    trajectory_axes(ax, results, scene_name, labels)
+    trajectory_axes(ax, results, scene, labels)
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
