@@ -46,3 +46,23 @@ def test_selfcheck_writes_the_scenes_and_a_passing_report(tmp_path, capsys):
     assert {p.name for p in (tmp_path / "scenes").iterdir()} == {"object.png", "corridor.png", "planar.png"}
     report = json.loads((tmp_path / "selfcheck.json").read_text())
     assert len(report) == 5 and all(c["passed"] for c in report)
+
+
+def test_experiment_writes_the_result_json_and_the_plot(tmp_path):
+    out, plot = tmp_path / "r.json", tmp_path / "r.png"
+    assert main(["experiment", "exp3", "--json", str(out), "--plot", str(plot), "--quiet"]) == 0
+    result = json.loads(out.read_text())
+    for key in ("success", "iterations", "path_length", "final_translation_error", "final_rotation_error_deg",
+                "min_visible_points", "interest_set_switches", "stalls", "method", "scenario", "trajectory"):
+        assert key in result
+    assert result["success"] and result["scenario"] == "exp3" and result["method"] == "qualitative"
+    assert len(result["trajectory"]) == result["iterations"] and len(result["trajectory"][0]) == 7
+    assert plot.stat().st_size > 20_000
+
+
+def test_experiment_rejects_unknown_parameters_and_scenarios(capsys):
+    with pytest.raises(SystemExit):
+        main(["experiment", "exp4", "--param", "speed=3"])
+    assert "expected NAME=VALUE" in capsys.readouterr().err
+    assert main(["experiment", "exp9", "--quiet"]) == 2
+    assert "unknown scenario" in capsys.readouterr().err
