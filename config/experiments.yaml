@@ -24,14 +24,14 @@ exp1:
     - {eye: [0.1, -0.7, -0.7], target: [0.1, -0.2, 0.2]}
     - {eye: [0.2, -0.7, -0.7], target: [0.2, -0.2, 0.2]}
     - {eye: [0.3, -0.7, -0.7], target: [0.3, -0.2, 0.2]}
-    - {eye: [0.4, -0.7, -0.7], target: [0.35, -0.2, 0.2]}
-    - {eye: [0.5, -0.7, -0.7], target: [0.4, -0.2, 0.2]}
-    - {eye: [0.6, -0.7, -0.7], target: [0.45, -0.2, 0.2]}
+    - {eye: [0.4, -0.7, -0.7], target: [0.4, -0.2, 0.2]}
+    - {eye: [0.5, -0.7, -0.7], target: [0.5, -0.2, 0.2]}
+    - {eye: [0.6, -0.7, -0.7], target: [0.6, -0.2, 0.2]}
 exp2:
   description: "exp1's path from an initial view with the object near the left border"
   scene: object
   kinematics: camera5
-  start: {eye: [0.55, 0.0, -2.0], target: [0.9, 0.0, 0.2]}
+  start: {eye: [0.9, 0.0, -2.0], target: [0.9, 0.0, 0.2]}
   path_of: exp1
 exp3:
   description: "Planar robot in a corridor; psi_2 and psi_4 lie off the shortest route, to the left"

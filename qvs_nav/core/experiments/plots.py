@@ -31,8 +31,8 @@ def trajectory_axes(ax, results, scene, labels=None):
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
     ax.set_aspect("equal", adjustable="datalim")
-    if scene_name == "planar":
-        ax.invert_yaxis()  # y points down in the scene, as in the images
+    if j == 1:
+        ax.invert_yaxis()  # the scene's y points down, as in the images
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
 
