@@ -2,6 +2,10 @@
 # taught poses of the image path psi_1..psi_N. A pose is [tx, ty, tz, rx, ry, rz] (scene frame,
 # theta-u in radians) or {eye: [x, y, z], target: [x, y, z]} (a camera looking at target, image
 # y axis down). `rotate` turns path images about their optical axis (degrees), for exp4-rotated.
+# exp1 and exp2 are for a camera that cannot rotate about its optical axis. Its heading must then
+# come from pitching and yawing only, and two routes between the same poses leave it turned about
+# the axis by different amounts (the rotations do not commute), so the taught poses keep one
+# heading while the path traverses: only the pitch changes along it.
 exp1:
   description: "5-DOF camera around a textured object: a 20-image path, approach, climb, traverse"
   scene: object

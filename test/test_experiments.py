@@ -31,14 +31,15 @@ def optical_axis_rotation_deg(trajectory):
     return float(np.max(np.abs(angles)))
 
 
-@pytest.mark.parametrize("name", ["exp3", "exp4", "exp4-rotated"])
+@pytest.mark.parametrize("name", ["exp1", "exp2", "exp3", "exp4", "exp4-rotated"])
 def test_qualitative_law_reaches_the_goal(name):
     r = result(name)
     assert r.success, r.summary()
     # the task ends at 1 px RMS image error: about 1 mm at the posters' 0.8 m, 2 cm in the
-    # corridor whose points are 2 to 6 m away
-    assert r.final_translation_error < (0.03 if name == "exp3" else 0.005)
-    assert r.final_rotation_error_deg < 0.5
+    # corridor whose points are 2 to 6 m away; the object's views are 1 m from it
+    bound_m, bound_deg = {"exp3": (0.03, 0.5), "exp1": (0.03, 1.5), "exp2": (0.03, 1.5)}.get(name, (0.005, 0.5))
+    assert r.final_translation_error < bound_m
+    assert r.final_rotation_error_deg < bound_deg
 
 
 def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_method_1():
@@ -65,6 +66,23 @@ def test_exp4_rotated_makes_the_ibvs_baselines_turn_about_the_optical_axis():
     q_turn = optical_axis_rotation_deg(result("exp4-rotated").trajectory)
     assert q_turn == pytest.approx(optical_axis_rotation_deg(result("exp4").trajectory), abs=0.5)
     assert q_turn < optical_axis_rotation_deg(m2.trajectory)
+
+
+def test_exp1_does_not_pass_through_the_intermediate_poses():
+    r = result("exp1")
+    traj = np.array(r.trajectory)[:, 1:4]
+    intermediate = np.array([p[:3] for p in r.path_poses[1:-1]])
+    nearest = np.min(np.linalg.norm(traj[:, None] - intermediate[None], axis=2), axis=0)
+    # the camera comes within 5 cm of fewer than a quarter of psi_1..psi_18
+    assert np.mean(nearest < 0.05) < 0.25, np.round(nearest, 3)
+
+
+def test_exp2_keeps_the_object_in_view_while_moving_forward():
+    r = result("exp2")
+    assert r.success and r.min_visible_points >= 10
+    traj = np.array(r.trajectory)
+    first = traj[: len(traj) // 4]
+    assert first[-1, 3] - first[0, 3] > 0.5  # mostly along the optical axis at first
 
 
 def test_exp3_stays_away_from_the_shifted_path_images():
