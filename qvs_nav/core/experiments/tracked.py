@@ -97,13 +97,18 @@ class TrackedObserver:
             return None
 
     def _image_homographies(self, known, positions) -> list:
-        """tH_i for each path image psi_0..psi_{N-1} (None where unknown), eq. 21 for the gaps."""
+        """tH_i of the planar sets' first images (None elsewhere), eq. 21 across planar neighbours.
+
+        Chaining is only valid through homographies of the scene's one plane, so a gap is bridged
+        from psi_{i-1} only when M_{i-1} and M_i are both planar.
+        """
+        planar = [m.planar for m in self.models]
         H = []
         for i, S in enumerate(self.path.sets):
             k = known[i]
-            H.append(self._fit(S.in_first[k], positions[i][k]) if k.sum() >= self.min_fit else None)
+            H.append(self._fit(S.in_first[k], positions[i][k]) if planar[i] and k.sum() >= self.min_fit else None)
         for i in range(1, len(H)):
-            if H[i] is None and H[i - 1] is not None and self.backward[i] is not None:
+            if H[i] is None and planar[i] and planar[i - 1] and H[i - 1] is not None and self.backward[i] is not None:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
         return H
 
