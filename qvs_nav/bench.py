@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 
 from .core import features
-from .core.pose import look_at, pose_from_vector
+from .core.pose import pose_from_vector
 from .core.sim import truth
 from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
 from .core.tracking import PointTracker, track_klt
 from .core.transfer import fit_plane_parallax, transfer, view_geometry
 from .resources import scene_path
-from .selfcheck import OVERVIEW_POSES
+from .selfcheck import OBJECT_TRIPLET, OVERVIEW_POSES, PLANAR_PAIR
 
 TARGETS_MS = {"render_object": 5.0, "render_corridor": 5.0, "render_planar": 5.0, "klt_300": 2.0,
               "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5, "exp4_tracked_iteration": 10.0}
@@ -59,8 +59,7 @@ def _tracker_300():
 def _transfer_setup():
     scene = load_scene(scene_path("object"))
     cam = scene.camera
-    poses = [look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
-             look_at([-0.05, -0.5, -0.8], [0, 0, 0.2])]
+    poses = OBJECT_TRIPLET
     X = np.vstack([truth.sample_surface_points(scene, 4000, np.random.default_rng(0), planes=[0, 1, 2]), scene.points])
     X = X[np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in poses])][:500]
     m = [cam.to_normalized(truth.project(cam, p, X)[0]) for p in poses]
@@ -85,8 +84,7 @@ def _view_geometry_100():
 
 def _match_verify():
     renderer = Renderer(load_scene(scene_path("planar")))
-    target = np.array([0.1, -0.2, 0.0])
-    a, b = (renderer.render(look_at(target + 0.8 * np.array([np.sin(t), 0, -np.cos(t)]), target)) for t in np.radians([-15, 15]))
+    a, b = (renderer.render(pose) for pose in PLANAR_PAIR)
     return lambda: features.match_and_verify(features.detect(a), features.detect(b), "homography")
 
 

@@ -31,6 +31,15 @@ OVERVIEW_POSES = {
 }
 
 
+# Two views of the posters 30 degrees apart, orbiting one point at 0.8 m (matching).
+_POSTER_TARGET = np.array([0.1, -0.2, 0.0])
+PLANAR_PAIR = [look_at(_POSTER_TARGET + 0.8 * np.array([np.sin(a), 0.0, -np.cos(a)]), _POSTER_TARGET)
+               for a in np.radians([-15, 15])]
+# psi_1, psi_2 and a current view between them, around the object (transfer).
+OBJECT_TRIPLET = [look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
+                  look_at([-0.05, -0.5, -0.8], [0, 0, 0.2])]
+
+
 @dataclass
 class Check:
     name: str
@@ -45,8 +54,7 @@ def _angle_deg(a, b) -> float:
 
 
 def check_matching(scene, renderer) -> Check:
-    target = np.array([0.1, -0.2, 0.0])
-    poses = [look_at(target + 0.8 * np.array([np.sin(a), 0.0, -np.cos(a)]), target) for a in np.radians([-15, 15])]
+    poses = PLANAR_PAIR
     f1, f2 = (features.detect(renderer.render(p)) for p in poses)
     i1, i2, _ = features.match_and_verify(f1, f2, "homography")
     X, _ = truth.raycast(scene, scene.camera, poses[0], f1.points[i1])
@@ -91,8 +99,7 @@ def check_decomposition(scene) -> Check:
 
 def check_transfer(scene) -> Check:
     cam = scene.camera
-    poses = [look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
-             look_at([-0.05, -0.5, -0.8], [0, 0, 0.2])]
+    poses = OBJECT_TRIPLET
     rng = np.random.default_rng(0)
     X = np.vstack([truth.sample_surface_points(scene, 200, rng, planes=[0, 1, 2]), scene.points])
     X = X[np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in poses])]

@@ -92,9 +92,7 @@ class AffineRefiner:
         grid = np.arange(-self.radius - 1, self.radius + 2, dtype=np.float32)
         gy, gx = np.meshgrid(grid, grid, indexing="ij")
         wide = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        affine = np.zeros((n, 2, 3), np.float32)
-        affine[:, 0, 0] = affine[:, 1, 1] = 1.0
-        affine[:, :, 2] = points
+        affine = _identity_warps(points)
         side = len(grid)
         patch = self._sample(image, affine, wide)[0].reshape(n, side, side)
         tx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2]).reshape(n, -1)
@@ -137,6 +135,14 @@ class AffineRefiner:
         """RMS difference of the zero-mean, unit-variance patch and template: (residual (n,), inside (n,))."""
         warped, inside = self._sample(image, affine, self.u)
         return np.sqrt(np.mean((_standardize(warped) - _standardize(templates.values)) ** 2, axis=1)), inside
+
+
+def _identity_warps(points: np.ndarray) -> np.ndarray:
+    """(n, 2, 3) affine warps [I | p] placing each patch at its point."""
+    affine = np.zeros((len(points), 2, 3))
+    affine[:, 0, 0] = affine[:, 1, 1] = 1.0
+    affine[:, :, 2] = points
+    return affine
 
 
 def _standardize(patches: np.ndarray) -> np.ndarray:
@@ -182,12 +188,8 @@ class PointTracker:
         self.refine = refine
         self.lk_params = lk_params
         self.refiner = AffineRefiner(model=model)
-        self._image = None
         self._next_id = 0
-        self.ids = np.zeros(0, int)
-        self.points = np.zeros((0, 2), np.float32)
-        self._affine = np.zeros((0, 2, 3))
-        self._templates = self.refiner.empty()
+        self.reset(None)
 
     def reset(self, image: np.ndarray) -> None:
         """Forget every point; `image` becomes the latest frame."""
@@ -204,9 +206,7 @@ class PointTracker:
             ids = np.arange(self._next_id, self._next_id + len(points))
         ids = np.asarray(ids, int)
         self._next_id = max(self._next_id, int(ids.max(initial=-1)) + 1)
-        affine = np.zeros((len(points), 2, 3))
-        affine[:, 0, 0] = affine[:, 1, 1] = 1.0
-        affine[:, :, 2] = points
+        affine = _identity_warps(points)
         templates = self.refiner.templates(self._image, points)
         keep = templates.usable
         self.ids = np.concatenate([self.ids, ids[keep]])
