@@ -9,10 +9,9 @@ from qvs_nav.core.control.objectives import (
     point_interaction, progress_term,
     thetau_interaction, visibility_term,
 )
-from qvs_nav.core.pose import invert, look_at, pose_from_vector, relative_motion, twist_exponential
+from qvs_nav.core.pose import pose_from_vector, relative_motion, twist_exponential
 from qvs_nav.core.rotation import rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.sim import truth
-from qvs_nav.core.camera import Camera
 
 H_STEP = 1e-6
 TWISTS = np.eye(6)

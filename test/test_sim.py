@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from qvs_nav.core.errors import SceneFileError
-from qvs_nav.core.pose import look_at, pose_from_vector, pose_to_vector
+from qvs_nav.core.pose import look_at, pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.robot import dof_mask, integrate

@@ -38,3 +38,15 @@ planes:
 - name: end
   corners: [[-0.75, -0.7, 8.0], [0.75, -0.7, 8.0], [0.75, 0.3, 8.0], [-0.75, 0.3, 8.0]]
   texture: {photo: hubble_deep_field}
+# The teach run: down the corridor along its axis, weaving to the left at z = 0.5 and 1.5.
+trajectories:
+  teach:
+    spacing: 0.15
+    waypoints:
+      - [0.0, 0.0, -0.5, 0.0, 0.0, 0.0]
+      - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      - [-0.35, 0.0, 0.5, 0.0, 0.0, 0.0]
+      - [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+      - [-0.35, 0.0, 1.5, 0.0, 0.0, 0.0]
+      - [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
+      - [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]

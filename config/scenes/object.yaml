@@ -46,3 +46,12 @@ points:
   - [0.40, -0.10, 0.15]
   - [0.42, 0.12, 0.30]
   - [-0.42, 0.00, 0.20]
+# The teach run: exp1's route (approach, climb over the front edge, traverse above the object).
+trajectories:
+  teach:
+    spacing: 0.1
+    waypoints:
+      - {eye: [0.0, 0.0, -2.0], target: [0.0, 0.0, 0.2]}
+      - {eye: [0.0, 0.0, -1.1], target: [0.0, 0.0, 0.2]}
+      - {eye: [0.0, -0.7, -0.7], target: [0.0, -0.2, 0.2]}
+      - {eye: [0.6, -0.7, -0.7], target: [0.6, -0.2, 0.2]}

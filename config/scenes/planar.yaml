@@ -29,3 +29,12 @@ planes:
   - name: hubble
     corners: [[0.4, 0.6, 0.0], [0.8, 0.6, 0.0], [0.8, 1.0, 0.0], [0.4, 1.0, 0.0]]
     texture: {photo: hubble_deep_field}
+# The teach run: the arm sweeps the bar of the L, then its foot, at the path's height.
+trajectories:
+  teach:
+    spacing: 0.1
+    verification: homography
+    waypoints:
+      - [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
+      - [0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
+      - [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]

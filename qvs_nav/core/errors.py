@@ -30,3 +30,20 @@ class SceneFileError(QvsNavError, ValueError):
         self.path = path
         self.field = field
         self.problem = problem
+
+
+class MemoryFormatError(QvsNavError, ValueError):
+    """A visual memory on disk that cannot be used; the message names the file and the problem."""
+
+    def __init__(self, path, problem: str):
+        super().__init__(f"{path}: {problem}")
+        self.path = path
+        self.problem = problem
+
+
+class LocalizationError(QvsNavError):
+    """A view that no memory image matches well enough (qualitative localization failed)."""
+
+
+class PlanningError(QvsNavError):
+    """No image path joins the start and the goal in the memory graph."""

@@ -3,12 +3,13 @@
 Interest points are FAST corners ranked by the Harris measure, with oriented BRIEF descriptors
 (OpenCV's ORB with HARRIS_SCORE): Harris points, as in the paper, that can be matched across
 the rotations and scale changes between images of the memory. Matches are mutual nearest
-neighbours that pass Lowe's ratio test, then verified by RANSAC on a homography (planar scene)
-or a fundamental matrix (general scene).
+neighbours (FAISS exhaustive binary search) that pass Lowe's ratio test, then verified by
+RANSAC on a homography (planar scene) or a fundamental matrix (general scene).
 """
 from dataclasses import dataclass
 
 import cv2
+import faiss
 import numpy as np
 
 from .errors import DegenerateInputError, NotEnoughPointsError
@@ -55,20 +56,25 @@ def corners(image: np.ndarray, mask=None, **params) -> np.ndarray:
     return np.zeros((0, 2), np.float32) if found is None else found.reshape(-1, 2)
 
 
+def _binary_index(descriptors: np.ndarray) -> faiss.IndexBinaryFlat:
+    index = faiss.IndexBinaryFlat(8 * descriptors.shape[1])
+    index.add(np.ascontiguousarray(descriptors))
+    return index
+
+
 def match(f1: Features, f2: Features, ratio: float = 0.8) -> tuple:
-    """Indices (i1, i2) of mutual nearest neighbours in Hamming distance passing Lowe's ratio test."""
+    """Indices (i1, i2) of mutual nearest neighbours in Hamming distance passing Lowe's ratio test.
+
+    Exhaustive search with FAISS binary indexes (the same neighbours as OpenCV's brute-force
+    Hamming matcher, returned as arrays).
+    """
     if len(f1) < 2 or len(f2) < 2:
         return np.zeros(0, int), np.zeros(0, int)
-    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
-    forward = matcher.knnMatch(f1.descriptors, f2.descriptors, k=2)
-    backward = {m.queryIdx: m.trainIdx for m in matcher.match(f2.descriptors, f1.descriptors)}
-    pairs = [
-        (m[0].queryIdx, m[0].trainIdx)
-        for m in forward
-        if len(m) == 2 and m[0].distance < ratio * m[1].distance and backward.get(m[0].trainIdx) == m[0].queryIdx
-    ]
-    pairs = np.array(pairs, int).reshape(-1, 2)
-    return pairs[:, 0], pairs[:, 1]
+    distances, forward = _binary_index(f2.descriptors).search(np.ascontiguousarray(f1.descriptors), 2)
+    _, backward = _binary_index(f1.descriptors).search(np.ascontiguousarray(f2.descriptors), 1)
+    query = np.arange(len(f1))
+    keep = (distances[:, 0] < ratio * distances[:, 1]) & (backward[forward[:, 0], 0] == query)
+    return query[keep], forward[keep, 0].astype(int)
 
 
 def verify(x1, x2, model: str = "homography", threshold: float = 2.0) -> tuple:

@@ -3,6 +3,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .transfer import fit_plane_parallax
+
 
 @dataclass
 class MatchedSet:
@@ -26,3 +28,44 @@ class ImagePath:
     @property
     def N(self) -> int:
         return len(self.sets)
+
+
+def subsample(i1: np.ndarray, i2: np.ndarray, max_count: int, rng) -> tuple:
+    """At most max_count of the matches (i1, i2), a random choice kept in order."""
+    if len(i1) <= max_count:
+        return i1, i2
+    keep = np.sort(rng.choice(len(i1), max_count, replace=False))
+    return i1[keep], i2[keep]
+
+
+def _union_find(pairs, nodes):
+    parent = {n: n for n in nodes}
+
+    def root(n):
+        while parent[n] != n:
+            parent[n] = parent[parent[n]]
+            n = parent[n]
+        return n
+
+    for a, b in pairs:
+        parent[root(a)] = root(b)
+    return root
+
+
+def matched_path(found: list, matches: list, camera, threshold_px: float) -> tuple:
+    """The image path and each set's plane + parallax transfer model (eqs. 1-4), from the features
+    of psi_0..psi_N and the verified matches (i1, i2) between each consecutive pair.
+
+    A point matched in several consecutive images keeps one id along the path (matches chained).
+    """
+    nodes = [(i, k) for i, f in enumerate(found) for k in range(len(f))]
+    root = _union_find([((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes)
+    labels = {}
+    sets, models = [], []
+    for i, (i1, i2) in enumerate(matches):
+        ids = np.array([labels.setdefault(root((i, a)), len(labels)) for a in i1])
+        first = camera.to_normalized(found[i].points[i1])
+        second = camera.to_normalized(found[i + 1].points[i2])
+        sets.append(MatchedSet(ids, first, second))
+        models.append(fit_plane_parallax(first, second, threshold_px / camera.fx))
+    return ImagePath(sets), models

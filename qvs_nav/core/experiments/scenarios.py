@@ -6,9 +6,9 @@ import numpy as np
 import yaml
 
 from ..errors import SceneFileError
-from ..pose import look_at, pose_from_vector
 from ..rotation import rotation_from_thetau
 from ..sim.robot import KINEMATICS
+from ..sim.trajectory import pose_from_spec
 
 
 @dataclass
@@ -20,15 +20,6 @@ class Scenario:
     start: np.ndarray     # 4x4 pose of psi_0
     path: list            # 4x4 poses of psi_1..psi_N
     verification: str = "fundamental"  # how matches between path images are verified (tracked features)
-
-
-def _pose(path, field: str, spec) -> np.ndarray:
-    if isinstance(spec, dict) and {"eye", "target"} <= set(spec):
-        return look_at(spec["eye"], spec["target"])
-    try:
-        return pose_from_vector(spec)
-    except Exception:
-        raise SceneFileError(path, field, f"expected [tx, ty, tz, rx, ry, rz] or {{eye, target}}, got {spec!r}") from None
 
 
 def load_scenarios(path) -> dict:
@@ -48,7 +39,7 @@ def load_scenarios(path) -> dict:
                 raise SceneFileError(path, f"{name}.{key}", "missing field")
         if merged["kinematics"] not in KINEMATICS:
             raise SceneFileError(path, f"{name}.kinematics", f"unknown kinematics {merged['kinematics']!r}")
-        poses = [_pose(path, f"{name}.path[{i}]", p) for i, p in enumerate(merged["path"])]
+        poses = [pose_from_spec(path, f"{name}.path[{i}]", p) for i, p in enumerate(merged["path"])]
         for index, degrees in (merged.get("rotate") or {}).items():
             turned = poses[int(index) - 1].copy()
             turned[:3, :3] = turned[:3, :3] @ rotation_from_thetau([0.0, 0.0, np.radians(float(degrees))])
@@ -57,5 +48,5 @@ def load_scenarios(path) -> dict:
         if verification not in ("fundamental", "homography"):
             raise SceneFileError(path, f"{name}.verification", f"expected fundamental or homography, got {verification!r}")
         out[name] = Scenario(name, str(merged.get("description", "")), merged["scene"], merged["kinematics"],
-                             _pose(path, f"{name}.start", merged["start"]), poses, verification)
+                             pose_from_spec(path, f"{name}.start", merged["start"]), poses, verification)
     return out

@@ -15,25 +15,11 @@ from ..camera import Camera
 from ..control.navigator import Observation
 from ..errors import QvsNavError
 from ..homography import estimate_homography
-from ..path import ImagePath, MatchedSet
+from ..path import ImagePath, matched_path, subsample
 from ..tracking import PointTracker, track_klt
-from ..transfer import chain_homographies, fit_plane_parallax, transfer, view_geometry
+from ..transfer import chain_homographies, transfer, view_geometry
 
 MIN_MATCHES = 12
-
-
-def _union_find(pairs, nodes):
-    parent = {n: n for n in nodes}
-
-    def root(n):
-        while parent[n] != n:
-            parent[n] = parent[parent[n]]
-            n = parent[n]
-        return n
-
-    for a, b in pairs:
-        parent[root(a)] = root(b)
-    return root
 
 
 def rendered_path(images: list, camera: Camera, verification: str = "fundamental", threshold_px: float = 2.0,
@@ -50,21 +36,8 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
         i1, i2, _ = features.match_and_verify(found[i], found[i + 1], verification, threshold_px)
         if len(i1) < MIN_MATCHES:
             raise QvsNavError(f"path images {i} and {i + 1} share only {len(i1)} verified matches")
-        if len(i1) > max_per_set:
-            keep = np.sort(rng.choice(len(i1), max_per_set, replace=False))
-            i1, i2 = i1[keep], i2[keep]
-        matches.append((i1, i2))
-    nodes = [(i, k) for i, f in enumerate(found) for k in range(len(f))]
-    root = _union_find([((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes)
-    labels = {}
-    sets, models = [], []
-    for i, (i1, i2) in enumerate(matches):
-        ids = np.array([labels.setdefault(root((i, a)), len(labels)) for a in i1])
-        first = camera.to_normalized(found[i].points[i1])
-        second = camera.to_normalized(found[i + 1].points[i2])
-        sets.append(MatchedSet(ids, first, second))
-        models.append(fit_plane_parallax(first, second, threshold_px / camera.fx))
-    return ImagePath(sets), models
+        matches.append(subsample(i1, i2, max_per_set, rng))
+    return matched_path(found, matches, camera, threshold_px)
 
 
 class TrackedObserver:

@@ -15,9 +15,10 @@ import yaml
 from ..camera import Camera
 from ..errors import SceneFileError
 from . import textures
+from .trajectory import parse_trajectory
 
 _TOP_LEVEL = {"name", "description", "background", "camera", "planes", "points", "point_size",
-              "trajectories", "scenarios"}
+              "trajectories"}
 _PLANE_KEYS = {"name", "corners", "texture", "two_sided"}
 _COPLANAR_TOL = 1e-6
 _MIN_SIDE = 1e-6
@@ -60,7 +61,7 @@ class Plane:
 
 @dataclass
 class Scene:
-    """Everything the renderer draws, plus the data later layers read (trajectories, scenarios)."""
+    """Everything the renderer draws, and the teach trajectories (name -> TeachTrajectory)."""
 
     name: str
     planes: list
@@ -70,7 +71,6 @@ class Scene:
     camera: Camera = field(default_factory=Camera)
     description: str = ""
     trajectories: dict = field(default_factory=dict)
-    scenarios: dict = field(default_factory=dict)
     source: Path = None
 
 
@@ -138,6 +138,14 @@ def _parse_plane(path, index: int, entry) -> Plane:
     return Plane(str(entry.get("name", f"plane{index}")), corners, texture, bool(entry.get("two_sided", True)))
 
 
+def _parse_trajectories(path, entries) -> dict:
+    if entries is None:
+        return {}
+    if not isinstance(entries, dict):
+        raise SceneFileError(path, "trajectories", "expected a mapping of trajectory names")
+    return {str(name): parse_trajectory(path, str(name), entry) for name, entry in entries.items()}
+
+
 def parse_scene(data, path=None) -> Scene:
     """Validate a scene mapping (as read from YAML); errors name `path` and the field."""
     if not isinstance(data, dict):
@@ -165,7 +173,7 @@ def parse_scene(data, path=None) -> Scene:
     return Scene(
         name=str(data["name"]), planes=planes, points=points, point_size=float(point_size),
         background=int(background), camera=camera, description=str(data.get("description", "")),
-        trajectories=dict(data.get("trajectories") or {}), scenarios=dict(data.get("scenarios") or {}),
+        trajectories=_parse_trajectories(path, data.get("trajectories")),
         source=Path(path) if path else None,
     )
 

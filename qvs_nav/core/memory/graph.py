@@ -1,0 +1,87 @@
+"""The topological graph of the memory (section 1.3, Fig. 2): images joined by verified matches.
+
+An edge joins two images that share at least `min_matches` geometrically verified matches: the
+robot can move between the two views. Candidate pairs come from retrieval (each image with its
+k best-scoring others), not from all n^2 pairs. An edge's weight is 1 / s, s the share of the
+smaller image's features that are verified matches, so a path through strongly linked images is
+shorter than one through weak links, and every step costs at least 1. The image path is a
+shortest path (Dijkstra, SciPy's csgraph).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components, dijkstra
+
+from .. import features
+from ..errors import QvsNavError
+
+
+@dataclass
+class Link:
+    """Verified matches between images a and b: feature indices (n,) in each, and the edge weight."""
+
+    a: int
+    b: int
+    in_a: np.ndarray
+    in_b: np.ndarray
+    weight: float
+
+
+def link(fa: features.Features, fb: features.Features, a: int, b: int, model: str, min_matches: int,
+         threshold_px: float = 2.0) -> Link:
+    """The edge between two images, or None when they share fewer than min_matches verified matches."""
+    try:
+        ia, ib, _ = features.match_and_verify(fa, fb, model, threshold_px)
+    except QvsNavError:
+        return None
+    if len(ia) < min_matches:
+        return None
+    share = len(ia) / max(min(len(fa), len(fb)), 1)
+    return Link(a, b, ia.astype(np.int32), ib.astype(np.int32), 1.0 / share)
+
+
+@dataclass
+class Graph:
+    """Undirected weighted graph on `size` images; links sorted by (a, b) with a < b."""
+
+    size: int
+    links: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.links = sorted((l if l.a < l.b else Link(l.b, l.a, l.in_b, l.in_a, l.weight) for l in self.links),
+                            key=lambda l: (l.a, l.b))
+        self._by_pair = {(l.a, l.b): l for l in self.links}
+
+    def between(self, a: int, b: int):
+        """(indices in a, indices in b) of the verified matches of edge a-b, or None."""
+        found = self._by_pair.get((min(a, b), max(a, b)))
+        if found is None:
+            return None
+        return (found.in_a, found.in_b) if a < b else (found.in_b, found.in_a)
+
+    def matrix(self, extra: list = ()) -> sp.csr_matrix:
+        """Symmetric weight matrix, with `extra` links to nodes past `size` (the query views)."""
+        links = list(self.links) + list(extra)
+        n = max([self.size] + [max(l.a, l.b) + 1 for l in extra])
+        if not links:
+            return sp.csr_matrix((n, n))
+        a = np.array([l.a for l in links])
+        b = np.array([l.b for l in links])
+        w = np.array([l.weight for l in links])
+        return sp.csr_matrix((np.r_[w, w], (np.r_[a, b], np.r_[b, a])), shape=(n, n))
+
+    def components(self) -> np.ndarray:
+        """Connected-component label of every image."""
+        return connected_components(self.matrix(), directed=False)[1]
+
+    def shortest_path(self, start: int, goal: int, extra: list = ()) -> list:
+        """Node ids of a least-weight path start..goal, or [] when goal is not reachable."""
+        distances, predecessors = dijkstra(self.matrix(extra), directed=False, indices=start,
+                                           return_predecessors=True)
+        if not np.isfinite(distances[goal]):
+            return []
+        path = [goal]
+        while path[-1] != start:
+            path.append(int(predecessors[path[-1]]))
+        return path[::-1]

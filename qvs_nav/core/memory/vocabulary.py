@@ -1,0 +1,55 @@
+"""A visual vocabulary of binary words for ORB descriptors (bag of words, as in DBoW2).
+
+Words are the cluster centres of k-means run with FAISS on the descriptors' bits (the squared
+L2 distance between bit vectors is their Hamming distance), each centre rounded to the nearest
+bit vector; a descriptor's word is the nearest centre in Hamming distance (FAISS binary index).
+A flat vocabulary instead of DBoW2's tree: exact assignment to a few thousand words costs well
+under a millisecond per image with FAISS, so the tree's approximation buys nothing here.
+"""
+import faiss
+import numpy as np
+
+from ..errors import DegenerateInputError
+
+DESCRIPTOR_BITS = 256
+POINTS_PER_WORD = 40
+
+
+class Vocabulary:
+    """K binary words (K, 32) uint8 and the FAISS index that assigns descriptors to them."""
+
+    def __init__(self, words: np.ndarray):
+        words = np.ascontiguousarray(words, dtype=np.uint8)
+        if words.ndim != 2 or words.shape[1] != DESCRIPTOR_BITS // 8 or len(words) == 0:
+            raise DegenerateInputError(f"a vocabulary is a (K, 32) uint8 array, got {words.shape}")
+        self.words = words
+        self._index = faiss.IndexBinaryFlat(DESCRIPTOR_BITS)
+        self._index.add(words)
+
+    def __len__(self) -> int:
+        return len(self.words)
+
+    def quantize(self, descriptors: np.ndarray) -> np.ndarray:
+        """Word id (n,) int32 of each ORB descriptor (n, 32) uint8."""
+        if len(descriptors) == 0:
+            return np.zeros(0, np.int32)
+        _, nearest = self._index.search(np.ascontiguousarray(descriptors, dtype=np.uint8), 1)
+        return nearest[:, 0].astype(np.int32)
+
+
+def train_vocabulary(descriptors: np.ndarray, size: int = 2048, max_samples: int = 200_000,
+                     iterations: int = 15, seed: int = 1) -> Vocabulary:
+    """k-means vocabulary of at most `size` words, and at most one per POINTS_PER_WORD descriptors
+    (fewer leave clusters that k-means cannot place)."""
+    descriptors = np.asarray(descriptors, dtype=np.uint8)
+    k = min(size, len(descriptors) // POINTS_PER_WORD)
+    if k < 2:
+        raise DegenerateInputError(f"a vocabulary needs at least {2 * POINTS_PER_WORD} descriptors, "
+                                   f"got {len(descriptors)}")
+    rng = np.random.default_rng(seed)
+    if len(descriptors) > max_samples:
+        descriptors = descriptors[rng.choice(len(descriptors), max_samples, replace=False)]
+    bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
+    kmeans = faiss.Kmeans(DESCRIPTOR_BITS, k, niter=iterations, seed=seed, max_points_per_centroid=10_000)
+    kmeans.train(bits)
+    return Vocabulary(np.packbits(kmeans.centroids > 0.5, axis=1))
