@@ -86,15 +86,141 @@ def cmd_experiment(args) -> int:
     from .experiments import run_experiments
 
     runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet,
-                           overrides=dict(args.param))
+                           overrides=dict(args.param), memory=args.memory)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
-        args.json.write_text(json.dumps(payload, indent=1, default=float))
-        print(f"wrote {args.json}")
+        _write_json(args.json, json.loads(json.dumps(payload, default=float)))
     if args.plot:
         print(f"wrote {args.plot}")
     return 0 if all(r.success for r in runs) else 1
+
+
+def _write_json(path: Path, payload) -> None:
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=1))
+    print(f"wrote {path}")
+
+
+def _build_params(args):
+    from .core.memory.build import BuildParams
+
+    return BuildParams(verification=args.verification, min_matches=args.min_matches, candidates=args.candidates,
+                       vocabulary_size=args.vocabulary_size)
+
+
+def _memory_done(memory, out: Path) -> int:
+    from . import memory_commands
+
+    print(memory_commands.info_text(memory_commands.info(out)))
+    return 0
+
+
+def cmd_teach(args) -> int:
+    from . import memory_commands
+
+    memory = memory_commands.teach(args.scene, args.trajectory, args.out, _build_params(args), not args.quiet)
+    return _memory_done(memory, args.out)
+
+
+def cmd_memory_build(args) -> int:
+    from . import memory_commands
+    from .core.sim.scene import load_scene
+    from .resources import scene_path
+
+    camera = load_scene(scene_path(args.scene)).camera
+    memory = memory_commands.build_from_images(args.images, args.out, camera, _build_params(args), args.period,
+                                               not args.quiet)
+    return _memory_done(memory, args.out)
+
+
+def cmd_memory_info(args) -> int:
+    import json
+
+    from . import memory_commands
+
+    summary = memory_commands.info(args.memory)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(memory_commands.info_text(summary))
+    return 0
+
+
+def cmd_localize(args) -> int:
+    import json
+
+    from . import memory_commands
+
+    result = memory_commands.localize_image(args.memory, args.image, args.k)
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        for rank, r in enumerate(result["results"], 1):
+            print(f"{rank}. memory image {r['id']:>5}  score {r['score']:.3f}  "
+                  f"(retrieval {r['retrieval_score']:.3f}, {r['verified_matches']} verified matches)")
+    return 0
+
+
+def cmd_plan(args) -> int:
+    import json
+
+    from . import memory_commands
+
+    result = memory_commands.plan_path(args.memory, args.start, args.goal, args.k)
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        print("path  " + " -> ".join(str(v) for v in result["path"]))
+        print("sets  " + " ".join(f"M_{i}:{n}" for i, n in enumerate(result["sets"])))
+    return 0
+
+
+def _memory_build_args(parser) -> None:
+    parser.add_argument("--out", type=Path, required=True, help="memory directory (replaced atomically)")
+    parser.add_argument("--verification", choices=["homography", "fundamental"],
+                        help="geometric verification of matches (default: the trajectory's, else fundamental)")
+    parser.add_argument("--min-matches", type=int, default=30, help="verified matches an edge needs")
+    parser.add_argument("--candidates", type=int, default=6, help="retrieval candidates verified per image")
+    parser.add_argument("--vocabulary-size", type=int, default=2048, help="visual words (at most)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _memory_parsers(sub) -> None:
+    teach = sub.add_parser("teach", help="drive the simulated robot along a teach trajectory and build the memory")
+    teach.add_argument("--scene", default="planar", help="scene name (config/scenes) or YAML path")
+    teach.add_argument("--trajectory", help="trajectory of the scene (default its first)")
+    _memory_build_args(teach)
+    teach.set_defaults(run=cmd_teach)
+
+    memory = sub.add_parser("memory", help="build or inspect a visual memory")
+    memory_sub = memory.add_subparsers(dest="memory_command", required=True)
+    build = memory_sub.add_parser("build", help="build a memory from a folder of images (name order)")
+    build.add_argument("--images", type=Path, required=True, help="folder of .png/.jpg images")
+    build.add_argument("--scene", default="planar", help="scene whose camera took the images")
+    build.add_argument("--period", type=float, default=1.0, help="seconds between images (their stamps)")
+    _memory_build_args(build)
+    build.set_defaults(run=cmd_memory_build)
+    info = memory_sub.add_parser("info", help="images, edges, connected components and sizes")
+    info.add_argument("memory", type=Path)
+    info.add_argument("--json", action="store_true", help="print JSON: images (id, pose), edges, components")
+    info.set_defaults(run=cmd_memory_info)
+
+    loc = sub.add_parser("localize", help="rank the memory images most similar to a view (no pose)")
+    loc.add_argument("--memory", type=Path, required=True)
+    loc.add_argument("--image", type=Path, required=True)
+    loc.add_argument("--k", type=int, default=5)
+    loc.add_argument("--json", action="store_true", help='print {"results": [{"id", "score", ...}]}, best first')
+    loc.set_defaults(run=cmd_localize)
+
+    plan = sub.add_parser("plan", help="the image path between two views or memory images")
+    plan.add_argument("--memory", type=Path, required=True)
+    plan.add_argument("--start", required=True, help="image file or memory image id")
+    plan.add_argument("--goal", required=True, help="image file or memory image id")
+    plan.add_argument("--k", type=int, default=5, help="memory images each new view is linked to (at most)")
+    plan.add_argument("--json", action="store_true", help="print path, sets and each pair's geometry")
+    plan.set_defaults(run=cmd_plan)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -130,7 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                             help="override a control parameter (ControlParams), e.g. orientation=thetau")
     experiment.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    experiment.add_argument("--memory", type=Path, help="run on the path this memory plans from the scenario's "
+                            "start view to its goal view")
     experiment.set_defaults(run=cmd_experiment)
+    _memory_parsers(sub)
 
     check = sub.add_parser("selfcheck", help="render the scenes and check the geometry core against ground truth")
     check.add_argument("--out", type=Path, default=Path("out"))

@@ -6,6 +6,7 @@ from .core.errors import QvsNavError
 from .core.experiments import plots
 from .core.experiments.runner import RunSettings, run
 from .core.experiments.scenarios import load_scenarios
+from .core.memory.store import load_memory
 from .core.sim.scene import load_scene
 from .resources import config_dir, scene_path
 
@@ -13,16 +14,19 @@ TABLE_COLUMNS = ("scenario", "method", "success", "iterations", "path_length", "
                  "final_rotation_error_deg", "min_visible_points", "stalls")
 
 
-def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None, overrides=None) -> list:
+def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None, overrides=None,
+                    memory=None) -> list:
     """Run every scenario with every method; print a table; plot one run or compare several.
 
-    overrides: ControlParams fields to change from their defaults, for every run.
+    overrides: ControlParams fields to change from their defaults, for every run; memory: a
+    memory directory whose planned path replaces the scenario's.
     """
     scenarios = load_scenarios(config_dir() / "experiments.yaml")
     unknown = [n for n in names if n not in scenarios]
     if unknown:
         raise QvsNavError(f"unknown scenario(s) {unknown}; known: {', '.join(scenarios)}")
     settings = settings or RunSettings()
+    memory = load_memory(memory) if memory else None
     results = []
     for name in names:
         scenario = scenarios[name]
@@ -31,6 +35,7 @@ def run_experiments(names, methods, features="ideal", plot=None, progress=True, 
             bar = tqdm(total=settings.max_iterations, desc=f"{name} {method}", leave=False, disable=not progress,
                        mininterval=0.5)
             result = run(scenario, scene, ControlParams(method=method, **(overrides or {})), settings, features=features,
+                         memory=memory,
                          progress=lambda it, cmd: (bar.set_postfix_str(f"{cmd.state} M_{cmd.interest}", refresh=False), bar.update(1)))
             bar.close()
             results.append(result)

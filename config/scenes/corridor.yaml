@@ -41,7 +41,7 @@ planes:
 # The teach run: down the corridor along its axis, weaving to the left at z = 0.5 and 1.5.
 trajectories:
   teach:
-    spacing: 0.15
+    spacing: 0.25
     waypoints:
       - [0.0, 0.0, -0.5, 0.0, 0.0, 0.0]
       - [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -49,7 +49,7 @@ points:
 # The teach run: exp1's route (approach, climb over the front edge, traverse above the object).
 trajectories:
   teach:
-    spacing: 0.1
+    spacing: 0.15
     waypoints:
       - {eye: [0.0, 0.0, -2.0], target: [0.0, 0.0, 0.2]}
       - {eye: [0.0, 0.0, -1.1], target: [0.0, 0.0, 0.2]}

@@ -32,7 +32,7 @@ planes:
 # The teach run: the arm sweeps the bar of the L, then its foot, at the path's height.
 trajectories:
   teach:
-    spacing: 0.1
+    spacing: 0.25
     verification: homography
     waypoints:
       - [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]

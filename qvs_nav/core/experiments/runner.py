@@ -13,7 +13,10 @@ import numpy as np
 from ..camera import Camera
 from ..control.navigator import ControlParams, Navigator, Observation
 from ..path import ImagePath, MatchedSet
-from ..pose import pose_to_vector, relative_motion
+from ..errors import QvsNavError
+from ..memory.planning import plan
+from ..memory.visual_memory import VisualMemory
+from ..pose import pose_from_vector, pose_to_vector, relative_motion
 from ..rotation import angle_between_rotations_deg
 from ..sim import truth
 from ..sim.robot import dof_mask, integrate
@@ -81,31 +84,53 @@ def ideal_observation(scene: Scene, camera: Camera, pose: np.ndarray, path: Imag
     return Observation(positions, visible)
 
 
-def observer(scenario: Scenario, scene: Scene, settings: RunSettings, features: str) -> tuple:
-    """(ImagePath, observe(pose) -> Observation) for the chosen feature mode."""
+def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, settings: RunSettings) -> tuple:
+    """(poses, PlannedPath, images): the path the memory plans from the scenario's start view to
+    its goal view (psi_N of the scenario), instead of the scenario's own path images."""
+    goal = scenario.path[-1]
+    start_image, goal_image = renderer.render(scenario.start), renderer.render(goal)
+    planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set, seed=settings.seed)
+    taught = planned.path.poses[1:-1]
+    if any(p is None for p in taught):
+        raise QvsNavError("the memory has images without a taught pose; a simulated run needs them all")
+    poses = [scenario.start] + [pose_from_vector(p) for p in taught] + [goal]
+    planned.path.poses = poses
+    images = [start_image] + [memory.image(v) for v in planned.nodes[1:-1]] + [goal_image]
+    return poses, planned, images
+
+
+def observer(scenario: Scenario, scene: Scene, settings: RunSettings, features: str, memory: VisualMemory = None) -> tuple:
+    """(poses, ImagePath, observe(pose) -> Observation) for the chosen feature mode; the path is
+    the scenario's, or the one planned in `memory`."""
+    if features not in ("ideal", "tracked"):
+        raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
     camera = scene.camera
-    poses = [scenario.start] + list(scenario.path)
+    renderer = Renderer(scene)
+    if memory is not None:
+        poses, planned, images = planned_route(scenario, memory, renderer, settings)
+    else:
+        poses = [scenario.start] + list(scenario.path)
     if features == "ideal":
         path, X = ideal_path(scene, camera, poses, settings)
-        return path, lambda pose: ideal_observation(scene, camera, pose, path, X)
-    if features != "tracked":
-        raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
-    renderer = Renderer(scene)
-    images = [renderer.render(p) for p in poses]
-    path, models = rendered_path(images, camera, scenario.verification, max_per_set=settings.max_per_set,
-                                 seed=settings.seed)
-    path.poses = poses
+        return poses, path, lambda pose: ideal_observation(scene, camera, pose, path, X)
+    if memory is not None:
+        path, models = planned.path, planned.models
+    else:
+        images = [renderer.render(p) for p in poses]
+        path, models = rendered_path(images, camera, scenario.verification, max_per_set=settings.max_per_set,
+                                     seed=settings.seed)
+        path.poses = poses
     tracked = TrackedObserver(path, models, camera, images)
-    return path, lambda pose: tracked.observe(renderer.render(pose))
+    return poses, path, lambda pose: tracked.observe(renderer.render(pose))
 
 
 def run(scenario: Scenario, scene: Scene, params: ControlParams, settings: RunSettings = None,
-        progress=None, features: str = "ideal") -> RunResult:
-    """Drive the robot from psi_0 along the scenario's path until done, lost or out of iterations."""
+        progress=None, features: str = "ideal", memory: VisualMemory = None) -> RunResult:
+    """Drive the robot from psi_0 along the scenario's path (or the path planned in `memory`)
+    until done, lost or out of iterations."""
     settings = settings or RunSettings()
     camera = scene.camera
-    poses = [scenario.start] + list(scenario.path)
-    path, observe = observer(scenario, scene, settings, features)
+    poses, path, observe = observer(scenario, scene, settings, features, memory)
     navigator = Navigator(path, camera, dof_mask(scenario.kinematics), params)
     pose = scenario.start.copy()
     trajectory, length, min_visible, state = [], 0.0, None, "running"

@@ -14,17 +14,41 @@ from .. import features
 from ..errors import LocalizationError, PlanningError
 from ..path import ImagePath, matched_path, subsample
 from .graph import link
-from .retrieval import Ranked
 from .visual_memory import VisualMemory
 
 
-def localize(memory: VisualMemory, image: np.ndarray, k: int = 5) -> Ranked:
-    """The k memory images most similar to `image`, best first, with their retrieval scores."""
-    return query_features(memory, features.detect(image), k)
+@dataclass
+class Localization:
+    """Memory images ranked for one view: verified matches first, retrieval score next."""
+
+    found: features.Features   # the view's interest points
+    ids: np.ndarray            # memory ids, best first
+    scores: np.ndarray         # verified matches / the view's features, in [0, 1]
+    retrieval_scores: np.ndarray
+    links: list                # graph.Link to each ranked image (None below min_matches)
+
+    def results(self) -> list:
+        return [{"id": int(i), "score": float(s), "retrieval_score": float(r),
+                 "verified_matches": 0 if l is None else len(l.in_a)}
+                for i, s, r, l in zip(self.ids, self.scores, self.retrieval_scores, self.links)]
 
 
-def query_features(memory: VisualMemory, found: features.Features, k: int = 5) -> Ranked:
-    return memory.index.query(memory.vocabulary.quantize(found.descriptors), k)
+def localize(memory: VisualMemory, image: np.ndarray, k: int = 5, candidates: int = 10, node: int = -1) -> Localization:
+    """The k memory images most similar to `image` (qualitative localization, no pose).
+
+    The `candidates` best images by retrieval score are verified against the view and re-ranked
+    by their number of verified matches (spatial re-ranking): between close memory images the
+    bag-of-words scores nearly tie, the count of matches that fit one geometry does not. `node`
+    is the view's node id in the links (the graph insertion of plan()).
+    """
+    found = features.detect(image)
+    ranked = memory.index.query(memory.vocabulary.quantize(found.descriptors), max(k, candidates))
+    links = [link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
+             for m in ranked.ids]
+    verified = np.array([0 if l is None else len(l.in_a) for l in links])
+    order = np.lexsort((-ranked.scores, -verified))[:k]
+    return Localization(found, ranked.ids[order], verified[order] / max(len(found), 1), ranked.scores[order],
+                        [links[i] for i in order])
 
 
 @dataclass
@@ -54,19 +78,15 @@ class _End:
                 raise LocalizationError(f"{label}: memory image {spec} does not exist (ids 0..{len(memory) - 1})")
             self.node, self.found, self.links, self.image = int(spec), memory.features(int(spec)), [], None
             return
-        self.node, self.image, self.found = node, spec, features.detect(spec)
-        ranked = query_features(memory, self.found, k)
-        self.links, best = [], 0
-        for m in ranked.ids:
-            edge = link(self.found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
-            if edge is not None:
-                self.links.append(edge)
-            best = max(best, 0 if edge is None else len(edge.in_a))
+        found = localize(memory, spec, k, node=node)
+        self.node, self.image, self.found = node, spec, found.found
+        self.links = [l for l in found.links if l is not None]
         if not self.links:
-            top = f"best retrieval score {ranked.scores[0]:.3f} (memory image {ranked.ids[0]})" if len(ranked.ids) \
-                else "the memory is empty"
-            raise LocalizationError(f"the {label} view cannot be localized in the memory: {top}; none of the "
-                                    f"{len(ranked.ids)} best images shares {memory.min_matches} verified matches")
+            best = max((r["verified_matches"] for r in found.results()), default=0)
+            top = f"best retrieval score {found.retrieval_scores.max():.3f}, best verified matches {best}" \
+                if len(found.ids) else "the memory is empty"
+            raise LocalizationError(f"the {label} view cannot be localized in the memory: {top} (an edge needs "
+                                    f"{memory.min_matches})")
 
 
 def _pair_matches(memory: VisualMemory, ends: dict, a: int, b: int) -> tuple:

@@ -1,7 +1,9 @@
 """Qualitative localization by image retrieval (section 1.3, Fig. 1): a tf-idf inverted index.
 
 Each image is a bag of visual words weighted by tf-idf (Sivic & Zisserman; the weighting of
-DBoW2): v_w = (n_w,I / n_I) log(N / N_w), L1-normalized. Two images score
+DBoW2): v_w = (n_w,I / n_I) idf_w, L1-normalized, with idf_w = log((N + 1) / N_w) where DBoW2
+has log(N / N_w): the +1 keeps a word found in every image of a small memory from weighing
+nothing (with N = 3 images and a small vocabulary, DBoW2's idf makes whole vectors zero). Two images score
 s(a, b) = 1 - |a - b|_1 / 2, which for L1-normalized non-negative vectors is the sum over the
 words they share of min(a_w, b_w): only the posting lists of the query's words are read, so a
 query costs the length of those lists, not the size of the memory. The lists are the columns of
@@ -45,7 +47,7 @@ class RetrievalIndex:
         documents = np.zeros(size, np.int64)
         for words in image_words:
             documents[np.unique(words)] += 1
-        idf = np.log(max(len(image_words), 1) / np.maximum(documents, 1)) * (documents > 0)
+        idf = np.log((len(image_words) + 1) / np.maximum(documents, 1)) * (documents > 0)
         rows = [tfidf_vector(words, idf) for words in image_words]
         return cls(idf, sp.vstack(rows, format="csr") if rows else sp.csr_matrix((0, size)))
 

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import DegenerateInputError
 
 DESCRIPTOR_BITS = 256
-POINTS_PER_WORD = 40
+POINTS_PER_WORD = 10
 
 
 class Vocabulary:
@@ -40,7 +40,7 @@ class Vocabulary:
 def train_vocabulary(descriptors: np.ndarray, size: int = 2048, max_samples: int = 200_000,
                      iterations: int = 15, seed: int = 1) -> Vocabulary:
     """k-means vocabulary of at most `size` words, and at most one per POINTS_PER_WORD descriptors
-    (fewer leave clusters that k-means cannot place)."""
+    (a small memory gets a small vocabulary, not clusters of one descriptor)."""
     descriptors = np.asarray(descriptors, dtype=np.uint8)
     k = min(size, len(descriptors) // POINTS_PER_WORD)
     if k < 2:
@@ -50,6 +50,7 @@ def train_vocabulary(descriptors: np.ndarray, size: int = 2048, max_samples: int
     if len(descriptors) > max_samples:
         descriptors = descriptors[rng.choice(len(descriptors), max_samples, replace=False)]
     bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
-    kmeans = faiss.Kmeans(DESCRIPTOR_BITS, k, niter=iterations, seed=seed, max_points_per_centroid=10_000)
+    kmeans = faiss.Kmeans(DESCRIPTOR_BITS, k, niter=iterations, seed=seed, max_points_per_centroid=10_000,
+                          min_points_per_centroid=POINTS_PER_WORD)
     kmeans.train(bits)
     return Vocabulary(np.packbits(kmeans.centroids > 0.5, axis=1))

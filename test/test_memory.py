@@ -1,0 +1,323 @@
+"""The visual memory: teaching, retrieval, graph, on-disk format and planning, against the
+simulator's ground truth."""
+import json
+import shutil
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from qvs_nav.core import features
+from qvs_nav.core.errors import LocalizationError, MemoryFormatError, PlanningError
+from qvs_nav.core.memory import build as build_module
+from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
+from qvs_nav.core.memory.planning import localize, plan
+from qvs_nav.core.memory.retrieval import RetrievalIndex
+from qvs_nav.core.memory.store import load_memory
+from qvs_nav.core.memory.vocabulary import Vocabulary
+from qvs_nav.core.pose import make_pose, pose_from_vector, pose_to_vector
+from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau, thetau_from_rotation
+from qvs_nav.core.sim import truth
+
+SCENES = ("planar", "object", "corridor")
+
+
+def _frames(renderer, poses):
+    return ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
+
+
+@pytest.fixture(scope="module")
+def taught(scenes, renderers, tmp_path_factory):
+    """Each scene's teach run as a memory on disk, loaded back: (memory, teach poses)."""
+    out = {}
+    for name in SCENES:
+        route = scenes[name].trajectories["teach"]
+        root = tmp_path_factory.mktemp(f"mem_{name}")
+        build_memory_dir(root, _frames(renderers[name], route.poses()), scenes[name].camera,
+                         BuildParams(verification=route.verification))
+        out[name] = (load_memory(root), route.poses())
+    return out
+
+
+def test_every_shipped_scene_has_a_teach_trajectory_recorded_at_its_spacing(scenes):
+    for scene in scenes.values():
+        route = scene.trajectories["teach"]
+        poses = route.poses()
+        steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + route.rotation_scale * np.radians(
+            angle_between_rotations_deg(a[:3, :3], b[:3, :3])) for a, b in zip(poses[:-1], poses[1:])]
+        assert max(steps) <= route.spacing + 1e-9 and min(steps) > 0.5 * route.spacing
+        for waypoint in route.waypoints:  # the route passes through every waypoint
+            assert min(np.abs(p - waypoint).max() for p in poses) < 1e-9
+
+
+def test_vocabulary_assigns_each_descriptor_its_nearest_word_in_hamming_distance():
+    rng = np.random.default_rng(3)
+    vocabulary = Vocabulary(rng.integers(0, 256, (300, 32), dtype=np.uint8))
+    descriptors = rng.integers(0, 256, (200, 32), dtype=np.uint8)
+    bits = lambda a: np.unpackbits(a, axis=1).astype(int)  # noqa: E731
+    hamming = np.abs(bits(descriptors)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(axis=2)
+    words = vocabulary.quantize(descriptors)
+    np.testing.assert_array_equal(hamming[np.arange(200), words], hamming.min(axis=1))
+
+
+def test_inverted_index_score_is_the_l1_score_of_the_tfidf_vectors():
+    rng = np.random.default_rng(5)
+    K = 500
+    images = [rng.integers(0, K, rng.integers(50, 300)) for _ in range(40)]
+    index = RetrievalIndex.build(images, K)
+    query = np.concatenate([images[7][:100], rng.integers(0, K, 60)])
+    dense = lambda words: np.bincount(words, minlength=K) / len(words) * index.idf  # noqa: E731
+    q = dense(query) / dense(query).sum()
+    expected = [1 - 0.5 * np.abs(q - dense(w) / dense(w).sum()).sum() for w in images]
+    np.testing.assert_allclose(index.scores(query), expected, atol=1e-6)
+    # idf = log((N + 1) / N_w) for the words seen, 0 for the others; the ranking puts image 7 first
+    documents = np.array([sum(w in set(im) for im in images) for w in range(K)])
+    np.testing.assert_allclose(index.idf, np.where(documents > 0, np.log(41 / np.maximum(documents, 1)), 0), rtol=1e-6)
+    assert index.query(query, 3).ids[0] == 7
+
+
+def test_descriptor_matches_are_opencvs_mutual_ratio_matches(renderers):
+    import cv2
+
+    r = renderers["object"]
+    f1 = features.detect(r.render(pose_from_vector([0.0, -0.1, -1.2, 0.1, 0.0, 0.0])))
+    f2 = features.detect(r.render(pose_from_vector([0.1, -0.1, -1.1, 0.1, -0.1, 0.0])))
+    bf = cv2.BFMatcher(cv2.NORM_HAMMING)
+    forward = bf.knnMatch(f1.descriptors, f2.descriptors, k=2)
+    backward = {m.queryIdx: m.trainIdx for m in bf.match(f2.descriptors, f1.descriptors)}
+    expected = {(m.queryIdx, m.trainIdx) for m, n in forward
+                if m.distance < 0.8 * n.distance and backward[m.trainIdx] == m.queryIdx}
+    got = set(zip(*features.match(f1, f2)))
+    assert len(expected) > 100 and len(got ^ expected) <= 0.01 * len(expected)  # equal up to distance ties
+
+
+def _query_pose(poses, rng):
+    """A pose between two consecutive teach poses, turned by up to 10 degrees about a random axis."""
+    i, f = rng.integers(len(poses) - 1), rng.uniform()
+    a, b = poses[i], poses[i + 1]
+    R = a[:3, :3] @ rotation_from_thetau(f * thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
+    axis = rng.normal(size=3)
+    R = R @ rotation_from_thetau(axis / np.linalg.norm(axis) * np.radians(rng.uniform(0, 10)))
+    return make_pose(R, (1 - f) * a[:3, 3] + f * b[:3, 3])
+
+
+def _nearest_two(pose, poses):
+    """The two teach poses nearest to `pose`: distance in metres plus angle in radians (1 m per rad,
+    the trajectories' rotation_scale)."""
+    d = [np.linalg.norm(pose[:3, 3] - p[:3, 3]) + np.radians(angle_between_rotations_deg(pose[:3, :3], p[:3, :3]))
+         for p in poses]
+    return set(np.argsort(d)[:2].tolist())
+
+
+def test_localization_finds_a_nearest_memory_image_for_views_not_in_the_memory(taught, renderers):
+    """Issue 4: top-1 one of the two nearest in pose in >= 95% of the queries, top-5 in >= 99%."""
+    rng = np.random.default_rng(11)
+    top1 = top5 = total = 0
+    for name in SCENES:
+        memory, poses = taught[name]
+        for _ in range(34):
+            pose = _query_pose(poses, rng)
+            ranked = localize(memory, renderers[name].render(pose, gain=rng.uniform(0.8, 1.2)), k=5).ids.tolist()
+            near = _nearest_two(pose, poses)
+            top1 += ranked[0] in near
+            top5 += bool(near & set(ranked))
+            total += 1
+    assert top1 >= 0.95 * total and top5 >= 0.99 * total, (top1, top5, total)
+
+
+def test_graph_edges_join_views_whose_verified_matches_are_true_correspondences(taught, scenes):
+    """Every edge's matches, raycast into the scene from one taught view and projected into the
+    other with the true poses. Homography-verified (planar scene): at least 98% within 3 px.
+    Fundamental-verified: a match is only constrained across its epipolar line, and the object's
+    views are dominated by one or two faces, which leaves F nearly degenerate: mismatches near
+    their line survive (up to 16% on the worst edge, measured with OpenCV's RANSAC and USAC
+    alike, ratio 0.7 or 0.8, threshold 1 or 2 px) and ORB points of the coarse pyramid levels sit
+    up to ~7 px off along it. Bounds: every edge at least 80% within 10 px and 70% within 3 px;
+    the median edge 95% within 10 px and 88% within 3 px."""
+    for name in SCENES:
+        memory, poses = taught[name]
+        assert len(memory.graph.links) >= len(memory) - 1
+        within3, within10 = [], []
+        for l in memory.graph.links:
+            assert len(l.in_a) >= memory.min_matches
+            share = len(l.in_a) / min(len(memory.features(l.a)), len(memory.features(l.b)))
+            assert l.weight == pytest.approx(1 / share)
+            X, _ = truth.raycast(scenes[name], memory.camera, poses[l.a], memory.features(l.a).points[l.in_a])
+            seen = ~np.isnan(X[:, 0])  # the object's free points (up to half the matches seen from above) are not planes
+            projected, _ = truth.project(memory.camera, poses[l.b], X[seen])
+            error = np.linalg.norm(projected - memory.features(l.b).points[l.in_b][seen], axis=1)
+            assert seen.mean() > 0.5 and np.mean(error < 10.0) >= 0.8, (name, l.a, l.b)
+            within3.append(np.mean(error < 3.0))
+            within10.append(np.mean(error < 10.0))
+        if memory.verification == "homography":
+            assert min(within3) >= 0.98, name
+        else:
+            assert min(within3) >= 0.7 and np.median(within3) >= 0.88 and np.median(within10) >= 0.95, name
+
+
+def test_candidate_pairs_come_from_retrieval_not_all_pairs(taught):
+    memory, _ = taught["object"]
+    pairs = build_module.candidate_pairs(memory.index, [memory.image_words(i) for i in range(len(memory))], 3)
+    assert len(pairs) <= 3 * len(memory) < len(memory) * (len(memory) - 1) // 2
+    assert all(a < b for a, b in pairs)
+
+
+def test_every_taught_memory_plans_between_any_two_of_its_views(taught):
+    for name in SCENES:
+        memory, poses = taught[name]
+        assert memory.graph.components().max() == 0, name
+        for a in range(len(memory)):
+            for b in range(len(memory)):
+                if a != b:
+                    nodes = memory.graph.shortest_path(a, b)
+                    assert nodes[0] == a and nodes[-1] == b
+                    assert all(memory.graph.between(u, v) is not None for u, v in zip(nodes[:-1], nodes[1:]))
+
+
+def test_plan_between_new_views_inserts_them_and_returns_consistent_sets(taught, renderers, scenes):
+    memory, poses = taught["planar"]
+    start = pose_from_vector([-0.55, -0.38, -0.78, 0.02, -0.03, 0.1])
+    goal = pose_from_vector([0.62, 0.75, -0.8, 0.0, 0.0, -0.1])
+    planned = plan(memory, renderers["planar"].render(start), renderers["planar"].render(goal))
+    summary = planned.summary()
+    assert summary["path"][0] == "start" and summary["path"][-1] == "goal"
+    assert len(summary["sets"]) == len(summary["path"]) - 1 and min(summary["sets"]) >= memory.min_matches
+    # each M_i: both sides are views of the same scene points (the taught/true poses of the path)
+    truth_poses = [start] + [pose_from_vector(p) for p in planned.path.poses[1:-1]] + [goal]
+    camera = memory.camera
+    for i, S in enumerate(planned.path.sets):
+        X, _ = truth.raycast(scenes["planar"], camera, truth_poses[i], camera.to_pixels(S.in_first))
+        projected, _ = truth.project(camera, truth_poses[i + 1], X)
+        error = np.linalg.norm(projected - camera.to_pixels(S.in_next), axis=1)  # NaN: off the posters
+        assert np.mean(np.isnan(error)) < 0.05 and np.nanmedian(error) < 1.0 and np.nanpercentile(error, 90) < 2.0
+        assert planned.models[i].planar  # the posters are one plane
+    # a point seen in consecutive sets keeps its id
+    shared = set(planned.path.sets[0].ids) & set(planned.path.sets[1].ids)
+    assert len(shared) > 10
+
+
+def test_a_view_of_nothing_cannot_be_localized_and_says_which_end(taught, renderers):
+    memory, _ = taught["planar"]
+    blank = np.full((480, 640), 30, np.uint8)
+    with pytest.raises(LocalizationError, match="the goal view cannot be localized.*best retrieval score"):
+        plan(memory, 0, blank)
+    with pytest.raises(LocalizationError, match="memory image 99 does not exist"):
+        plan(memory, 99, 0)
+
+
+def test_a_goal_in_another_component_fails_with_the_component_sizes(scenes, renderers, tmp_path):
+    """The start of the L's bar and the end of its foot, taught without the route between them."""
+    poses = scenes["planar"].trajectories["teach"].poses()
+    memory = build_memory(list(_frames(renderers["planar"], poses[:3] + poses[-4:])), scenes["planar"].camera,
+                          BuildParams(verification="homography"))
+    assert sorted(np.bincount(memory.graph.components()).tolist()) == [3, 4]
+    with pytest.raises(PlanningError, match=r"start is in component \d \(3 images\).*goal in component \d \(4 images\)"):
+        plan(memory, 0, 5)
+
+
+# -- the memory on disk -------------------------------------------------------------------------
+
+def test_a_loaded_memory_is_the_built_one(scenes, renderers, tmp_path):
+    poses = scenes["planar"].trajectories["teach"].poses()[:4]
+    built = build_memory_dir(tmp_path / "m", _frames(renderers["planar"], poses), scenes["planar"].camera)
+    loaded = load_memory(tmp_path / "m")
+    for key in ("points", "descriptors", "words", "offsets"):
+        np.testing.assert_array_equal(getattr(loaded, key), getattr(built, key))
+    assert (loaded.index.vectors != built.index.vectors).nnz == 0
+    assert [(l.a, l.b, l.weight) for l in loaded.graph.links] == [(l.a, l.b, l.weight) for l in built.graph.links]
+    np.testing.assert_array_equal(loaded.image(2), renderers["planar"].render(poses[2]))
+    np.testing.assert_allclose(loaded.images[3].pose, pose_to_vector(poses[3]))
+    manifest = json.loads((tmp_path / "m" / "memory.json").read_text())
+    assert manifest["version"] == 1 and manifest["counts"]["images"] == 4
+
+
+def test_an_interrupted_build_leaves_the_previous_memory_intact(scenes, renderers, tmp_path, monkeypatch):
+    root = tmp_path / "m"
+    poses = scenes["planar"].trajectories["teach"].poses()
+    build_memory_dir(root, _frames(renderers["planar"], poses[:3]), scenes["planar"].camera)
+    before = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(build_module, "link", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        build_memory_dir(root, _frames(renderers["planar"], poses[3:8]), scenes["planar"].camera)
+    after = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    assert after == before  # nothing added, nothing changed
+    assert len(load_memory(root)) == 3
+
+
+@pytest.fixture
+def small_memory(scenes, renderers, tmp_path):
+    root = tmp_path / "m"
+    build_memory_dir(root, _frames(renderers["planar"], scenes["planar"].trajectories["teach"].poses()[:3]),
+                     scenes["planar"].camera)
+    return root, root / json.loads((root / "memory.json").read_text())["data"]
+
+
+def _edit_manifest(root, change):
+    manifest = json.loads((root / "memory.json").read_text())
+    change(manifest)
+    (root / "memory.json").write_text(json.dumps(manifest))
+
+
+def test_a_missing_manifest_names_the_file(tmp_path):
+    with pytest.raises(MemoryFormatError, match=r"memory\.json: missing"):
+        load_memory(tmp_path)
+
+
+def test_a_version_mismatch_names_the_manifest_and_both_versions(small_memory):
+    root, _ = small_memory
+    _edit_manifest(root, lambda m: m.update(version=7))
+    with pytest.raises(MemoryFormatError, match=r"memory\.json: format version 7, this qvs_nav reads version 1"):
+        load_memory(root)
+
+
+def test_a_truncated_array_file_names_the_file(small_memory):
+    root, data = small_memory
+    path = data / "features.npz"
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(MemoryFormatError, match=r"features\.npz: truncated or corrupt"):
+        load_memory(root)
+
+
+def test_an_image_count_that_disagrees_with_the_index_is_reported(small_memory):
+    root, _ = small_memory
+
+    def drop_one(manifest):
+        manifest["images"].pop()
+        manifest["counts"]["images"] -= 1
+
+    _edit_manifest(root, drop_one)
+    with pytest.raises(MemoryFormatError, match=r"features\.npz: offsets has 4 entries for 2 images"):
+        load_memory(root)
+
+
+def test_a_missing_image_or_array_file_is_named(small_memory):
+    root, data = small_memory
+    (data / "images" / "000001.png").unlink()
+    with pytest.raises(MemoryFormatError, match=r"000001\.png: image file of memory image 1 missing"):
+        load_memory(root)
+    shutil.rmtree(data / "images")
+    (data / "graph.npz").unlink()
+    with pytest.raises(MemoryFormatError, match=r"graph\.npz: missing file"):
+        load_memory(root)
+
+
+def test_arrays_load_without_pickle(small_memory):
+    """An object array (which would need pickle, and can run code) is refused, naming the file."""
+    root, data = small_memory
+    with np.load(data / "index.npz") as npz:
+        arrays = dict(npz)
+    arrays["idf"] = np.array([object()] * 3, dtype=object)
+    with open(data / "index.npz", "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(MemoryFormatError, match=r"index\.npz"):
+        load_memory(root)
+
+
+def test_tfidf_vectors_are_stored_as_sparse_rows(small_memory):
+    memory = load_memory(small_memory[0])
+    assert sp.isspmatrix_csr(memory.index.vectors) and memory.index.vectors.shape == (3, len(memory.vocabulary))
+    np.testing.assert_allclose(memory.index.vectors.sum(axis=1).A.ravel(), 1.0, rtol=1e-5)
