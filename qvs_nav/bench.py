@@ -124,7 +124,7 @@ def _exp4_iteration(features: str):
     state = {}
 
     def restart():
-        path, observe = observer(scenario, scene, RunSettings(), features)
+        _, path, observe = observer(scenario, scene, RunSettings(), features)
         state.update(observe=observe, pose=scenario.start.copy(), t=0.0,
                      navigator=Navigator(path, scene.camera, dof_mask("arm6"), ControlParams()))
 
@@ -140,6 +140,20 @@ def _exp4_iteration(features: str):
     return step
 
 
+def _localize_planar():
+    """`qvs-nav localize` on the taught planar memory: detection, retrieval, re-ranking of 10."""
+    from .core.memory.build import BuildParams, build_memory
+    from .core.memory.planning import localize
+
+    scene = load_scene(scene_path("planar"))
+    renderer = Renderer(scene)
+    route = scene.trajectories["teach"]
+    memory = build_memory(((renderer.render(p), 0.0, None) for p in route.poses()), scene.camera,
+                          BuildParams(verification=route.verification))
+    view = renderer.render(pose_from_vector([0.1, -0.35, -0.75, 0.05, -0.05, 0.1]))
+    return lambda: localize(memory, view, k=5)
+
+
 BENCHMARKS = {
     "render_object": lambda: _render("object"),
     "render_corridor": lambda: _render("corridor"),
@@ -152,6 +166,7 @@ BENCHMARKS = {
     "control_law_200": _control_law_200,
     "exp4_ideal_iteration": lambda: _exp4_iteration("ideal"),
     "exp4_tracked_iteration": lambda: _exp4_iteration("tracked"),
+    "localize_planar": _localize_planar,
 }
 
 
@@ -167,9 +182,12 @@ def measure(step, repeat: int, warmup: int = 3) -> dict:
     return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3)}
 
 
-def run(names=None, repeat: int = 100, json_path=None, echo=print) -> dict:
-    """Run the named benchmarks (all by default), print a table, write JSON; returns the results."""
-    names = list(BENCHMARKS) if not names else names
+def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=None) -> dict:
+    """Run the named benchmarks (all by default), print a table, write JSON; returns the results.
+
+    memory_cache: also run the memory benchmarks (memory_bench.py), caching their 10k memory there.
+    """
+    names = list(BENCHMARKS) if names is None else names
     unknown = set(names) - set(BENCHMARKS)
     if unknown:
         raise KeyError(f"unknown benchmarks {sorted(unknown)}; known: {', '.join(BENCHMARKS)}")
@@ -180,6 +198,10 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print) -> dict:
         target = TARGETS_MS.get(name)
         echo(f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "
              f"{'' if target is None else f'{target:.1f}':>10}")
+    if memory_cache:
+        from . import memory_bench
+
+        results.update(memory_bench.run(Path(memory_cache), repeat, measure, echo))
     if json_path:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)

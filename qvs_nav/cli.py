@@ -61,7 +61,7 @@ def cmd_render(args) -> int:
 def cmd_bench(args) -> int:
     from . import bench
 
-    bench.run(args.only, repeat=args.repeat, json_path=args.json)
+    bench.run(args.only, repeat=args.repeat, json_path=args.json, memory_cache=args.cache if args.memory else None)
     if args.json:
         print(f"wrote {args.json}")
     return 0
@@ -241,7 +241,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="time the hot paths: median and p95, printed and as JSON")
     bench.add_argument("--json", type=Path, help="write {name: {median_ms, p95_ms}} here")
     bench.add_argument("--repeat", type=int, default=100, help="timed calls per benchmark")
-    bench.add_argument("--only", nargs="*", help="benchmark names to run (default all)")
+    bench.add_argument("--only", nargs="*", help="benchmark names to run (default all; none: `--only`)")
+    bench.add_argument("--memory", action="store_true", help="the memory benchmarks (minutes): graph build for "
+                       "250/500/1000 images, retrieval against 10,000 images and its resident memory")
+    bench.add_argument("--cache", type=Path, default=Path("out/bench"), help="where the 10,000-image memory is kept")
     bench.set_defaults(run=cmd_bench)
 
     from .core.control.navigator import METHODS

@@ -7,7 +7,7 @@ import pytest
 
 from qvs_nav import bench
 from qvs_nav.cli import main
-from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.sim.renderer import Renderer
 
 
@@ -66,3 +66,86 @@ def test_experiment_rejects_unknown_parameters_and_scenarios(capsys):
     assert "expected NAME=VALUE" in capsys.readouterr().err
     assert main(["experiment", "exp9", "--quiet"]) == 2
     assert "unknown scenario" in capsys.readouterr().err
+
+
+# -- the visual memory commands -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def planar_memory(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "mem"
+    assert main(["teach", "--scene", "planar", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_teach_then_memory_info_json_lists_images_with_poses_edges_and_components(planar_memory, scenes, capsys):
+    capsys.readouterr()
+    assert main(["memory", "info", str(planar_memory), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    poses = scenes["planar"].trajectories["teach"].poses()
+    assert [im["id"] for im in info["images"]] == list(range(len(poses)))
+    np.testing.assert_allclose([im["pose"] for im in info["images"]], [pose_to_vector(p) for p in poses], atol=1e-12)
+    assert info["components"] == [list(range(len(poses)))]
+    assert all(e["a"] < e["b"] and e["matches"] >= 30 and e["weight"] >= 1.0 for e in info["edges"])
+
+
+def test_localize_json_ranks_the_memory_image_of_the_same_view_first(planar_memory, scenes, tmp_path, capsys):
+    pose = scenes["planar"].trajectories["teach"].poses()[4]
+    image = tmp_path / "q.png"
+    cv2.imwrite(str(image), Renderer(scenes["planar"]).render(pose, gain=1.1))
+    capsys.readouterr()
+    assert main(["localize", "--memory", str(planar_memory), "--image", str(image), "--k", "3", "--json"]) == 0
+    results = json.loads(capsys.readouterr().out)["results"]
+    assert len(results) == 3 and results[0]["id"] == 4
+    assert [r["score"] for r in results] == sorted((r["score"] for r in results), reverse=True)
+    assert "pose" not in results[0]  # qualitative: no pose
+
+
+def test_plan_json_between_ids_gives_the_path_and_set_sizes(planar_memory, capsys):
+    capsys.readouterr()
+    last = len(json.loads((planar_memory / "memory.json").read_text())["images"]) - 1
+    assert main(["plan", "--memory", str(planar_memory), "--start", "0", "--goal", str(last), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["path"][0] == 0 and result["path"][-1] == last
+    assert len(result["sets"]) == len(result["path"]) - 1 and min(result["sets"]) >= 30
+    assert all(g["planar"] and len(g["homography"]) == 3 for g in result["geometry"])
+
+
+def test_plan_from_a_view_of_nothing_says_which_end_and_exits_2(planar_memory, tmp_path, capsys):
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640), 30, np.uint8))
+    assert main(["plan", "--memory", str(planar_memory), "--start", str(blank), "--goal", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "the start view cannot be localized" in err and "Traceback" not in err
+
+
+def test_commands_on_a_folder_that_is_not_a_memory_name_the_manifest(tmp_path, capsys):
+    assert main(["memory", "info", str(tmp_path)]) == 2
+    assert f"{tmp_path / 'memory.json'}: missing" in capsys.readouterr().err
+
+
+def test_memory_build_from_a_folder_of_images_equals_teaching(planar_memory, scenes, tmp_path, capsys):
+    renderer = Renderer(scenes["planar"])
+    folder = tmp_path / "images"
+    folder.mkdir()
+    for i, pose in enumerate(scenes["planar"].trajectories["teach"].poses()):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), renderer.render(pose))
+    out = tmp_path / "built"
+    assert main(["memory", "build", "--images", str(folder), "--out", str(out), "--verification", "homography",
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    main(["memory", "info", str(out), "--json"])
+    built = json.loads(capsys.readouterr().out)
+    main(["memory", "info", str(planar_memory), "--json"])
+    taught = json.loads(capsys.readouterr().out)
+    assert built["edges"] == taught["edges"] and built["features"] == taught["features"]
+
+
+def test_experiment_on_a_planned_path_keeps_the_papers_exp4_ranking(planar_memory, tmp_path):
+    """exp4 on the path the memory plans: the qualitative law's path is the shortest of the three."""
+    out = tmp_path / "r.json"
+    assert main(["experiment", "exp4", "--memory", str(planar_memory), "--method", "qualitative", "ibvs-each",
+                 "ibvs-skip", "--quiet", "--json", str(out)]) == 0
+    runs = {r["method"]: r for r in json.loads(out.read_text())["runs"]}
+    assert all(r["success"] for r in runs.values())
+    assert runs["qualitative"]["path_length"] < runs["ibvs-skip"]["path_length"] < runs["ibvs-each"]["path_length"]
+    assert len(runs["qualitative"]["path_poses"]) >= 4  # start, memory images, goal

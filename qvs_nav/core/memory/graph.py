@@ -30,11 +30,18 @@ class Link:
 
 def link(fa: features.Features, fb: features.Features, a: int, b: int, model: str, min_matches: int,
          threshold_px: float = 2.0) -> Link:
-    """The edge between two images, or None when they share fewer than min_matches verified matches."""
+    """The edge between two images, or None when they share fewer than min_matches verified matches.
+
+    Pairs with fewer descriptor matches than min_matches are not verified at all: RANSAC on
+    their mostly wrong matches would run to its iteration limit for nothing."""
+    ia, ib = features.match(fa, fb)
+    if len(ia) < max(min_matches, 8):
+        return None
     try:
-        ia, ib, _ = features.match_and_verify(fa, fb, model, threshold_px)
+        _, inliers = features.verify(fa.points[ia], fb.points[ib], model, threshold_px)
     except QvsNavError:
         return None
+    ia, ib = ia[inliers], ib[inliers]
     if len(ia) < min_matches:
         return None
     share = len(ia) / max(min(len(fa), len(fb)), 1)
