@@ -36,17 +36,22 @@ def test_two_planar_views_30_degrees_apart_give_50_verified_matches_95_percent_c
 
 
 def test_fundamental_verification_on_the_3d_object(scenes, renderers):
+    """A fundamental matrix constrains a match only across its epipolar line: it keeps every
+    correct match but also the mismatches that happen to lie within 2 px of their line. Of this
+    pair's 148 descriptor matches 53 are correct; verification must keep at least 90% of the
+    correct ones and bring the share of correct ones from about a third to at least 70%."""
     scene, renderer = scenes["object"], renderers["object"]
     pose1 = look_at([-0.35, -0.35, -0.8], [0.0, 0.0, 0.2])
     pose2 = look_at([0.15, -0.45, -0.75], [0.0, 0.0, 0.2])
     f1, f2 = features.detect(renderer.render(pose1)), features.detect(renderer.render(pose2))
+    m1, m2 = features.match(f1, f2)
+    X, index = truth.raycast(scene, scene.camera, pose1, f1.points[m1])
+    gt, _ = truth.project(scene.camera, pose2, X)
+    correct = (index >= 0) & (np.linalg.norm(np.nan_to_num(gt, nan=1e9) - f2.points[m2], axis=1) < CORRECT_PX)
     i1, i2, F = features.match_and_verify(f1, f2, "fundamental")
-    X, index = truth.raycast(scene, scene.camera, pose1, f1.points[i1])
-    on_surface = index >= 0
-    gt, _ = truth.project(scene.camera, pose2, X[on_surface])
-    correct = np.linalg.norm(gt - f2.points[i2][on_surface], axis=1) < CORRECT_PX
-    assert len(i1) >= 30
-    assert correct.mean() >= 0.9
+    kept = np.isin(m1, i1)
+    assert correct.mean() < 0.5 and len(i1) >= 30
+    assert correct[kept].sum() >= 0.9 * correct.sum() and correct[kept].mean() >= 0.7
     x1 = np.column_stack([f1.points[i1], np.ones(len(i1))])
     x2 = np.column_stack([f2.points[i2], np.ones(len(i1))])
     assert np.median(np.abs(np.einsum("ij,jk,ik->i", x2, F, x1))) < 0.05  # epipolar constraint x2^T F x1 = 0

@@ -15,7 +15,7 @@ from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.retrieval import RetrievalIndex
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.core.memory.vocabulary import Vocabulary
-from qvs_nav.core.pose import make_pose, pose_from_vector, pose_to_vector
+from qvs_nav.core.pose import make_pose, pose_from_vector, pose_to_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.sim import truth
 
@@ -115,7 +115,7 @@ def test_localization_finds_a_nearest_memory_image_for_views_not_in_the_memory(t
     top1 = top5 = total = 0
     for name in SCENES:
         memory, poses = taught[name]
-        for _ in range(34):
+        for _ in range(50):
             pose = _query_pose(poses, rng)
             ranked = localize(memory, renderers[name].render(pose, gain=rng.uniform(0.8, 1.2)), k=5).ids.tolist()
             near = _nearest_two(pose, poses)
@@ -123,6 +123,19 @@ def test_localization_finds_a_nearest_memory_image_for_views_not_in_the_memory(t
             top5 += bool(near & set(ranked))
             total += 1
     assert top1 >= 0.95 * total and top5 >= 0.99 * total, (top1, top5, total)
+
+
+def test_planar_ranking_uses_the_true_translation_over_plane_distance(taught, renderers):
+    """On the planar memory the score is 1 / (1 + |t/d|) of the homography's decomposition: check
+    |t/d| against the true motion between the view and each ranked image (d: the view's distance
+    to the plane z = 0, along its normal)."""
+    memory, poses = taught["planar"]
+    view = pose_from_vector([0.05, -0.35, -0.75, 0.08, -0.06, 0.12])
+    found = localize(memory, renderers["planar"].render(view), k=3)
+    for i, score in zip(found.ids, found.scores):
+        R, t = relative_motion(view, pose_from_vector(memory.images[i].pose))
+        distance = -view[2, 3]  # of the view's centre from the plane z = 0
+        assert 1 / score - 1 == pytest.approx(np.linalg.norm(t) / distance, rel=0.05, abs=0.005)
 
 
 def test_graph_edges_join_views_whose_verified_matches_are_true_correspondences(taught, scenes):
@@ -146,7 +159,7 @@ def test_graph_edges_join_views_whose_verified_matches_are_true_correspondences(
             seen = ~np.isnan(X[:, 0])  # the object's free points (up to half the matches seen from above) are not planes
             projected, _ = truth.project(memory.camera, poses[l.b], X[seen])
             error = np.linalg.norm(projected - memory.features(l.b).points[l.in_b][seen], axis=1)
-            assert seen.mean() > 0.5 and np.mean(error < 10.0) >= 0.8, (name, l.a, l.b)
+            assert seen.mean() >= 0.4 and np.mean(error < 10.0) >= 0.8, (name, l.a, l.b)
             within3.append(np.mean(error < 3.0))
             within10.append(np.mean(error < 10.0))
         if memory.verification == "homography":

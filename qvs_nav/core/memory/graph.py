@@ -26,6 +26,7 @@ class Link:
     in_a: np.ndarray
     in_b: np.ndarray
     weight: float
+    model: np.ndarray = None  # the verified homography or fundamental matrix (pixels); not stored
 
 
 def link(fa: features.Features, fb: features.Features, a: int, b: int, model: str, min_matches: int,
@@ -38,14 +39,14 @@ def link(fa: features.Features, fb: features.Features, a: int, b: int, model: st
     if len(ia) < max(min_matches, 8):
         return None
     try:
-        _, inliers = features.verify(fa.points[ia], fb.points[ib], model, threshold_px)
+        matrix, inliers = features.verify(fa.points[ia], fb.points[ib], model, threshold_px)
     except QvsNavError:
         return None
     ia, ib = ia[inliers], ib[inliers]
     if len(ia) < min_matches:
         return None
     share = len(ia) / max(min(len(fa), len(fb)), 1)
-    return Link(a, b, ia.astype(np.int32), ib.astype(np.int32), 1.0 / share)
+    return Link(a, b, ia.astype(np.int32), ib.astype(np.int32), 1.0 / share, matrix)
 
 
 @dataclass

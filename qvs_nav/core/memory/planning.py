@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import features
-from ..errors import LocalizationError, PlanningError
+from ..errors import LocalizationError, PlanningError, QvsNavError
+from ..homography import decompose_homography, euclidean_homography, normalized_homography
 from ..path import ImagePath, matched_path, subsample
 from .graph import link
 from .visual_memory import VisualMemory
@@ -19,11 +20,11 @@ from .visual_memory import VisualMemory
 
 @dataclass
 class Localization:
-    """Memory images ranked for one view: verified matches first, retrieval score next."""
+    """Memory images ranked for one view, best first (see localize)."""
 
     found: features.Features   # the view's interest points
     ids: np.ndarray            # memory ids, best first
-    scores: np.ndarray         # verified matches / the view's features, in [0, 1]
+    scores: np.ndarray         # the ranking score, in [0, 1], decreasing
     retrieval_scores: np.ndarray
     links: list                # graph.Link to each ranked image (None below min_matches)
 
@@ -33,22 +34,44 @@ class Localization:
                 for i, s, r, l in zip(self.ids, self.scores, self.retrieval_scores, self.links)]
 
 
+def _translation_over_depth(memory: VisualMemory, found: features.Features, edge) -> float:
+    """|t/d| of the verified plane homography between the view and a memory image (eq. 2): the
+    translation between the two cameras relative to the distance of the plane."""
+    m1 = memory.camera.to_normalized(found.points[edge.in_a])
+    m2 = memory.camera.to_normalized(memory.features(edge.b).points[edge.in_b])
+    Hn = euclidean_homography(normalized_homography(edge.model, memory.camera.K), m1)
+    singular = np.linalg.svd(Hn, compute_uv=False)
+    if singular[0] - singular[2] < 1e-3:  # H is a rotation: the same camera centre (no plane normal to find)
+        return float(singular[0] - singular[2])
+    try:
+        motion = decompose_homography(Hn, m1, m2)[0]
+    except QvsNavError:
+        return np.inf
+    return float(np.linalg.norm(motion.t_over_d))
+
+
 def localize(memory: VisualMemory, image: np.ndarray, k: int = 5, candidates: int = 10, node: int = -1) -> Localization:
-    """The k memory images most similar to `image` (qualitative localization, no pose).
+    """The k memory images most similar to `image` (qualitative localization: no pose is returned).
 
     The `candidates` best images by retrieval score are verified against the view and re-ranked
-    by their number of verified matches (spatial re-ranking): between close memory images the
-    bag-of-words scores nearly tie, the count of matches that fit one geometry does not. `node`
-    is the view's node id in the links (the graph insertion of plan()).
+    (spatial re-ranking): between close memory images the bag-of-words scores nearly tie. A
+    memory verified by homographies (a planar scene) ranks the verified images by |t/d| from the
+    homography's decomposition, score 1 / (1 + |t/d|): a camera turned by 10 degrees sees the
+    view of a memory image one or two steps away as well as that of its own, but its
+    translation tells them apart. Otherwise the score is the share of the view's features that
+    are verified matches. Unverified candidates follow, by retrieval score, with score 0.
+    `node` is the view's node id in the links (the graph insertion of plan()).
     """
     found = features.detect(image)
     ranked = memory.index.query(memory.vocabulary.quantize(found.descriptors), max(k, candidates))
     links = [link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
              for m in ranked.ids]
-    verified = np.array([0 if l is None else len(l.in_a) for l in links])
-    order = np.lexsort((-ranked.scores, -verified))[:k]
-    return Localization(found, ranked.ids[order], verified[order] / max(len(found), 1), ranked.scores[order],
-                        [links[i] for i in order])
+    if memory.verification == "homography":
+        score = np.array([0.0 if l is None else 1.0 / (1.0 + _translation_over_depth(memory, found, l)) for l in links])
+    else:
+        score = np.array([0.0 if l is None else len(l.in_a) / max(len(found), 1) for l in links])
+    order = np.lexsort((-ranked.scores, -score))[:k]
+    return Localization(found, ranked.ids[order], score[order], ranked.scores[order], [links[i] for i in order])
 
 
 @dataclass
