@@ -1,11 +1,99 @@
-"""The sim_camera_robot node: renders the simulated camera and integrates cmd_vel with the robot kinematics."""
-import sys
+"""sim_camera_robot: the simulated camera-carrying robot (core/sim/simulator.py) on ROS topics.
 
-from .placeholder import run_placeholder
+Subscribes cmd_vel (geometry_msgs/Twist, camera frame); publishes camera/image_raw (mono8,
+sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
+with the simulated time k / frame_rate. Real time: one frame per 1 / frame_rate wall seconds.
+Lockstep: the next frame is rendered as soon as a command arrives for the current one, or after
+lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
+"""
+import sys
+import time
+
+from geometry_msgs.msg import PoseStamped, Twist
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image
+
+from ..core.errors import QvsNavError
+from ..core.pose import pose_from_vector
+from ..core.sim.scene import load_scene
+from ..core.sim.simulator import Simulator
+from ..resources import scene_path
+from .common import COMMAND_QOS, SENSOR_QOS, declare, run_node
+from .convert import MessageError, camera_info_message, image_message, pose_message, to_time, twist_array
+
+ROLE = "renders the simulated camera and integrates cmd_vel with the robot kinematics"
+PARAMETERS = {
+    "scene": ("planar", "scene name (config/scenes) or path of a scene YAML file"),
+    "kinematics": ("arm6", "arm6 (6 DOF), camera5 (no rotation about the optical axis) or planar (v_z, omega_y)"),
+    "start_pose": ([-0.6, -0.4, -0.8, 0.0, 0.0, 0.0], "initial camera pose [tx, ty, tz, rx, ry, rz], scene frame, "
+                   "theta-u in radians"),
+    "frame_rate": (20.0, "frames per second of simulated time"),
+    "lockstep": (False, "render the next frame when the command for the current one arrives"),
+    "lockstep_timeout": (0.5, "lockstep: wall seconds to wait for a command before the next frame"),
+    "command_timeout": (0.2, "seconds of simulated time after which the last command counts as zero"),
+    "gain": (1.0, "illumination gain of the rendered images"),
+    "noise_sigma": (0.0, "Gaussian pixel noise, grey levels"),
+    "camera_frame": ("camera", "frame_id of the images and camera_info"),
+    "scene_frame": ("scene", "frame_id of ground_truth/pose"),
+}
+
+
+class SimCameraRobot(Node):
+    def __init__(self, **kwargs):
+        super().__init__("sim_camera_robot", **kwargs)
+        self.p = declare(self, PARAMETERS)
+        scene = load_scene(scene_path(self.p["scene"]))
+        self.camera = scene.camera
+        self.sim = Simulator(scene, self.p["kinematics"], pose_from_vector(self.p["start_pose"]),
+                             1.0 / self.p["frame_rate"], self.p["command_timeout"], self.p["gain"],
+                             self.p["noise_sigma"])
+        self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+        self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", SENSOR_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, "ground_truth/pose", COMMAND_QOS)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", COMMAND_QOS)
+        self.create_subscription(Twist, "cmd_vel", self.on_command, COMMAND_QOS)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.commanded = False
+        self.last_frame_wall = time.monotonic()
+        if self.p["lockstep"]:
+            self.create_timer(min(0.05, self.p["lockstep_timeout"] / 4), self.on_lockstep_timer, clock=wall)
+        else:
+            self.create_timer(self.sim.dt, self.on_frame_timer, clock=wall)
+        self.publish(self.sim.frame())
+        self.get_logger().info(f"scene {scene.name}, {self.p['kinematics']}, {self.p['frame_rate']} Hz, "
+                               f"{'lockstep' if self.p['lockstep'] else 'real time'}")
+
+    def on_command(self, msg: Twist) -> None:
+        try:
+            self.sim.command(twist_array(msg))
+        except (MessageError, QvsNavError) as err:
+            self.get_logger().warning(f"cmd_vel dropped: {err}", throttle_duration_sec=1.0)
+            return
+        if self.p["lockstep"] and not self.commanded:
+            self.commanded = True
+            self.publish(self.sim.step())
+
+    def on_frame_timer(self) -> None:
+        self.publish(self.sim.step())
+
+    def on_lockstep_timer(self) -> None:
+        if time.monotonic() - self.last_frame_wall >= self.p["lockstep_timeout"]:
+            self.publish(self.sim.step())
+
+    def publish(self, frame) -> None:
+        stamp = to_time(frame.stamp)
+        self.clock_pub.publish(ClockMsg(clock=stamp))
+        self.info_pub.publish(camera_info_message(self.camera, frame.stamp, self.p["camera_frame"]))
+        self.image_pub.publish(image_message(frame.image, frame.stamp, self.p["camera_frame"]))
+        self.pose_pub.publish(pose_message(frame.pose, frame.stamp, self.p["scene_frame"]))
+        self.commanded = False
+        self.last_frame_wall = time.monotonic()
 
 
 def main(argv=None) -> int:
-    return run_placeholder("sim_camera_robot", "renders the simulated camera and integrates cmd_vel with the robot kinematics", argv)
+    return run_node("sim_camera_robot", ROLE, SimCameraRobot, argv)
 
 
 if __name__ == "__main__":

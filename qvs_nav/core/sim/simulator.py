@@ -1,0 +1,63 @@
+"""The simulated camera-carrying robot: a pose advanced by camera-frame twists, and its images.
+
+Time is the simulator's own: frame k is taken at t = k dt. A command holds until the next one;
+a command older than `command_timeout` seconds of simulated time counts as zero (a robot whose
+controller went silent stops instead of keeping its last velocity).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DegenerateInputError
+from .renderer import Renderer
+from .robot import integrate
+from .scene import Scene
+
+
+@dataclass
+class Frame:
+    index: int
+    stamp: float          # seconds of simulated time
+    image: np.ndarray
+    pose: np.ndarray      # 4x4 scene_T_camera, the ground truth
+
+
+class Simulator:
+    def __init__(self, scene: Scene, kinematics: str, start: np.ndarray, dt: float, command_timeout: float = 0.2,
+                 gain: float = 1.0, noise_sigma: float = 0.0, seed: int = 1):
+        if not dt > 0:
+            raise DegenerateInputError(f"the frame period must be positive, got {dt}")
+        integrate(np.eye(4), np.zeros(6), dt, kinematics)  # rejects an unknown kinematics now
+        self.renderer = Renderer(scene)
+        self.kinematics, self.dt, self.command_timeout = kinematics, dt, command_timeout
+        self.gain, self.noise_sigma = gain, noise_sigma
+        self.rng = np.random.default_rng(seed)
+        self.pose = np.array(start, dtype=float)
+        self.index = 0
+        self.twist = np.zeros(6)
+        self.twist_stamp = -np.inf
+
+    @property
+    def stamp(self) -> float:
+        return self.index * self.dt
+
+    def command(self, twist) -> None:
+        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on."""
+        twist = np.asarray(twist, dtype=float).reshape(6)
+        if not np.all(np.isfinite(twist)):
+            raise DegenerateInputError(f"a velocity command must be 6 finite numbers, got {twist.tolist()}")
+        self.twist, self.twist_stamp = twist, self.stamp
+
+    def active_twist(self) -> np.ndarray:
+        """The twist applied over the next step: the last command, or zero once it is too old."""
+        return self.twist if self.stamp - self.twist_stamp <= self.command_timeout + 1e-9 else np.zeros(6)
+
+    def frame(self) -> Frame:
+        image = self.renderer.render(self.pose, self.gain, self.noise_sigma, self.rng)
+        return Frame(self.index, self.stamp, image, self.pose.copy())
+
+    def step(self) -> Frame:
+        """Move for one period with the active twist and take the next frame."""
+        self.pose = integrate(self.pose, self.active_twist(), self.dt, self.kinematics)
+        self.index += 1
+        return self.frame()

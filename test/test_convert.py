@@ -1,0 +1,53 @@
+"""Message conversions: exact round trips, and malformed messages refused with the reason."""
+import numpy as np
+import pytest
+from sensor_msgs.msg import Image
+
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.nodes.convert import (MessageError, from_time, image_array, image_message, pose_array, pose_message,
+                                   to_time, twist_array, twist_message)
+
+
+def test_mono8_images_round_trip_bit_exact():
+    image = np.random.default_rng(1).integers(0, 256, (48, 64), dtype=np.uint8)
+    msg = image_message(image, 1.25, "camera")
+    assert (msg.encoding, msg.step, msg.header.frame_id) == ("mono8", 64, "camera")
+    np.testing.assert_array_equal(image_array(msg), image)
+
+
+def test_colour_images_are_read_as_grey_with_the_bt601_weights():
+    bgr = np.zeros((2, 3, 3), np.uint8)
+    bgr[..., 2] = 200  # red
+    grey = image_array(image_message(bgr, 0.0, "camera"))
+    assert np.all(grey == round(0.299 * 200))
+
+
+def test_padded_rows_are_cropped_to_the_width():
+    msg = Image(height=2, width=3, encoding="mono8", step=4, data=bytes([1, 2, 3, 99, 4, 5, 6, 99]))
+    np.testing.assert_array_equal(image_array(msg), [[1, 2, 3], [4, 5, 6]])
+
+
+@pytest.mark.parametrize("msg, reason", [
+    (Image(height=2, width=3, encoding="mono16", step=6, data=bytes(12)), "encoding 'mono16' not supported"),
+    (Image(height=2, width=3, encoding="mono8", step=3, data=bytes(5)), "5 bytes, 6 expected"),
+    (Image(height=0, width=3, encoding="mono8", step=3, data=b""), "malformed"),
+    (Image(height=2, width=3, encoding="bgr8", step=3, data=bytes(6)), "malformed"),
+])
+def test_malformed_images_are_refused_with_the_reason(msg, reason):
+    with pytest.raises(MessageError, match=reason):
+        image_array(msg)
+
+
+def test_poses_round_trip_through_quaternions():
+    pose = pose_from_vector([0.3, -0.2, -0.9, 0.4, -1.1, 2.5])
+    np.testing.assert_allclose(pose_array(pose_message(pose, 0.0, "scene").pose), pose, atol=1e-12)
+
+
+def test_twists_and_stamps_round_trip_and_nan_is_refused():
+    v = [0.1, -0.2, 0.3, -0.4, 0.5, -0.6]
+    np.testing.assert_array_equal(twist_array(twist_message(v)), v)
+    assert from_time(to_time(12.345678901)) == pytest.approx(12.345678901, abs=1e-9)
+    msg = twist_message(v)
+    msg.angular.z = float("inf")
+    with pytest.raises(MessageError, match="non-finite"):
+        twist_array(msg)

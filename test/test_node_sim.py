@@ -1,0 +1,117 @@
+"""sim_camera_robot over real DDS: lockstep frames, exact kinematics and images, bad commands."""
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image
+
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.sim.renderer import Renderer
+from qvs_nav.core.sim.robot import integrate
+from qvs_nav.nodes.common import COMMAND_QOS, SENSOR_QOS
+from qvs_nav.nodes.convert import from_time, image_array, pose_array, twist_message
+from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
+
+START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+class Driver:
+    """A test node that answers every camera frame with `answer(k)` and records what it sees."""
+
+    def __init__(self, context, answer):
+        self.node = rclpy.create_node("driver", context=context)
+        self.answer = answer
+        self.frames, self.poses, self.clock, self.infos = [], {}, [], []
+        self.cmd = self.node.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+        self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.node.create_subscription(PoseStamped, "ground_truth/pose", self.on_pose, COMMAND_QOS)
+        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(from_time(m.clock)), COMMAND_QOS)
+        self.node.create_subscription(CameraInfo, "camera/camera_info", self.infos.append, SENSOR_QOS)
+
+    def on_image(self, msg):
+        self.frames.append((from_time(msg.header.stamp), image_array(msg)))
+        reply = self.answer(len(self.frames) - 1)
+        if reply is not None:
+            self.cmd.publish(reply)
+
+    def complete(self, count: int) -> bool:
+        """At least `count` frames, each with its ground-truth pose and its /clock."""
+        return len(self.frames) >= count and all(s in self.poses and s in self.clock for s, _ in self.frames)
+
+    def on_pose(self, msg):
+        self.poses[from_time(msg.header.stamp)] = pose_array(msg.pose)
+
+
+def _spin(context, nodes, until, timeout=30.0):
+    executor = SingleThreadedExecutor(context=context)
+    for n in nodes:
+        executor.add_node(n)
+    import time
+
+    end = time.monotonic() + timeout
+    while not until() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    executor.shutdown()
+
+
+def _sim(context, **overrides):
+    params = {"scene": "planar", "kinematics": "arm6", "start_pose": START, "frame_rate": 20.0, "lockstep": True,
+              "lockstep_timeout": 0.3, **overrides}
+    return SimCameraRobot(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
+    twist = [0.05, 0.02, 0.0, 0.0, 0.0, 0.1]
+    driver = Driver(context, lambda k: twist_message(twist))
+    sim = _sim(context)
+    _spin(context, [sim, driver.node], lambda: driver.complete(12))
+    assert len(driver.frames) >= 12
+    renderer = Renderer(scenes["planar"])
+    stamps = [s for s, _ in driver.frames]
+    steps = np.round(np.diff(stamps) / 0.05)
+    assert np.all(steps >= 1) and np.allclose(np.diff(stamps), steps * 0.05, atol=1e-9)  # stamped k / frame_rate
+    for (s0, _), (s1, image) in zip(driver.frames[:-1], driver.frames[1:]):
+        if s1 - s0 < 0.075:  # consecutive frames: the command answered frame s0 was applied once
+            expected = integrate(driver.poses[s0], twist, 0.05, "arm6")
+            np.testing.assert_allclose(driver.poses[s1], expected, atol=1e-9)
+        np.testing.assert_array_equal(image, renderer.render(driver.poses[s1]))
+    assert set(stamps) <= set(driver.clock)  # /clock published for every frame
+    assert driver.infos[-1].k[0] == scenes["planar"].camera.fx and driver.infos[-1].width == 640
+    sim.destroy_node()
+
+
+def test_a_non_finite_command_is_dropped_and_the_robot_stays(context):
+    bad = Twist()
+    bad.linear.x = float("nan")
+    driver = Driver(context, lambda k: bad)
+    sim = _sim(context)
+    _spin(context, [sim, driver.node], lambda: driver.complete(4))
+    assert len(driver.frames) >= 4  # the node lives on (frames keep coming after lockstep_timeout)
+    for pose in driver.poses.values():
+        np.testing.assert_allclose(pose, pose_from_vector(START), atol=1e-9)
+    sim.destroy_node()
+
+
+def test_a_silent_controller_stops_the_robot_after_the_command_timeout(context):
+    """One command at the first frame, then silence: the robot moves for command_timeout (0.2 s,
+    4 frames at 20 Hz) of simulated time and then stays."""
+    twist = [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
+    driver = Driver(context, lambda k: twist_message(twist) if k == 0 else None)
+    sim = _sim(context, lockstep_timeout=0.1)
+    _spin(context, [sim, driver.node], lambda: driver.complete(10))
+    stamps = sorted(driver.poses)
+    x = np.array([driver.poses[s][0, 3] for s in stamps])
+    moved = np.diff(x) > 1e-12
+    assert 1 <= moved.sum() <= 5 and not moved[-4:].any()
+    sim.destroy_node()
