@@ -1,0 +1,80 @@
+"""memory_server over DDS: the load_memory service's result codes, and a bad memory never
+replaces the good one."""
+import json
+import time
+
+import pytest
+import rclpy
+from nav_msgs.srv import LoadMap
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import String
+
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.pose import pose_to_vector
+from qvs_nav.nodes.common import LATCHED_QOS
+from qvs_nav.nodes.memory_server import MemoryServer
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture(scope="module")
+def good_memory(scenes, renderers, tmp_path_factory):
+    root = tmp_path_factory.mktemp("served") / "mem"
+    poses = scenes["planar"].trajectories["teach"].poses()[:4]
+    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
+                     scenes["planar"].camera, BuildParams(verification="homography"))
+    return root
+
+
+def _call(context, executor, client, url):
+    future = client.call_async(LoadMap.Request(map_url=url))
+    end = time.monotonic() + 20
+    while not future.done() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    return future.result().result
+
+
+def test_load_memory_codes_and_the_latched_summary(context, good_memory, tmp_path):
+    server = MemoryServer(context=context)
+    client_node = rclpy.create_node("client", context=context)
+    client = client_node.create_client(LoadMap, "load_memory")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(server)
+    executor.add_node(client_node)
+    assert client.wait_for_service(timeout_sec=10)
+
+    assert _call(context, executor, client, str(tmp_path / "nowhere")) == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
+    assert _call(context, executor, client, f"file://{good_memory}") == LoadMap.Response.RESULT_SUCCESS
+    # a late subscriber still gets the summary (transient local)
+    summaries = []
+    client_node.create_subscription(String, "memory/summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS)
+    end = time.monotonic() + 10
+    while not summaries and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    assert summaries[-1]["images"] == 4 and summaries[-1]["memory"] == str(good_memory.resolve())
+
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "memory.json").write_text(json.dumps({"format": "qvs_nav visual memory", "version": 99}))
+    assert _call(context, executor, client, str(broken)) == LoadMap.Response.RESULT_INVALID_MAP_METADATA
+    manifest = json.loads((good_memory / "memory.json").read_text())
+    corrupt = tmp_path / "corrupt"
+    (corrupt / manifest["data"]).mkdir(parents=True)
+    (corrupt / "memory.json").write_text(json.dumps(manifest))
+    (corrupt / manifest["data"] / "features.npz").write_bytes(b"PK\x03\x04 not a zip")
+    assert _call(context, executor, client, str(corrupt)) == LoadMap.Response.RESULT_INVALID_MAP_DATA
+    # the good memory is still the one in use, and the summary still names it
+    assert server.memory is not None and len(server.memory) == 4
+    count = len(summaries)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.02)
+    assert len(summaries) == count and summaries[-1]["memory"] == str(good_memory.resolve())
+    executor.shutdown()
+    server.destroy_node()
+    client_node.destroy_node()
