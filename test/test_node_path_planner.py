@@ -1,0 +1,112 @@
+"""path_planner over DDS: plans through the memory memory_server announces (GetPlan convention:
+memory/<id>, or empty for the latest image), publishes the path and its sets latched."""
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image, PointCloud2
+
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector
+from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.nodes.convert import image_message, pose_array
+from qvs_nav.nodes.memory_server import MemoryServer
+from qvs_nav.nodes.path_planner import SET_FIELDS, PathPlanner
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture(scope="module")
+def memory_dir(scenes, renderers, tmp_path_factory):
+    root = tmp_path_factory.mktemp("planned") / "mem"
+    poses = scenes["planar"].trajectories["teach"].poses()
+    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
+                     scenes["planar"].camera, BuildParams(verification="homography"))
+    return root, poses
+
+
+class Harness:
+    def __init__(self, context, memory_dir):
+        self.server = MemoryServer(context=context, parameter_overrides=[Parameter("memory", value=str(memory_dir))])
+        self.planner = PathPlanner(context=context)
+        self.client_node = rclpy.create_node("client", context=context)
+        self.client = self.client_node.create_client(GetPlan, "plan_path")
+        self.camera = self.client_node.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+        self.goal = self.client_node.create_publisher(Image, "goal_image", LATCHED_QOS)
+        self.paths, self.clouds = [], []
+        self.client_node.create_subscription(Path, "path", self.paths.append, LATCHED_QOS)
+        self.client_node.create_subscription(PointCloud2, "path/sets", self.clouds.append, LATCHED_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        for n in (self.server, self.planner, self.client_node):
+            self.executor.add_node(n)
+        assert self.client.wait_for_service(timeout_sec=10)
+        self.spin_until(lambda: self.planner.memory is not None)
+
+    def spin_until(self, condition, timeout=20.0):
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        return condition()
+
+    def request(self, start_frame="", goal_frame=""):
+        future = self.client.call_async(GetPlan.Request(
+            start=PoseStamped(header=_header(start_frame)), goal=PoseStamped(header=_header(goal_frame))))
+        assert self.spin_until(future.done)
+        return future.result().plan
+
+    def close(self):
+        self.executor.shutdown()
+        for n in (self.server, self.planner, self.client_node):
+            n.destroy_node()
+
+
+def _header(frame):
+    from std_msgs.msg import Header
+
+    return Header(frame_id=frame)
+
+
+def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context, memory_dir):
+    root, poses = memory_dir
+    h = Harness(context, root)
+    last = len(poses) - 1
+    path = h.request("memory/0", f"memory/{last}")
+    frames = [p.header.frame_id for p in path.poses]
+    assert frames[0] == "memory/0" and frames[-1] == f"memory/{last}" and len(frames) >= 3
+    for p in path.poses:
+        np.testing.assert_allclose(pose_array(p.pose), poses[int(p.header.frame_id.split("/")[1])], atol=1e-9)
+    assert h.spin_until(lambda: h.paths and h.clouds)
+    cloud = h.clouds[-1]
+    assert [f.name for f in cloud.fields] == list(SET_FIELDS)
+    data = np.frombuffer(bytes(cloud.data), np.float32).reshape(-1, len(SET_FIELDS))
+    sets = np.bincount(data[:, 0].astype(int))
+    assert len(sets) == len(frames) - 1 and sets.min() >= 30 and sets.max() <= 60
+    h.close()
+
+
+def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(context, memory_dir, renderers):
+    root, _ = memory_dir
+    h = Harness(context, root)
+    assert len(h.request("", "memory/3").poses) == 0  # no camera image yet
+    assert len(h.request("map", "memory/3").poses) == 0  # a frame that names nothing
+    render = renderers["planar"].render
+    h.goal.publish(image_message(render(pose_from_vector([0.6, 0.7, -0.8, 0.0, 0.0, 0.05])), 0.0, "camera"))
+    for _ in range(50):
+        h.camera.publish(image_message(render(pose_from_vector([-0.55, -0.4, -0.8, 0.0, 0.0, 0.0])), 0.0, "camera"))
+        if h.spin_until(lambda: all(v is not None for v in h.planner.latest.values()), timeout=0.2):
+            break
+    frames = [p.header.frame_id for p in h.request().poses]
+    assert frames[0] == "view/start" and frames[-1] == "view/goal" and all(f.startswith("memory/") for f in frames[1:-1])
+    h.close()
