@@ -17,7 +17,8 @@ from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import image_message, pose_array
 from qvs_nav.nodes.memory_server import MemoryServer
-from qvs_nav.nodes.path_planner import SET_FIELDS, PathPlanner
+from qvs_nav.nodes.convert import SET_FIELDS
+from qvs_nav.nodes.path_planner import PathPlanner
 
 
 @pytest.fixture

@@ -6,9 +6,11 @@ MessageError with the reason when a message cannot be used; nodes drop such mess
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
+from ..core.control.navigator import Observation
 from ..core.errors import QvsNavError
+from ..core.path import ImagePath, MatchedSet
 from ..core.pose import make_pose
 from ..core.rotation import rotation_from_thetau, thetau_from_rotation
 
@@ -105,3 +107,66 @@ def camera_info_message(camera, stamp: float, frame_id: str) -> CameraInfo:
     msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     msg.p = [camera.fx, 0.0, camera.cx, 0.0, 0.0, camera.fy, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
     return msg
+
+
+# -- point sets as sensor_msgs/PointCloud2 (float32 fields) -------------------------------------
+
+SET_FIELDS = ("set", "id", "x_first", "y_first", "x_next", "y_next")
+POINT_FIELDS = ("set", "id", "x", "y", "tracked", "visible")
+
+
+def cloud_message(rows: np.ndarray, fields: tuple, stamp, frame_id: str) -> PointCloud2:
+    """An unorganized cloud of float32 `fields`, one point per row."""
+    data = np.ascontiguousarray(rows, dtype=np.float32).reshape(-1, len(fields))
+    msg = PointCloud2(height=1, width=len(data), is_bigendian=False, point_step=4 * len(fields),
+                      row_step=4 * len(fields) * len(data), is_dense=False)
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate(fields)]
+    msg.data = data.tobytes()
+    return msg
+
+
+def cloud_array(msg: PointCloud2, fields: tuple) -> np.ndarray:
+    """Rows (n, len(fields)) float32 of a cloud written by cloud_message with these fields."""
+    names = [f.name for f in msg.fields]
+    if names != list(fields) or any(f.datatype != PointField.FLOAT32 for f in msg.fields):
+        raise MessageError(f"point cloud fields {names}, expected float32 {list(fields)}")
+    if msg.point_step != 4 * len(fields) or len(msg.data) != msg.point_step * msg.width * msg.height:
+        raise MessageError(f"point cloud of {msg.width}x{msg.height} points has {len(msg.data)} bytes")
+    return np.frombuffer(bytes(msg.data), np.float32).reshape(-1, len(fields))
+
+
+def sets_message(path: ImagePath, stamp, frame_id: str) -> PointCloud2:
+    """The sets M_i of an image path: one point per match, SET_FIELDS."""
+    rows = [np.column_stack([np.full(len(S), i), S.ids, S.in_first, S.in_next]) for i, S in enumerate(path.sets)]
+    return cloud_message(np.vstack(rows) if rows else np.zeros((0, 6)), SET_FIELDS, stamp, frame_id)
+
+
+def path_from_sets(msg: PointCloud2) -> ImagePath:
+    rows = cloud_array(msg, SET_FIELDS).astype(float)
+    index = rows[:, 0].astype(int)
+    if len(rows) == 0 or np.any(np.diff(index) < 0) or index[0] != 0 or np.any(np.diff(np.unique(index)) != 1):
+        raise MessageError("path/sets must list the sets 0..N-1 in order, each with at least one match")
+    return ImagePath([MatchedSet(rows[index == i, 1].astype(int), rows[index == i, 2:4], rows[index == i, 4:6])
+                      for i in range(index.max() + 1)])
+
+
+def observation_message(obs: Observation, path: ImagePath, stamp, frame_id: str) -> PointCloud2:
+    """The current positions of the path's points (normalized; NaN where unknown), POINT_FIELDS."""
+    tracked = obs.tracked or [np.zeros(len(S), bool) for S in path.sets]
+    rows = [np.column_stack([np.full(len(S), i), S.ids, p, t, v])
+            for i, (S, p, t, v) in enumerate(zip(path.sets, obs.positions, tracked, obs.visible))]
+    return cloud_message(np.vstack(rows) if rows else np.zeros((0, 6)), POINT_FIELDS, stamp, frame_id)
+
+
+def observation_from_message(msg: PointCloud2, path: ImagePath) -> Observation:
+    """The Observation of a tracked-points cloud, for the sets of `path` (same sets, same order)."""
+    rows = cloud_array(msg, POINT_FIELDS).astype(float)
+    sizes = [len(S) for S in path.sets]
+    if len(rows) != sum(sizes):
+        raise MessageError(f"tracked points: {len(rows)} points for a path of {sum(sizes)}")
+    parts = np.split(rows, np.cumsum(sizes)[:-1])
+    for i, (S, part) in enumerate(zip(path.sets, parts)):
+        if not (np.all(part[:, 0] == i) and np.array_equal(part[:, 1].astype(int), S.ids)):
+            raise MessageError(f"tracked points of set {i} do not match the path's (another plan?)")
+    return Observation([p[:, 2:4].copy() for p in parts], [p[:, 5] > 0.5 for p in parts], [p[:, 4] > 0.5 for p in parts])

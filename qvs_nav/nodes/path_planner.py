@@ -5,8 +5,10 @@ a memory image; an empty start is the latest camera/image_raw frame, an empty go
 image on `goal_image`. The response Path lists the path images in order: `memory/<id>` with the
 taught pose where one is known, `view/start` and `view/goal` for new views (identity pose: the
 localization is qualitative). A failure returns an empty Path and logs why. Each plan is also
-published latched: `path` (nav_msgs/Path) and `path/sets` (sensor_msgs/PointCloud2, one point
-per match of each M_i: set, id, x, y in psi_i and x, y in psi_{i+1}, normalized coordinates).
+published latched: `path` (nav_msgs/Path), `path/sets` (sensor_msgs/PointCloud2, one point
+per match of each M_i: set, id, x, y in psi_i and x, y in psi_{i+1}, normalized coordinates),
+and the images of psi_0 and psi_N (`path/start_image`, `path/goal_image`), which the tracker
+needs and which a new view does not have in the memory.
 The memory is the one memory_server announces on `memory/summary` (or the `memory` parameter).
 """
 import json
@@ -16,7 +18,7 @@ import numpy as np
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.node import Node
-from sensor_msgs.msg import Image, PointCloud2, PointField
+from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
 from ..core.errors import QvsNavError
@@ -24,7 +26,7 @@ from ..core.memory.planning import plan
 from ..core.memory.store import load_memory
 from ..core.pose import pose_from_vector
 from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
-from .convert import MessageError, image_array, pose_message
+from .convert import MessageError, image_array, image_message, pose_message, sets_message
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
 PARAMETERS = {
@@ -33,22 +35,6 @@ PARAMETERS = {
     "max_per_set": (60, "matches kept per set M_i (0: all)"),
     "seed": (1, "seed of the random choice of the kept matches"),
 }
-SET_FIELDS = ("set", "id", "x_first", "y_first", "x_next", "y_next")
-
-
-def sets_cloud(planned, stamp, frame_id: str) -> PointCloud2:
-    """The matched sets as a PointCloud2 of float32 fields SET_FIELDS."""
-    rows = [np.column_stack([np.full(len(S), i), S.ids, S.in_first, S.in_next])
-            for i, S in enumerate(planned.path.sets)]
-    data = np.vstack(rows).astype(np.float32) if rows else np.zeros((0, len(SET_FIELDS)), np.float32)
-    msg = PointCloud2(height=1, width=len(data), is_bigendian=False, point_step=4 * len(SET_FIELDS),
-                      row_step=4 * len(SET_FIELDS) * len(data), is_dense=True)
-    msg.header.stamp, msg.header.frame_id = stamp, frame_id
-    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate(SET_FIELDS)]
-    msg.data = data.tobytes()
-    return msg
-
-
 class PathPlanner(Node):
     def __init__(self, **kwargs):
         super().__init__("path_planner", **kwargs)
@@ -56,6 +42,7 @@ class PathPlanner(Node):
         self.memory, self.latest = None, {"start": None, "goal": None}
         self.path_pub = self.create_publisher(Path, "path", LATCHED_QOS)
         self.sets_pub = self.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+        self.end_pubs = [self.create_publisher(Image, f"path/{end}_image", LATCHED_QOS) for end in ("start", "goal")]
         self.create_subscription(Image, "camera/image_raw", lambda m: self.on_image("start", m), SENSOR_QOS)
         self.create_subscription(Image, "goal_image", lambda m: self.on_image("goal", m), LATCHED_QOS)
         self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
@@ -105,8 +92,8 @@ class PathPlanner(Node):
         try:
             if self.memory is None:
                 raise QvsNavError("no memory loaded (memory_server has not announced one)")
-            planned = plan(self.memory, self._end("start", request.start), self._end("goal", request.goal),
-                           self.p["k"], self.p["max_per_set"] or None, self.p["seed"])
+            ends = self._end("start", request.start), self._end("goal", request.goal)
+            planned = plan(self.memory, *ends, self.p["k"], self.p["max_per_set"] or None, self.p["seed"])
         except QvsNavError as err:
             self.get_logger().error(f"no path: {err}")
             return response
@@ -115,8 +102,13 @@ class PathPlanner(Node):
             msg = pose_message(np.eye(4) if pose is None else pose_from_vector(pose), 0.0, frame)
             msg.header.stamp = stamp
             response.plan.poses.append(msg)
+        for publisher, end in zip(self.end_pubs, ends):
+            image = self.memory.image(end) if isinstance(end, int) else end
+            msg = image_message(image, 0.0, "camera")
+            msg.header.stamp = stamp
+            publisher.publish(msg)
         self.path_pub.publish(response.plan)
-        self.sets_pub.publish(sets_cloud(planned, stamp, "memory"))
+        self.sets_pub.publish(sets_message(planned.path, stamp, "memory"))
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")
         return response
 

@@ -1,11 +1,109 @@
-"""The servo_controller node: the qualitative visual-servoing law; publishes cmd_vel and a status."""
+"""servo_controller: the qualitative visual-servoing law (or a baseline) on the tracked points.
+
+Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
+with core/control/navigator.py and publishes it on cmd_vel (geometry_msgs/Twist, camera frame),
+with a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
+objective values). It stops with a zero Twist when the goal is reached, when the law cannot
+compute a velocity, and, through a watchdog on the node's clock (use_sim_time honoured), when
+no tracked points have come for `watchdog_timeout` seconds: the robot never keeps the last
+velocity.
+"""
 import sys
 
-from .placeholder import run_placeholder
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from ..core.camera import Camera
+from ..core.control.navigator import METHODS, ControlParams, Navigator
+from ..core.errors import QvsNavError
+from ..core.sim.robot import dof_mask
+from .common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, declare, run_node
+from .convert import MessageError, from_time, observation_from_message, path_from_sets, twist_message
+
+ROLE = "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the tracked points"
+PARAMETERS = {
+    "method": ("qualitative", f"control law: {', '.join(METHODS)}"),
+    "kinematics": ("arm6", "controlled degrees of freedom: arm6, camera5 or planar"),
+    "gain": (0.5, "lambda of the law"),
+    "watchdog_timeout": (0.2, "seconds of the node's clock without tracked points before the robot is stopped"),
+    "camera": ([500.0, 500.0, 319.5, 239.5, 640.0, 480.0], "fx, fy, cx, cy, width, height of the camera"),
+}
+LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stopped": DiagnosticStatus.WARN}
+
+
+class ServoController(Node):
+    def __init__(self, **kwargs):
+        super().__init__("servo_controller", **kwargs)
+        self.p = declare(self, PARAMETERS)
+        fx, fy, cx, cy, w, h = self.p["camera"]
+        self.camera = Camera(fx, fy, cx, cy, int(w), int(h))
+        self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
+        self.mask = dof_mask(self.p["kinematics"])
+        self.navigator, self.sets_stamp, self.last_points = None, None, None
+        self.moving = False
+        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
+        self.create_subscription(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
+        self.create_subscription(PointCloud2, "tracked_points", self.on_points, SENSOR_QOS)
+        self.create_timer(self.p["watchdog_timeout"] / 4, self.on_watchdog)
+
+    def on_sets(self, msg: PointCloud2) -> None:
+        try:
+            path = path_from_sets(msg)
+        except MessageError as err:
+            self.get_logger().error(f"path/sets dropped: {err}")
+            return
+        self.navigator = Navigator(path, self.camera, self.mask, self.params)
+        self.get_logger().info(f"new path of {path.N} sets, method {self.params.method}")
+        self.status("waiting", "new path: waiting for tracked points")
+
+    def on_points(self, msg: PointCloud2) -> None:
+        if self.navigator is None:
+            return
+        self.last_points = self.get_clock().now()
+        try:
+            command = self.navigator.step(observation_from_message(msg, self.navigator.path), from_time(msg.header.stamp))
+            velocity = command.velocity
+            if not np.all(np.isfinite(velocity)):
+                raise QvsNavError(f"the law gave a non-finite velocity {velocity.tolist()}")
+        except (MessageError, QvsNavError) as err:
+            self.stop("stopped", f"no velocity: {err}")
+            return
+        self.cmd_pub.publish(twist_message(velocity))
+        self.moving = bool(np.any(velocity != 0))
+        self.status(command.state, f"interest set M_{command.interest}, {command.visible} points visible",
+                    interest=command.interest, visible=command.visible,
+                    **{k: float(v) for k, v in command.objectives.items()})
+        if command.state in ("done", "lost"):
+            self.get_logger().info(f"navigation ended: {command.state}")
+
+    def on_watchdog(self) -> None:
+        if self.last_points is None or not self.moving:
+            return
+        silent = (self.get_clock().now() - self.last_points).nanoseconds * 1e-9
+        if silent > self.p["watchdog_timeout"]:
+            self.stop("stopped", f"no tracked points for {silent:.2f} s (watchdog {self.p['watchdog_timeout']} s)")
+
+    def stop(self, state: str, why: str) -> None:
+        self.cmd_pub.publish(Twist())
+        self.moving = False
+        self.get_logger().warning(f"robot stopped: {why}", throttle_duration_sec=1.0)
+        self.status(state, why)
+
+    def status(self, state: str, message: str, **values) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        level = LEVELS.get(state, DiagnosticStatus.OK)
+        pairs = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg.status = [DiagnosticStatus(level=level, name="qvs_nav/servo_controller", message=message, values=pairs)]
+        self.status_pub.publish(msg)
 
 
 def main(argv=None) -> int:
-    return run_placeholder("servo_controller", "the qualitative visual-servoing law; publishes cmd_vel and a status", argv)
+    return run_node("servo_controller", ROLE, ServoController, argv)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,114 @@
-"""The tracker node: KLT tracking and point transfer (eqs. 1-4, 21) on each camera image."""
+"""tracker: KLT tracking and point transfer (eqs. 1-4, 21) on each camera image.
+
+Takes the latched plan of path_planner (`path`, `path/sets`, `path/start_image`,
+`path/goal_image`) and the memory images of the path's intermediate views (the memory that
+memory_server announces), and from then on turns each camera/image_raw frame into the current
+positions of every point of every set M_i: tracked where KLT follows it, transferred from the
+tracked ones elsewhere (core/experiments/tracked.py). Publishes them as `tracked_points`
+(sensor_msgs/PointCloud2: set, id, x, y in normalized coordinates, NaN where unknown, tracked
+and visible flags), stamped as the image, and an annotated `debug_image`: tracked points green,
+transferred red, the free area I_free as a rectangle.
+"""
+import json
 import sys
 
-from .placeholder import run_placeholder
+import cv2
+import numpy as np
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import String
+
+from ..core.errors import QvsNavError
+from ..core.experiments.tracked import TrackedObserver
+from ..core.memory.store import load_memory
+from ..core.transfer import fit_plane_parallax
+from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
+from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
+
+ROLE = "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
+PARAMETERS = {
+    "threshold_px": (2.0, "inlier threshold of the plane + parallax fits, pixels"),
+    "free_margin_px": (40.0, "alpha: the margin of I_free drawn on the debug image"),
+    "debug_image": (True, "publish debug_image"),
+}
+
+
+class Tracker(Node):
+    def __init__(self, **kwargs):
+        super().__init__("tracker", **kwargs)
+        self.p = declare(self, PARAMETERS)
+        self.memory, self.observer, self.path = None, None, None
+        self.plan = {"path": None, "sets": None, "start": None, "goal": None}
+        self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+        self.debug_pub = self.create_publisher(Image, "debug_image", SENSOR_QOS)
+        self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
+        self.create_subscription(Path, "path", lambda m: self.on_plan_part("path", m), LATCHED_QOS)
+        self.create_subscription(PointCloud2, "path/sets", lambda m: self.on_plan_part("sets", m), LATCHED_QOS)
+        self.create_subscription(Image, "path/start_image", lambda m: self.on_plan_part("start", m), LATCHED_QOS)
+        self.create_subscription(Image, "path/goal_image", lambda m: self.on_plan_part("goal", m), LATCHED_QOS)
+        self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+
+    def on_summary(self, msg: String) -> None:
+        try:
+            self.memory = load_memory(json.loads(msg.data)["memory"])
+        except (ValueError, KeyError, TypeError, QvsNavError) as err:
+            self.get_logger().error(f"memory not usable: {err}")
+
+    def on_plan_part(self, part: str, msg) -> None:
+        self.plan[part] = msg
+        parts = list(self.plan.values())
+        if any(p is None for p in parts) or len({from_time(p.header.stamp) for p in parts}) != 1:
+            return  # wait for the four parts of one plan
+        try:
+            self.start(*parts)
+        except (MessageError, QvsNavError) as err:
+            self.get_logger().error(f"plan not usable: {err}")
+            self.observer = None
+
+    def start(self, path: Path, sets: PointCloud2, start: Image, goal: Image) -> None:
+        """Set up tracking for a new plan: its sets, their transfer models and the path images."""
+        frames = [p.header.frame_id for p in path.poses]
+        image_path = path_from_sets(sets)
+        if len(frames) != image_path.N + 1:
+            raise MessageError(f"path of {len(frames)} images but {image_path.N} sets")
+        if self.memory is None:
+            raise QvsNavError("no memory announced on memory/summary: its images and camera are needed")
+        images = [image_array(start)] + [self.memory.image(int(f.split("/")[1])) for f in frames[1:-1]] + [image_array(goal)]
+        camera = self.memory.camera
+        threshold = self.p["threshold_px"] / camera.fx
+        models = [fit_plane_parallax(S.in_first, S.in_next, threshold) for S in image_path.sets]
+        self.camera, self.path = camera, image_path
+        self.observer = TrackedObserver(image_path, models, camera, images, self.p["threshold_px"])
+        self.get_logger().info(f"tracking a path of {len(frames)} images")
+
+    def on_image(self, msg: Image) -> None:
+        if self.observer is None:
+            return
+        try:
+            image = image_array(msg)
+            obs = self.observer.observe(image)
+        except (MessageError, QvsNavError) as err:
+            self.get_logger().warning(f"frame dropped: {err}", throttle_duration_sec=1.0)
+            return
+        self.points_pub.publish(observation_message(obs, self.path, msg.header.stamp, msg.header.frame_id))
+        if self.p["debug_image"]:
+            debug = image_message(self.annotate(image, obs), 0.0, msg.header.frame_id)
+            debug.header.stamp = msg.header.stamp
+            self.debug_pub.publish(debug)
+
+    def annotate(self, image: np.ndarray, obs) -> np.ndarray:
+        out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        m = int(self.p["free_margin_px"])
+        cv2.rectangle(out, (m, m), (image.shape[1] - 1 - m, image.shape[0] - 1 - m), (255, 160, 0), 1)
+        for positions, tracked, visible in zip(obs.positions, obs.tracked, obs.visible):
+            for (u, v), is_tracked in zip(self.camera.to_pixels(positions[visible]), tracked[visible]):
+                cv2.circle(out, (int(u), int(v)), 3, (0, 200, 0) if is_tracked else (0, 0, 255), 1)
+        return out
 
 
 def main(argv=None) -> int:
-    return run_placeholder("tracker", "KLT tracking and point transfer (eqs. 1-4, 21) on each camera image", argv)
+    return run_node("tracker", ROLE, Tracker, argv)
 
 
 if __name__ == "__main__":

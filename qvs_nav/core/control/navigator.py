@@ -78,6 +78,7 @@ class Observation:
 
     positions: list
     visible: list
+    tracked: list = None   # per set, which positions were tracked (the others transferred); None: exact
 
 
 @dataclass

@@ -149,4 +149,4 @@ class TrackedObserver:
             visible.append(inside)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
-        return Observation(positions, visible)
+        return Observation(positions, visible, known)
