@@ -1,0 +1,100 @@
+"""servo_controller over DDS: a velocity for each tracked-points cloud, a zero Twist and a status
+saying why when the points stop coming or are malformed."""
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import PointCloud2
+
+from qvs_nav.core.control.navigator import Observation
+from qvs_nav.core.experiments.runner import RunSettings, ideal_observation, ideal_path
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from qvs_nav.nodes.convert import (POINT_FIELDS, cloud_message, observation_message, sets_message, to_time,
+                                   twist_array)
+from qvs_nav.nodes.servo_controller import ServoController
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture
+def exp4_path(scenes):
+    poses = [pose_from_vector(v) for v in ([-0.6, -0.4, -0.8, 0, 0, 0], [-0.2, -0.4, -0.8, 0, 0, 0],
+                                           [0.2, -0.4, -0.8, 0, 0, 0])]
+    path, X = ideal_path(scenes["planar"], scenes["planar"].camera, poses, RunSettings())
+    return path, X, poses
+
+
+def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4_path):
+    """On simulated time (/clock from the test): the zero Twist comes within watchdog_timeout (plus
+    one watchdog period) of the last tracked points, and the status says why."""
+    path, X, poses = exp4_path
+    controller = ServoController(context=context, parameter_overrides=[
+        Parameter("watchdog_timeout", value=0.2), Parameter("use_sim_time", value=True)])
+    node = rclpy.create_node("feeder", context=context)
+    now = {"t": 10.0}
+    commands, status = [], []
+    node.create_subscription(Twist, "cmd_vel", lambda m: commands.append((now["t"], twist_array(m))), COMMAND_QOS)
+    node.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
+    clock_pub = node.create_publisher(Clock, "/clock", COMMAND_QOS)
+    sets_pub = node.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = node.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(controller)
+    executor.add_node(node)
+
+    def advance(seconds, step=0.01):
+        for _ in range(int(round(seconds / step))):
+            now["t"] += step
+            clock_pub.publish(Clock(clock=to_time(now["t"])))
+            for _ in range(3):
+                executor.spin_once(timeout_sec=0.005)
+
+    sets_pub.publish(sets_message(path, to_time(now["t"]), "memory"))
+    advance(0.5)
+    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
+    for _ in range(5):
+        points_pub.publish(observation_message(obs, path, to_time(now["t"]), "camera"))
+        advance(0.05)
+    assert len([c for c in commands if np.any(c[1] != 0)]) >= 3  # the law moves the robot towards psi_1
+    last_points = now["t"] - 0.05
+    advance(0.6)
+    stops = [t for t, v in commands if t > last_points and not np.any(v)]
+    assert stops and stops[0] - last_points <= 0.2 + 0.05 + 0.02  # watchdog, its period, the clock step
+    assert status[-1].values[0].value == "stopped" and "no tracked points" in status[-1].message
+
+    # a cloud that does not belong to the plan: no velocity, a zero Twist and the reason
+    points_pub.publish(cloud_message(np.zeros((3, len(POINT_FIELDS))), POINT_FIELDS, to_time(now["t"]), "camera"))
+    advance(0.2)
+    assert not np.any(commands[-1][1]) and "3 points for a path of" in status[-1].message
+    executor.shutdown()
+    controller.destroy_node()
+    node.destroy_node()
+
+
+def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
+    from qvs_nav.nodes.convert import observation_from_message, path_from_sets
+
+    path, X, poses = exp4_path
+    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, pose_from_vector([-0.4, -0.4, -0.8, 0, 0, 0.1]),
+                            path, X)
+    obs = Observation(obs.positions, obs.visible, [v & (np.arange(len(v)) % 2 == 0) for v in obs.visible])
+    back_path = path_from_sets(sets_message(path, to_time(0.0), "memory"))
+    back = observation_from_message(observation_message(obs, path, to_time(0.0), "camera"), back_path)
+    for a, b in zip(obs.positions, back.positions):
+        np.testing.assert_allclose(b, a, atol=1e-7, equal_nan=True)  # float32 on the wire
+    for a, b in zip(obs.visible + obs.tracked, back.visible + back.tracked):
+        np.testing.assert_array_equal(a, b)
+    for S, T in zip(path.sets, back_path.sets):
+        np.testing.assert_array_equal(S.ids, T.ids)
+        np.testing.assert_allclose(T.in_first, S.in_first, atol=1e-7)
