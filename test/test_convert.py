@@ -51,3 +51,15 @@ def test_twists_and_stamps_round_trip_and_nan_is_refused():
     msg.angular.z = float("inf")
     with pytest.raises(MessageError, match="non-finite"):
         twist_array(msg)
+
+
+def test_config_nodes_yaml_holds_exactly_the_declared_parameters():
+    import importlib
+
+    from qvs_nav.nodes.common import node_defaults
+
+    defaults = node_defaults()
+    for name in ("sim_camera_robot", "memory_server", "path_planner", "tracker", "servo_controller"):
+        declared = importlib.import_module(f"qvs_nav.nodes.{name}").PARAMETERS
+        assert set(defaults[name]) == set(declared), name
+        assert all(isinstance(d, str) and d for d in declared.values())

@@ -104,10 +104,13 @@ def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(contex
     assert len(h.request("map", "memory/3").poses) == 0  # a frame that names nothing
     render = renderers["planar"].render
     h.goal.publish(image_message(render(pose_from_vector([0.6, 0.7, -0.8, 0.0, 0.0, 0.05])), 0.0, "camera"))
-    for _ in range(50):
-        h.camera.publish(image_message(render(pose_from_vector([-0.55, -0.4, -0.8, 0.0, 0.0, 0.0])), 0.0, "camera"))
-        if h.spin_until(lambda: all(v is not None for v in h.planner.latest.values()), timeout=0.2):
-            break
+    start = image_message(render(pose_from_vector([-0.55, -0.4, -0.8, 0.0, 0.0, 0.0])), 0.0, "camera")
+    received = lambda: all(v is not None for v in h.planner.latest.values())  # noqa: E731
+    end = time.monotonic() + 30  # sensor-data QoS is best effort: publish until one arrives
+    while not received() and time.monotonic() < end:
+        h.camera.publish(start)
+        h.spin_until(received, timeout=0.2)
+    assert received()
     frames = [p.header.frame_id for p in h.request().poses]
     assert frames[0] == "view/start" and frames[-1] == "view/goal" and all(f.startswith("memory/") for f in frames[1:-1])
     h.close()

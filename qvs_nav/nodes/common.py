@@ -1,22 +1,41 @@
-"""What every qvs_nav node shares: typed parameter declaration with descriptors, and main()."""
+"""What every qvs_nav node shares: parameters declared with descriptors and the defaults of
+config/nodes.yaml, QoS profiles, and main()."""
 import argparse
+import functools
 import sys
+
+import yaml
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from ..resources import config_dir
+
 SENSOR_QOS = qos_profile_sensor_data
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
+@functools.cache
+def node_defaults() -> dict:
+    """{node name: {parameter: default}} from config/nodes.yaml."""
+    path = config_dir() / "nodes.yaml"
+    data = yaml.safe_load(path.read_text())
+    return {name: entry["ros__parameters"] for name, entry in data.items()}
+
+
 def declare(node, parameters: dict) -> dict:
-    """Declare {name: (default, description)} with descriptors; returns {name: value}."""
+    """Declare {name: description} with descriptors and the defaults of config/nodes.yaml;
+    returns {name: value} (the overrides given to the node applied)."""
+    defaults = node_defaults().get(node.get_name(), {})
+    missing = set(parameters) - set(defaults)
+    if missing:
+        raise KeyError(f"{config_dir() / 'nodes.yaml'}: {node.get_name()}: no default for {sorted(missing)}")
     values = {}
-    for name, (default, description) in parameters.items():
-        node.declare_parameter(name, default, ParameterDescriptor(description=description))
+    for name, description in parameters.items():
+        node.declare_parameter(name, defaults[name], ParameterDescriptor(description=description))
         values[name] = node.get_parameter(name).value
     return values
 

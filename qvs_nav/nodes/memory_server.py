@@ -23,7 +23,9 @@ from ..core.memory.store import MANIFEST, load_memory
 from .common import LATCHED_QOS, declare, run_node
 
 ROLE = "loads a visual memory (parameter or load_memory service) and publishes which one is in use"
-PARAMETERS = {"memory": ("", "memory directory loaded at start-up (empty: none until load_memory is called)")}
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "memory": "memory directory loaded at start-up (empty: none until load_memory is called)",
+}
 
 
 def memory_summary(root: Path, memory) -> dict:

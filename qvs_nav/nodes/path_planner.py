@@ -29,11 +29,11 @@ from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, image_array, image_message, pose_message, sets_message
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
-PARAMETERS = {
-    "memory": ("", "memory directory (empty: the one named on memory/summary)"),
-    "k": (5, "memory images a new view is linked to (at most)"),
-    "max_per_set": (60, "matches kept per set M_i (0: all)"),
-    "seed": (1, "seed of the random choice of the kept matches"),
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "memory": "memory directory (empty: the one named on memory/summary)",
+    "k": "memory images a new view is linked to (at most)",
+    "max_per_set": "matches kept per set M_i (0: all)",
+    "seed": "seed of the random choice of the kept matches",
 }
 class PathPlanner(Node):
     def __init__(self, **kwargs):

@@ -17,19 +17,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from ..core.camera import Camera
-from ..core.control.navigator import METHODS, ControlParams, Navigator
+from ..core.control.navigator import ControlParams, Navigator
 from ..core.errors import QvsNavError
 from ..core.sim.robot import dof_mask
 from .common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, from_time, observation_from_message, path_from_sets, twist_message
 
 ROLE = "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the tracked points"
-PARAMETERS = {
-    "method": ("qualitative", f"control law: {', '.join(METHODS)}"),
-    "kinematics": ("arm6", "controlled degrees of freedom: arm6, camera5 or planar"),
-    "gain": (0.5, "lambda of the law"),
-    "watchdog_timeout": (0.2, "seconds of the node's clock without tracked points before the robot is stopped"),
-    "camera": ([500.0, 500.0, 319.5, 239.5, 640.0, 480.0], "fx, fy, cx, cy, width, height of the camera"),
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "method": "control law: qualitative, ibvs-each, ibvs-skip",
+    "kinematics": "controlled degrees of freedom: arm6, camera5 or planar",
+    "gain": "lambda of the law",
+    "watchdog_timeout": "seconds of the node's clock without tracked points before the robot is stopped",
+    "camera": "fx, fy, cx, cy, width, height of the camera",
 }
 LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stopped": DiagnosticStatus.WARN}
 

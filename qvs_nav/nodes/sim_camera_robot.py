@@ -24,19 +24,18 @@ from .common import COMMAND_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, camera_info_message, image_message, pose_message, to_time, twist_array
 
 ROLE = "renders the simulated camera and integrates cmd_vel with the robot kinematics"
-PARAMETERS = {
-    "scene": ("planar", "scene name (config/scenes) or path of a scene YAML file"),
-    "kinematics": ("arm6", "arm6 (6 DOF), camera5 (no rotation about the optical axis) or planar (v_z, omega_y)"),
-    "start_pose": ([-0.6, -0.4, -0.8, 0.0, 0.0, 0.0], "initial camera pose [tx, ty, tz, rx, ry, rz], scene frame, "
-                   "theta-u in radians"),
-    "frame_rate": (20.0, "frames per second of simulated time"),
-    "lockstep": (False, "render the next frame when the command for the current one arrives"),
-    "lockstep_timeout": (0.5, "lockstep: wall seconds to wait for a command before the next frame"),
-    "command_timeout": (0.2, "seconds of simulated time after which the last command counts as zero"),
-    "gain": (1.0, "illumination gain of the rendered images"),
-    "noise_sigma": (0.0, "Gaussian pixel noise, grey levels"),
-    "camera_frame": ("camera", "frame_id of the images and camera_info"),
-    "scene_frame": ("scene", "frame_id of ground_truth/pose"),
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "scene": "scene name (config/scenes) or path of a scene YAML file",
+    "kinematics": "arm6 (6 DOF), camera5 (no rotation about the optical axis) or planar (v_z, omega_y)",
+    "start_pose": "initial camera pose [tx, ty, tz, rx, ry, rz], scene frame, theta-u in radians",
+    "frame_rate": "frames per second of simulated time",
+    "lockstep": "render the next frame when the command for the current one arrives",
+    "lockstep_timeout": "lockstep: wall seconds to wait for a command before the next frame",
+    "command_timeout": "seconds of simulated time after which the last command counts as zero",
+    "gain": "illumination gain of the rendered images",
+    "noise_sigma": "Gaussian pixel noise, grey levels",
+    "camera_frame": "frame_id of the images and camera_info",
+    "scene_frame": "frame_id of ground_truth/pose",
 }
 
 

@@ -27,10 +27,10 @@ from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
 
 ROLE = "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
-PARAMETERS = {
-    "threshold_px": (2.0, "inlier threshold of the plane + parallax fits, pixels"),
-    "free_margin_px": (40.0, "alpha: the margin of I_free drawn on the debug image"),
-    "debug_image": (True, "publish debug_image"),
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "threshold_px": "inlier threshold of the plane + parallax fits, pixels",
+    "free_margin_px": "alpha: the margin of I_free drawn on the debug image",
+    "debug_image": "publish debug_image",
 }
 
 

@@ -1,0 +1,29 @@
+# Default parameters of the five nodes (ros2 run qvs_nav <node> --ros-args --params-file nodes.yaml).
+# Each node declares exactly these, with a description (nodes/common.py: declare).
+sim_camera_robot:
+  ros__parameters:
+    scene: planar
+    kinematics: arm6
+    start_pose: [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
+    frame_rate: 20.0
+    lockstep: false
+    lockstep_timeout: 0.5
+    command_timeout: 0.2
+    gain: 1.0
+    noise_sigma: 0.0
+    camera_frame: camera
+    scene_frame: scene
+memory_server:
+  ros__parameters: {memory: ''}
+path_planner:
+  ros__parameters: {memory: '', k: 5, max_per_set: 60, seed: 1}
+tracker:
+  ros__parameters: {threshold_px: 2.0, free_margin_px: 40.0, debug_image: true}
+servo_controller:
+  ros__parameters:
+    method: qualitative
+    kinematics: arm6
+    gain: 0.5
+    watchdog_timeout: 0.2
+    camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
+
