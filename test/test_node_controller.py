@@ -1,5 +1,12 @@
 """servo_controller over DDS: a velocity for each tracked-points cloud, a zero Twist and a status
 saying why when the points stop coming or are malformed."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 import rclpy
@@ -98,3 +105,32 @@ def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
     for S, T in zip(path.sets, back_path.sets):
         np.testing.assert_array_equal(S.ids, T.ids)
         np.testing.assert_allclose(T.in_first, S.in_first, atol=1e-7)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(context, signum):
+    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller"], start_new_session=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               cwd=Path(__file__).resolve().parents[1])
+    node = rclpy.create_node("listener", context=context)
+    commands = []
+    node.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        end = time.monotonic() + 60
+        while node.count_publishers("cmd_vel") == 0 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.count_publishers("cmd_vel") == 1, "the controller process did not come up"
+        time.sleep(0.5)  # let the publisher match our subscription too
+        os.killpg(process.pid, signum)
+        end = time.monotonic() + 30
+        while not commands and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert process.wait(timeout=30) == 0, process.stdout.read()
+        assert commands and not np.any(commands[-1])
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        executor.shutdown()
+        node.destroy_node()

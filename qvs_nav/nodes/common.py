@@ -2,13 +2,15 @@
 config/nodes.yaml, QoS profiles, and main()."""
 import argparse
 import functools
+import signal
 import sys
 
 import yaml
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from ..resources import config_dir
@@ -41,23 +43,34 @@ def declare(node, parameters: dict) -> dict:
 
 
 def run_node(name: str, role: str, factory, argv=None) -> int:
-    """`--help` prints the node's role; otherwise init rclpy, spin the node until shutdown."""
+    """`--help` prints the node's role; otherwise run the node until SIGINT or SIGTERM.
+
+    The signals only set a flag (rclpy's own handlers are off), so the node is still alive when
+    it stops: its on_shutdown() runs first (the controller sends a zero Twist), then it is
+    destroyed and rclpy shut down. `ros2 run` does not forward signals; signal the process group.
+    """
     args = sys.argv[1:] if argv is None else argv
     own = args[: args.index("--ros-args")] if "--ros-args" in args else args
     if "--help" in own or "-h" in own:
         argparse.ArgumentParser(prog=name, description=f"qvs_nav {name}: {role}. ROS arguments after "
                                 "--ros-args (parameters: -p name:=value).").print_help()
         return 0
-    rclpy.init(args=[name] + args)
+    stop = []
+    rclpy.init(args=[name] + args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        getattr(node, "on_shutdown", lambda: None)()
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0

@@ -87,6 +87,10 @@ class ServoController(Node):
         if silent > self.p["watchdog_timeout"]:
             self.stop("stopped", f"no tracked points for {silent:.2f} s (watchdog {self.p['watchdog_timeout']} s)")
 
+    def on_shutdown(self) -> None:
+        """Leave the robot stopped when the node goes down."""
+        self.stop("stopped", "the controller is shutting down")
+
     def stop(self, state: str, why: str) -> None:
         self.cmd_pub.publish(Twist())
         self.moving = False
