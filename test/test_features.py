@@ -103,3 +103,18 @@ def test_blank_image_yields_no_features_and_no_matches():
     assert features.match(f, f)[0].size == 0
     with pytest.raises(NotEnoughPointsError):
         features.match_and_verify(f, f)
+
+
+@pytest.mark.parametrize("model, function", [("fundamental", "findFundamentalMat"), ("homography", "findHomography")])
+def test_an_opencv_assertion_in_ransac_becomes_a_degenerate_input_error(monkeypatch, model, function):
+    """USAC once asserted (`!model.empty()`) on one pair of a 10,000-image memory build; the build
+    must skip that pair, not die."""
+    import cv2
+
+    def assertion(*args, **kwargs):
+        raise cv2.error("OpenCV(4.12.0) estimator.cpp:353: error: (-215:Assertion failed) !model.empty()")
+
+    monkeypatch.setattr(cv2, function, assertion)
+    x = np.random.default_rng(0).uniform(0, 600, (40, 2))
+    with pytest.raises(DegenerateInputError, match="failed in OpenCV"):
+        features.verify(x, x + 5.0, model)

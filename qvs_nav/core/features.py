@@ -91,10 +91,13 @@ def verify(x1, x2, model: str = "homography", threshold: float = 2.0) -> tuple:
     if model != "fundamental":
         raise ValueError(f"unknown verification model {model!r}: use 'homography' or 'fundamental'")
     x1, x2 = check_correspondences(x1, x2, 8, "fundamental matrix estimation")
-    F, mask = cv2.findFundamentalMat(
-        x1, x2, cv2.USAC_ACCURATE, ransacReprojThreshold=threshold,
-        confidence=RANSAC_PARAMS["confidence"], maxIters=RANSAC_PARAMS["maxIters"],
-    )
+    try:
+        F, mask = cv2.findFundamentalMat(
+            x1, x2, cv2.USAC_ACCURATE, ransacReprojThreshold=threshold,
+            confidence=RANSAC_PARAMS["confidence"], maxIters=RANSAC_PARAMS["maxIters"],
+        )
+    except cv2.error as err:  # USAC asserts on some degenerate samples (seen on 1 pair in 40,000)
+        raise DegenerateInputError(f"fundamental matrix estimation failed in OpenCV: {str(err).strip()}") from None
     if F is None or F.shape != (3, 3):
         raise DegenerateInputError("fundamental matrix estimation: no fundamental matrix fits these matches")
     return F, mask.ravel().astype(bool)

@@ -31,10 +31,13 @@ def estimate_homography(x1, x2, threshold: float, robust: bool = True) -> tuple:
     normalized coordinates). With robust=False every point is used (direct linear transform).
     """
     x1, x2 = check_correspondences(x1, x2, 4, "homography estimation")
-    if robust:
-        H, mask = cv2.findHomography(x1, x2, ransacReprojThreshold=threshold, **RANSAC_PARAMS)
-    else:
-        H, mask = cv2.findHomography(x1, x2, 0)
+    try:
+        if robust:
+            H, mask = cv2.findHomography(x1, x2, ransacReprojThreshold=threshold, **RANSAC_PARAMS)
+        else:
+            H, mask = cv2.findHomography(x1, x2, 0)
+    except cv2.error as err:
+        raise DegenerateInputError(f"homography estimation failed in OpenCV: {str(err).strip()}") from None
     if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
         raise DegenerateInputError("homography estimation: no non-singular homography fits these matches")
     inliers = mask.ravel().astype(bool) if mask is not None else np.ones(len(x1), bool)
