@@ -21,6 +21,7 @@ install: $(DEPS)
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation --force-reinstall .
 
 demo: install
+	$(BIN)/qvs-nav demo --json out/demo.json
 	$(BIN)/qvs-nav selfcheck --out out
 	$(BIN)/qvs-nav experiment exp4 --method qualitative ibvs-each ibvs-skip \
 		--plot out/exp4_methods.png --json out/exp4_methods.json

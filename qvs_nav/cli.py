@@ -177,6 +177,21 @@ def cmd_plan(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    outcome = run_demo(args.scene, args.method, args.out, args.timeout, not args.quiet)
+    print(f"{outcome['scenario']} {outcome['method']}: {'reached the goal' if outcome['success'] else 'did not reach the goal'}"
+          f" ({outcome['end_state']}: {outcome['status']})")
+    print(f"  path {' -> '.join(outcome['path'])}")
+    print(f"  {outcome['iterations']} iterations, path {outcome['path_length']:.3f} m, final error "
+          f"{outcome['final_translation_error'] * 1000:.1f} mm / {outcome['final_rotation_error_deg']:.2f} deg, "
+          f"{outcome['wall_seconds']:.0f} s; node logs in {outcome['logs']}")
+    if args.json:
+        _write_json(args.json, outcome)
+    return 0 if outcome["success"] else 1
+
+
 def _memory_build_args(parser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="memory directory (replaced atomically)")
     parser.add_argument("--verification", choices=["homography", "fundamental"],
@@ -263,6 +278,16 @@ def build_parser() -> argparse.ArgumentParser:
                             "start view to its goal view")
     experiment.set_defaults(run=cmd_experiment)
     _memory_parsers(sub)
+
+    demo = sub.add_parser("demo", help="teach, then navigate with the five nodes as separate processes")
+    demo.add_argument("--scene", choices=["planar", "object", "corridor"], default="planar",
+                      help="planar: exp4, object: exp1, corridor: exp3")
+    demo.add_argument("--method", choices=METHODS, default="qualitative")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="memory and node logs")
+    demo.add_argument("--json", type=Path, help="the outcome as JSON")
+    demo.add_argument("--timeout", type=float, default=600.0, help="seconds before giving up the navigation")
+    demo.add_argument("--quiet", action="store_true", help="no progress bars")
+    demo.set_defaults(run=cmd_demo)
 
     check = sub.add_parser("selfcheck", help="render the scenes and check the geometry core against ground truth")
     check.add_argument("--out", type=Path, default=Path("out"))

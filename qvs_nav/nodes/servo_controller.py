@@ -43,7 +43,7 @@ class ServoController(Node):
         self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.sets_stamp, self.last_points = None, None, None
-        self.moving = False
+        self.moving, self.state = False, "waiting"
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
         self.create_subscription(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
@@ -77,8 +77,9 @@ class ServoController(Node):
         self.status(command.state, f"interest set M_{command.interest}, {command.visible} points visible",
                     interest=command.interest, visible=command.visible,
                     **{k: float(v) for k, v in command.objectives.items()})
-        if command.state in ("done", "lost"):
+        if command.state in ("done", "lost") and command.state != self.state:
             self.get_logger().info(f"navigation ended: {command.state}")
+        self.state = command.state
 
     def on_watchdog(self) -> None:
         if self.last_points is None or not self.moving:
