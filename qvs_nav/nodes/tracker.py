@@ -54,12 +54,19 @@ class Tracker(Node):
             self.memory = load_memory(json.loads(msg.data)["memory"])
         except (ValueError, KeyError, TypeError, QvsNavError) as err:
             self.get_logger().error(f"memory not usable: {err}")
+            return
+        self.try_start()  # a plan that came before the memory
 
     def on_plan_part(self, part: str, msg) -> None:
         self.plan[part] = msg
+        self.try_start()
+
+    def try_start(self) -> None:
         parts = list(self.plan.values())
         if any(p is None for p in parts) or len({from_time(p.header.stamp) for p in parts}) != 1:
             return  # wait for the four parts of one plan
+        if self.memory is None:
+            return  # and for the memory
         try:
             self.start(*parts)
         except (MessageError, QvsNavError) as err:

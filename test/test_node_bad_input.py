@@ -1,0 +1,99 @@
+"""Malformed messages and requests: dropped with a logged reason, the nodes keep running and
+the next good input is used."""
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.srv import GetPlan
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image, PointCloud2, PointField
+from std_msgs.msg import Header
+
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.pose import pose_to_vector
+from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.nodes.convert import image_message
+from qvs_nav.nodes.memory_server import MemoryServer
+from qvs_nav.nodes.path_planner import PathPlanner
+from qvs_nav.nodes.servo_controller import ServoController
+from qvs_nav.nodes.tracker import Tracker
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture(scope="module")
+def memory_dir(scenes, renderers, tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad") / "mem"
+    poses = scenes["planar"].trajectories["teach"].poses()[:5]
+    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
+                     scenes["planar"].camera, BuildParams(verification="homography"))
+    return root, poses
+
+
+def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context, memory_dir, renderers):
+    root, poses = memory_dir
+    nodes = [MemoryServer(context=context, parameter_overrides=[Parameter("memory", value=str(root))]),
+             PathPlanner(context=context), Tracker(context=context), ServoController(context=context)]
+    client = rclpy.create_node("client", context=context)
+    camera = client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+    sets_pub = client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points = []
+    client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
+    planner = client.create_client(GetPlan, "plan_path")
+    executor = SingleThreadedExecutor(context=context)
+    for n in nodes + [client]:
+        executor.add_node(n)
+
+    def spin_until(condition, timeout=20.0):
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+        return condition()
+
+    def request(start, goal):
+        future = planner.call_async(GetPlan.Request(start=PoseStamped(header=Header(frame_id=start)),
+                                                    goal=PoseStamped(header=Header(frame_id=goal))))
+        assert spin_until(future.done)
+        return [p.header.frame_id for p in future.result().plan.poses]
+
+    assert planner.wait_for_service(timeout_sec=10) and spin_until(lambda: nodes[1].memory is not None)
+    # requests naming images that do not exist: an empty path
+    assert request("memory/0", "memory/999") == [] and request("memory/x", "memory/3") == []
+    # a good request still plans, and the tracker takes the plan
+    assert request("memory/0", "memory/4")[-1] == "memory/4"
+    assert spin_until(lambda: nodes[2].observer is not None)
+
+    # images the tracker cannot use: unsupported encoding, wrong step, truncated data
+    good = image_message(renderers["planar"].render(poses[0]), 0.0, "camera")
+    bad = [Image(height=480, width=640, encoding="mono16", step=1280, data=bytes(1280 * 480)),
+           Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
+           Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000))]
+    for msg in bad:
+        camera.publish(msg)
+        spin_until(lambda: False, 0.2)
+    assert points == []  # nothing came out of the bad frames
+    end = time.monotonic() + 20  # best effort: publish the good frame until it gets through
+    while not points and time.monotonic() < end:
+        camera.publish(good)
+        spin_until(lambda: bool(points), 0.2)
+    assert points and np.isfinite(np.frombuffer(bytes(points[-1].data), np.float32)).any()
+
+    # a sets cloud without the expected fields: the controller keeps no path from it
+    before = nodes[3].navigator
+    broken = PointCloud2(height=1, width=1, point_step=4, row_step=4, data=bytes(4),
+                         fields=[PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)])
+    sets_pub.publish(broken)
+    spin_until(lambda: False, 0.5)
+    assert nodes[3].navigator is before
+    executor.shutdown()
+    for n in nodes + [client]:
+        n.destroy_node()
