@@ -18,6 +18,11 @@ from .points import check_correspondences
 
 ORB_PARAMS = dict(nfeatures=1000, scaleFactor=1.2, nlevels=8, edgeThreshold=19, patchSize=19,
                   fastThreshold=12, scoreType=cv2.ORB_HARRIS_SCORE)
+# FAISS searches here are small (a thousand descriptors against a thousand, or a few thousand
+# words): one thread does them in well under a millisecond, and OpenMP's spinning threads made
+# them a hundred times slower when another process or OpenCV's own threads held the cores.
+faiss.omp_set_num_threads(1)
+
 GFTT_PARAMS = dict(maxCorners=300, qualityLevel=0.01, minDistance=8, blockSize=7,
                    useHarrisDetector=True, k=0.04)
 

@@ -6,6 +6,8 @@ bit vector; a descriptor's word is the nearest centre in Hamming distance (FAISS
 A flat vocabulary instead of DBoW2's tree: exact assignment to a few thousand words costs well
 under a millisecond per image with FAISS, so the tree's approximation buys nothing here.
 """
+import os
+
 import faiss
 import numpy as np
 
@@ -52,5 +54,10 @@ def train_vocabulary(descriptors: np.ndarray, size: int = 2048, max_samples: int
     bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
     kmeans = faiss.Kmeans(DESCRIPTOR_BITS, k, niter=iterations, seed=seed, max_points_per_centroid=10_000,
                           min_points_per_centroid=POINTS_PER_WORD)
-    kmeans.train(bits)
+    threads = faiss.omp_get_max_threads()
+    faiss.omp_set_num_threads(os.cpu_count() or 1)  # k-means is the one large FAISS job: all cores
+    try:
+        kmeans.train(bits)
+    finally:
+        faiss.omp_set_num_threads(threads)
     return Vocabulary(np.packbits(kmeans.centroids > 0.5, axis=1))
