@@ -20,7 +20,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
 from ..core.errors import QvsNavError
-from ..core.experiments.tracked import TrackedObserver
+from ..core.observation import TrackedObserver
 from ..core.memory.store import load_memory
 from ..core.transfer import fit_plane_parallax
 from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node

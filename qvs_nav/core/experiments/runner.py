@@ -23,7 +23,8 @@ from ..sim.robot import dof_mask, integrate
 from ..sim.renderer import Renderer
 from ..sim.scene import Scene
 from .scenarios import Scenario
-from .tracked import TrackedObserver, rendered_path
+from ..observation import TrackedObserver
+from .tracked import rendered_path
 
 
 @dataclass
