@@ -2,6 +2,10 @@
 import os
 
 import pytest
+import rclpy
+
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.pose import pose_to_vector
 
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.scene import load_scene
@@ -17,6 +21,25 @@ def scenes():
 def renderers(scenes):
     return {name: Renderer(scene) for name, scene in scenes.items()}
 
+
+
+@pytest.fixture
+def context():
+    """An rclpy Context of the test's own (the nodes of one test share it)."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture(scope="session")
+def planar_memory(scenes, renderers, tmp_path_factory):
+    """The planar scene's teach run as a memory directory: (root, teach poses)."""
+    root = tmp_path_factory.mktemp("planar_memory") / "mem"
+    poses = scenes["planar"].trajectories["teach"].poses()
+    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
+                     scenes["planar"].camera, BuildParams(verification="homography"))
+    return root, poses
 
 
 def pytest_configure(config):

@@ -3,7 +3,6 @@ the next good input is used."""
 import time
 
 import numpy as np
-import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
@@ -12,8 +11,6 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from qvs_nav.core.memory.build import BuildParams, build_memory_dir
-from qvs_nav.core.pose import pose_to_vector
 from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import image_message
 from qvs_nav.nodes.memory_server import MemoryServer
@@ -22,25 +19,8 @@ from qvs_nav.nodes.servo_controller import ServoController
 from qvs_nav.nodes.tracker import Tracker
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
-@pytest.fixture(scope="module")
-def memory_dir(scenes, renderers, tmp_path_factory):
-    root = tmp_path_factory.mktemp("bad") / "mem"
-    poses = scenes["planar"].trajectories["teach"].poses()[:5]
-    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
-                     scenes["planar"].camera, BuildParams(verification="homography"))
-    return root, poses
-
-
-def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context, memory_dir, renderers):
-    root, poses = memory_dir
+def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context, planar_memory, renderers):
+    root, poses = planar_memory
     nodes = [MemoryServer(context=context, parameter_overrides=[Parameter("memory", value=str(root))]),
              PathPlanner(context=context), Tracker(context=context), ServoController(context=context)]
     client = rclpy.create_node("client", context=context)

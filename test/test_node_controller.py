@@ -27,14 +27,6 @@ from qvs_nav.nodes.servo_controller import ServoController
 
 
 @pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
-@pytest.fixture
 def exp4_path(scenes):
     poses = [pose_from_vector(v) for v in ([-0.6, -0.4, -0.8, 0, 0, 0], [-0.2, -0.4, -0.8, 0, 0, 0],
                                            [0.2, -0.4, -0.8, 0, 0, 0])]
@@ -109,20 +101,24 @@ def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(context, signum):
-    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller"], start_new_session=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               cwd=Path(__file__).resolve().parents[1])
+    namespace = f"/signal_{int(signum)}"  # a node of the other case may linger in the ROS graph a while
+    topic = f"{namespace}/cmd_vel"
+    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller", "--ros-args", "-r",
+                                f"__ns:={namespace}"], start_new_session=True, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True, cwd=Path(__file__).resolve().parents[1])
     node = rclpy.create_node("listener", context=context)
     commands = []
-    node.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
+    node.create_subscription(Twist, topic, lambda m: commands.append(twist_array(m)), COMMAND_QOS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
         end = time.monotonic() + 60
-        while node.count_publishers("cmd_vel") == 0 and time.monotonic() < end:
+        while node.count_publishers(topic) == 0 and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-        assert node.count_publishers("cmd_vel") == 1, "the controller process did not come up"
-        time.sleep(0.5)  # let the publisher match our subscription too
+        assert node.count_publishers(topic) == 1, "the controller process did not come up"
+        spin_end = time.monotonic() + 1.0  # let the publisher match our subscription too
+        while time.monotonic() < spin_end:
+            executor.spin_once(timeout_sec=0.05)
         os.killpg(process.pid, signum)
         end = time.monotonic() + 30
         while not commands and time.monotonic() < end:

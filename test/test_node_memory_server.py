@@ -3,33 +3,13 @@ replaces the good one."""
 import json
 import time
 
-import pytest
 import rclpy
 from nav_msgs.srv import LoadMap
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
-from qvs_nav.core.memory.build import BuildParams, build_memory_dir
-from qvs_nav.core.pose import pose_to_vector
 from qvs_nav.nodes.common import LATCHED_QOS
 from qvs_nav.nodes.memory_server import MemoryServer
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
-@pytest.fixture(scope="module")
-def good_memory(scenes, renderers, tmp_path_factory):
-    root = tmp_path_factory.mktemp("served") / "mem"
-    poses = scenes["planar"].trajectories["teach"].poses()[:4]
-    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
-                     scenes["planar"].camera, BuildParams(verification="homography"))
-    return root
 
 
 def _call(context, executor, client, url):
@@ -40,7 +20,8 @@ def _call(context, executor, client, url):
     return future.result().result
 
 
-def test_load_memory_codes_and_the_latched_summary(context, good_memory, tmp_path):
+def test_load_memory_codes_and_the_latched_summary(context, planar_memory, tmp_path):
+    good_memory, poses = planar_memory
     server = MemoryServer(context=context)
     client_node = rclpy.create_node("client", context=context)
     client = client_node.create_client(LoadMap, "load_memory")
@@ -57,7 +38,7 @@ def test_load_memory_codes_and_the_latched_summary(context, good_memory, tmp_pat
     end = time.monotonic() + 10
     while not summaries and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
-    assert summaries[-1]["images"] == 4 and summaries[-1]["memory"] == str(good_memory.resolve())
+    assert summaries[-1]["images"] == len(poses) and summaries[-1]["memory"] == str(good_memory.resolve())
 
     broken = tmp_path / "broken"
     broken.mkdir()
@@ -70,7 +51,7 @@ def test_load_memory_codes_and_the_latched_summary(context, good_memory, tmp_pat
     (corrupt / manifest["data"] / "features.npz").write_bytes(b"PK\x03\x04 not a zip")
     assert _call(context, executor, client, str(corrupt)) == LoadMap.Response.RESULT_INVALID_MAP_DATA
     # the good memory is still the one in use, and the summary still names it
-    assert server.memory is not None and len(server.memory) == 4
+    assert server.memory is not None and len(server.memory) == len(poses)
     count = len(summaries)
     for _ in range(20):
         executor.spin_once(timeout_sec=0.02)

@@ -3,7 +3,6 @@ memory/<id>, or empty for the latest image), publishes the path and its sets lat
 import time
 
 import numpy as np
-import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -12,30 +11,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, PointCloud2
 
-from qvs_nav.core.memory.build import BuildParams, build_memory_dir
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector
+from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import image_message, pose_array
 from qvs_nav.nodes.memory_server import MemoryServer
 from qvs_nav.nodes.convert import SET_FIELDS
 from qvs_nav.nodes.path_planner import PathPlanner
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
-@pytest.fixture(scope="module")
-def memory_dir(scenes, renderers, tmp_path_factory):
-    root = tmp_path_factory.mktemp("planned") / "mem"
-    poses = scenes["planar"].trajectories["teach"].poses()
-    build_memory_dir(root, ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
-                     scenes["planar"].camera, BuildParams(verification="homography"))
-    return root, poses
 
 
 class Harness:
@@ -79,8 +60,8 @@ def _header(frame):
     return Header(frame_id=frame)
 
 
-def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context, memory_dir):
-    root, poses = memory_dir
+def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context, planar_memory):
+    root, poses = planar_memory
     h = Harness(context, root)
     last = len(poses) - 1
     path = h.request("memory/0", f"memory/{last}")
@@ -97,8 +78,8 @@ def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context,
     h.close()
 
 
-def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(context, memory_dir, renderers):
-    root, _ = memory_dir
+def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(context, planar_memory, renderers):
+    root, _ = planar_memory
     h = Harness(context, root)
     assert len(h.request("", "memory/3").poses) == 0  # no camera image yet
     assert len(h.request("map", "memory/3").poses) == 0  # a frame that names nothing

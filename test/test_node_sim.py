@@ -1,6 +1,5 @@
 """sim_camera_robot over real DDS: lockstep frames, exact kinematics and images, bad commands."""
 import numpy as np
-import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
@@ -16,14 +15,6 @@ from qvs_nav.nodes.convert import from_time, image_array, pose_array, twist_mess
 from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
 
 
 class Driver:

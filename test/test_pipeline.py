@@ -3,7 +3,6 @@ goal view through the planar memory, planned with plan_path and driven by the qu
 import time
 
 import numpy as np
-import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
@@ -12,8 +11,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 
-from qvs_nav.core.memory.build import BuildParams, build_memory_dir
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector
+from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.rotation import angle_between_rotations_deg
 from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS
 from qvs_nav.nodes.convert import image_message, pose_array, twist_array
@@ -27,26 +25,16 @@ START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]   # exp4's psi_0
 GOAL = [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]      # exp4's psi_N
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
 def _params(**values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, scenes, renderers, tmp_path):
-    poses = scenes["planar"].trajectories["teach"].poses()
-    build_memory_dir(tmp_path / "mem", ((renderers["planar"].render(p), 0.0, pose_to_vector(p)) for p in poses),
-                     scenes["planar"].camera, BuildParams(verification="homography"))
+def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, planar_memory):
+    root, _ = planar_memory
     nodes = [
         SimCameraRobot(context=context, parameter_overrides=_params(scene="planar", start_pose=START, lockstep=True,
                                                                      lockstep_timeout=0.2)),
-        MemoryServer(context=context, parameter_overrides=_params(memory=str(tmp_path / "mem"))),
+        MemoryServer(context=context, parameter_overrides=_params(memory=str(root))),
         PathPlanner(context=context),
         Tracker(context=context, parameter_overrides=_params(debug_image=False)),
         ServoController(context=context, parameter_overrides=_params(method="qualitative", kinematics="arm6")),

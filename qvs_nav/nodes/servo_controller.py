@@ -13,6 +13,7 @@ import sys
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
@@ -89,8 +90,9 @@ class ServoController(Node):
             self.stop("stopped", f"no tracked points for {silent:.2f} s (watchdog {self.p['watchdog_timeout']} s)")
 
     def on_shutdown(self) -> None:
-        """Leave the robot stopped when the node goes down."""
+        """Leave the robot stopped when the node goes down (the zero Twist acknowledged, or 1 s)."""
         self.stop("stopped", "the controller is shutting down")
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
 
     def stop(self, state: str, why: str) -> None:
         self.cmd_pub.publish(Twist())
