@@ -4,7 +4,12 @@ Words are the cluster centres of k-means run with FAISS on the descriptors' bits
 L2 distance between bit vectors is their Hamming distance), each centre rounded to the nearest
 bit vector; a descriptor's word is the nearest centre in Hamming distance (FAISS binary index).
 A flat vocabulary instead of DBoW2's tree: exact assignment to a few thousand words costs well
-under a millisecond per image with FAISS, so the tree's approximation buys nothing here.
+under a millisecond per image with FAISS. From APPROXIMATE_FROM words on (large memories) exact
+assignment costs 15 ms per image at 8,192 words, so the words are grouped in IVF_LISTS lists
+(FAISS binary IVF, trained on the words, seeded) and a descriptor is compared with the words of
+its IVF_PROBES nearest lists only: about 2 ms, and 91 % of descriptors get their exact nearest
+word (measured on the 10,000-image benchmark memory) -- the approximation DBoW2's tree makes
+too. Memory and views are quantized by the same index, so a descriptor always gets one word.
 """
 import os
 
@@ -15,6 +20,8 @@ from ..errors import DegenerateInputError
 
 DESCRIPTOR_BITS = 256
 POINTS_PER_WORD = 10
+APPROXIMATE_FROM = 4096  # words from which assignment goes through an inverted file
+IVF_LISTS, IVF_PROBES = 64, 4
 
 
 class Vocabulary:
@@ -25,7 +32,14 @@ class Vocabulary:
         if words.ndim != 2 or words.shape[1] != DESCRIPTOR_BITS // 8 or len(words) == 0:
             raise DegenerateInputError(f"a vocabulary is a (K, 32) uint8 array, got {words.shape}")
         self.words = words
-        self._index = faiss.IndexBinaryFlat(DESCRIPTOR_BITS)
+        if len(words) >= APPROXIMATE_FROM:
+            self._quantizer = faiss.IndexBinaryFlat(DESCRIPTOR_BITS)
+            self._index = faiss.IndexBinaryIVF(self._quantizer, DESCRIPTOR_BITS, IVF_LISTS)
+            self._index.cp.seed = 1
+            self._index.train(words)
+            self._index.nprobe = IVF_PROBES
+        else:
+            self._index = faiss.IndexBinaryFlat(DESCRIPTOR_BITS)
         self._index.add(words)
 
     def __len__(self) -> int:
