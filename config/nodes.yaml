@@ -24,6 +24,7 @@ servo_controller:
     method: qualitative
     kinematics: arm6
     gain: 0.5
+    max_replans: 3
     watchdog_timeout: 0.2
     camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
 

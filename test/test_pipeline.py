@@ -14,7 +14,7 @@ from sensor_msgs.msg import Image
 from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.rotation import angle_between_rotations_deg
 from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS
-from qvs_nav.nodes.convert import image_message, pose_array, twist_array
+from qvs_nav.nodes.convert import image_message, pose_array, pose_message, twist_array
 from qvs_nav.nodes.memory_server import MemoryServer
 from qvs_nav.nodes.path_planner import PathPlanner
 from qvs_nav.nodes.servo_controller import ServoController
@@ -29,52 +29,85 @@ def _params(**values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, planar_memory):
-    root, _ = planar_memory
-    nodes = [
-        SimCameraRobot(context=context, parameter_overrides=_params(scene="planar", start_pose=START, lockstep=True,
-                                                                     lockstep_timeout=0.2)),
-        MemoryServer(context=context, parameter_overrides=_params(memory=str(root))),
-        PathPlanner(context=context),
-        Tracker(context=context, parameter_overrides=_params(debug_image=False)),
-        ServoController(context=context, parameter_overrides=_params(method="qualitative", kinematics="arm6")),
-    ]
-    client = rclpy.create_node("client", context=context)
-    truth, status, commands = [], [], []
-    client.create_subscription(PoseStamped, "ground_truth/pose", lambda m: truth.append(pose_array(m.pose)), COMMAND_QOS)
-    client.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
-    client.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
-    goal_pub = client.create_publisher(Image, "goal_image", LATCHED_QOS)
-    planner_client = client.create_client(GetPlan, "plan_path")
-    executor = SingleThreadedExecutor(context=context)
-    for n in nodes + [client]:
-        executor.add_node(n)
+class Pipeline:
+    def __init__(self, context, memory_root, renderer):
+        self.nodes = [
+            SimCameraRobot(context=context, parameter_overrides=_params(scene="planar", start_pose=START,
+                                                                         lockstep=True, lockstep_timeout=0.2)),
+            MemoryServer(context=context, parameter_overrides=_params(memory=str(memory_root))),
+            PathPlanner(context=context),
+            Tracker(context=context, parameter_overrides=_params(debug_image=False)),
+            ServoController(context=context, parameter_overrides=_params(method="qualitative", kinematics="arm6")),
+        ]
+        self.client = rclpy.create_node("client", context=context)
+        self.truth, self.status, self.commands = [], [], []
+        self.client.create_subscription(PoseStamped, "ground_truth/pose", lambda m: self.truth.append(pose_array(m.pose)),
+                                        COMMAND_QOS)
+        self.client.create_subscription(DiagnosticArray, "status", lambda m: self.status.append(m.status[0]), COMMAND_QOS)
+        self.client.create_subscription(Twist, "cmd_vel", lambda m: self.commands.append(twist_array(m)), COMMAND_QOS)
+        self.set_pose = self.client.create_publisher(PoseStamped, "set_pose", COMMAND_QOS)
+        goal_pub = self.client.create_publisher(Image, "goal_image", LATCHED_QOS)
+        self.planner = self.client.create_client(GetPlan, "plan_path")
+        self.executor = SingleThreadedExecutor(context=context)
+        for n in self.nodes + [self.client]:
+            self.executor.add_node(n)
+        goal_pub.publish(image_message(renderer.render(pose_from_vector(GOAL)), 0.0, "camera"))
 
-    def spin_until(condition, timeout):
+    def spin_until(self, condition, timeout):
         end = time.monotonic() + timeout
         while not condition() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_once(timeout_sec=0.02)
         return condition()
 
-    goal_pub.publish(image_message(renderers["planar"].render(pose_from_vector(GOAL)), 0.0, "camera"))
-    planner = nodes[2]
-    assert spin_until(lambda: planner.memory is not None and all(v is not None for v in planner.latest.values()), 20)
-    future = planner_client.call_async(GetPlan.Request())
-    assert spin_until(future.done, 20)
-    frames = [p.header.frame_id for p in future.result().plan.poses]
-    assert frames[0] == "view/start" and frames[-1] == "view/goal" and len(frames) >= 4
+    def plan(self) -> list:
+        planner = self.nodes[2]
+        assert self.spin_until(lambda: planner.memory is not None and all(v is not None for v in planner.latest.values()), 20)
+        future = self.planner.call_async(GetPlan.Request())
+        assert self.spin_until(future.done, 20)
+        return [p.header.frame_id for p in future.result().plan.poses]
 
-    ended = lambda: status and status[-1].values[0].value in ("done", "lost", "stopped")  # noqa: E731
-    assert spin_until(ended, 300), status[-1].message if status else "no status"
-    assert status[-1].values[0].value == "done", status[-1].message
-    spin_until(lambda: False, 0.5)
-    final = truth[-1]
-    goal = pose_from_vector(GOAL)
-    assert np.linalg.norm(final[:3, 3] - goal[:3, 3]) < 0.01
-    assert angle_between_rotations_deg(final[:3, :3], goal[:3, :3]) < 1.0
-    np.testing.assert_array_equal(commands[-1], np.zeros(6))  # stopped at the goal
-    path_length = sum(np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(truth[:-1], truth[1:]))
+    def state(self) -> str:
+        return self.status[-1].values[0].value if self.status else ""
+
+    def close(self):
+        self.executor.shutdown()
+        for n in self.nodes + [self.client]:
+            n.destroy_node()
+
+
+def _at_goal(pipeline):
+    final, goal = pipeline.truth[-1], pose_from_vector(GOAL)
+    return (np.linalg.norm(final[:3, 3] - goal[:3, 3]), angle_between_rotations_deg(final[:3, :3], goal[:3, :3]))
+
+
+def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, planar_memory):
+    p = Pipeline(context, planar_memory[0], renderers["planar"])
+    frames = p.plan()
+    assert frames[0] == "view/start" and frames[-1] == "view/goal" and len(frames) >= 4
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), p.status[-1].message if p.status else ""
+    assert p.state() == "done", p.status[-1].message
+    p.spin_until(lambda: False, 0.5)
+    error_m, error_deg = _at_goal(p)
+    assert error_m < 0.01 and error_deg < 1.0
+    np.testing.assert_array_equal(p.commands[-1], np.zeros(6))  # stopped at the goal
+    path_length = sum(np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(p.truth[:-1], p.truth[1:]))
     assert path_length < 3.0  # the L's two legs are 2.4 m; a lost robot wanders further
-    executor.shutdown()
-    for n in nodes + [client]:
-        n.destroy_node()
+    p.close()
+
+
+def test_after_a_kidnapping_the_controller_replans_from_the_current_view_and_reaches_the_goal(
+        context, renderers, planar_memory):
+    """The robot is moved, mid-run, to the corner of the L: tracking is lost, the controller
+    stops, re-plans from where it is and goes on to the goal."""
+    p = Pipeline(context, planar_memory[0], renderers["planar"])
+    p.plan()
+    assert p.spin_until(lambda: len(p.status) >= 60, 120)
+    p.set_pose.publish(pose_message(pose_from_vector([0.55, -0.1, -0.8, 0.0, 0.0, 0.2]), 0.0, "scene"))
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), p.status[-1].message if p.status else ""
+    states = [s.values[0].value for s in p.status]
+    assert "replanning" in states, "tracking was never lost"
+    assert p.state() == "done", p.status[-1].message
+    p.spin_until(lambda: False, 0.5)
+    error_m, error_deg = _at_goal(p)
+    assert error_m < 0.01 and error_deg < 1.0
+    p.close()

@@ -6,13 +6,16 @@ with a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible p
 objective values). It stops with a zero Twist when the goal is reached, when the law cannot
 compute a velocity, and, through a watchdog on the node's clock (use_sim_time honoured), when
 no tracked points have come for `watchdog_timeout` seconds: the robot never keeps the last
-velocity.
+velocity. When tracking is lost it stops and calls path_planner's `plan_path` with an empty
+start and goal (the current view, relocalized in the memory, and the goal image), then resumes
+on the new plan; after `max_replans` re-plans it stays stopped in state `lost`.
 """
 import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
+from nav_msgs.srv import GetPlan
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
@@ -29,10 +32,12 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "method": "control law: qualitative, ibvs-each, ibvs-skip",
     "kinematics": "controlled degrees of freedom: arm6, camera5 or planar",
     "gain": "lambda of the law",
+    "max_replans": "paths re-planned from the current view after tracking is lost (0: stop at once)",
     "watchdog_timeout": "seconds of the node's clock without tracked points before the robot is stopped",
     "camera": "fx, fy, cx, cy, width, height of the camera",
 }
-LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stopped": DiagnosticStatus.WARN}
+LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stopped": DiagnosticStatus.WARN,
+          "replanning": DiagnosticStatus.WARN}
 
 
 class ServoController(Node):
@@ -43,7 +48,9 @@ class ServoController(Node):
         self.camera = Camera(fx, fy, cx, cy, int(w), int(h))
         self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
         self.mask = dof_mask(self.p["kinematics"])
-        self.navigator, self.sets_stamp, self.last_points = None, None, None
+        self.navigator, self.last_points = None, None
+        self.replans, self.replanning = 0, False
+        self.planner = self.create_client(GetPlan, "plan_path")
         self.moving, self.state = False, "waiting"
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
@@ -58,6 +65,7 @@ class ServoController(Node):
             self.get_logger().error(f"path/sets dropped: {err}")
             return
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
+        self.replanning = False
         self.get_logger().info(f"new path of {path.N} sets, method {self.params.method}")
         self.status("waiting", "new path: waiting for tracked points")
 
@@ -73,6 +81,9 @@ class ServoController(Node):
         except (MessageError, QvsNavError) as err:
             self.stop("stopped", f"no velocity: {err}")
             return
+        if command.state == "lost":
+            self.on_lost(command)
+            return
         self.cmd_pub.publish(twist_message(velocity))
         self.moving = bool(np.any(velocity != 0))
         self.status(command.state, f"interest set M_{command.interest}, {command.visible} points visible",
@@ -81,6 +92,28 @@ class ServoController(Node):
         if command.state in ("done", "lost") and command.state != self.state:
             self.get_logger().info(f"navigation ended: {command.state}")
         self.state = command.state
+
+    def on_lost(self, command) -> None:
+        """Too few points of the interest set: stop, and ask path_planner for a path from the
+        current view (it relocalizes it in the memory); the tracker and this node take the new
+        plan when it is published. After max_replans of them, stay stopped."""
+        if self.replanning:
+            self.stop("replanning", "tracking lost: waiting for the new path")
+            return
+        if self.replans >= self.p["max_replans"] or not self.planner.service_is_ready():
+            self.stop("lost", f"tracking lost on M_{command.interest} ({command.visible} points visible); "
+                              f"{self.replans} re-plans done, none left or no planner")
+            return
+        self.replans += 1
+        self.replanning = True
+        self.planner.call_async(GetPlan.Request()).add_done_callback(self.on_replanned)
+        self.stop("replanning", f"tracking lost on M_{command.interest}: re-planning from the current view "
+                                f"({self.replans} of {self.p['max_replans']})")
+
+    def on_replanned(self, future) -> None:
+        if future.result() is None or not future.result().plan.poses:
+            self.replanning = False  # the next lost frame tries again, or gives up
+            self.get_logger().error("re-planning from the current view failed (see path_planner)")
 
     def on_watchdog(self) -> None:
         if self.last_points is None or not self.moving:

@@ -1,6 +1,7 @@
 """sim_camera_robot: the simulated camera-carrying robot (core/sim/simulator.py) on ROS topics.
 
-Subscribes cmd_vel (geometry_msgs/Twist, camera frame); publishes camera/image_raw (mono8,
+Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_msgs/PoseStamped,
+scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
 sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
 with the simulated time k / frame_rate. Real time: one frame per 1 / frame_rate wall seconds.
 Lockstep: the next frame is rendered as soon as a command arrives for the current one, or after
@@ -21,7 +22,8 @@ from ..core.sim.scene import load_scene
 from ..core.sim.simulator import Simulator
 from ..resources import scene_path
 from .common import COMMAND_QOS, SENSOR_QOS, declare, run_node
-from .convert import MessageError, camera_info_message, image_message, pose_message, to_time, twist_array
+from .convert import (MessageError, camera_info_message, image_message, pose_array, pose_message, to_time,
+                      twist_array)
 
 ROLE = "renders the simulated camera and integrates cmd_vel with the robot kinematics"
 PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
@@ -53,6 +55,7 @@ class SimCameraRobot(Node):
         self.pose_pub = self.create_publisher(PoseStamped, "ground_truth/pose", COMMAND_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", COMMAND_QOS)
         self.create_subscription(Twist, "cmd_vel", self.on_command, COMMAND_QOS)
+        self.create_subscription(PoseStamped, "set_pose", self.on_set_pose, COMMAND_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.commanded = False
         self.last_frame_wall = time.monotonic()
@@ -73,6 +76,16 @@ class SimCameraRobot(Node):
         if self.p["lockstep"] and not self.commanded:
             self.commanded = True
             self.publish(self.sim.step())
+
+    def on_set_pose(self, msg: PoseStamped) -> None:
+        """Move the robot at once (a kidnapping, for tests and fault campaigns); scene frame."""
+        try:
+            self.sim.pose = pose_array(msg.pose)
+        except MessageError as err:
+            self.get_logger().warning(f"set_pose dropped: {err}")
+            return
+        self.get_logger().info(f"robot moved to {msg.pose.position.x:.3f} {msg.pose.position.y:.3f} "
+                               f"{msg.pose.position.z:.3f}")
 
     def on_frame_timer(self) -> None:
         self.publish(self.sim.step())
