@@ -209,6 +209,18 @@ def test_plan_between_new_views_inserts_them_and_returns_consistent_sets(taught,
     assert len(shared) > 10
 
 
+def test_two_new_views_that_see_each_other_are_joined_directly(taught, renderers):
+    """A direct start-goal link (one step, weight >= 1) is shorter than any path through the
+    memory (two steps at least): the path is [start, goal] and its one set is their matches."""
+    memory, _ = taught["planar"]
+    render = renderers["planar"].render
+    planned = plan(memory, render(pose_from_vector([-0.5, -0.4, -0.8, 0, 0, 0])),
+                   render(pose_from_vector([-0.45, -0.4, -0.8, 0, 0, 0])))
+    assert planned.nodes == ["start", "goal"]
+    shift = planned.path.sets[0].in_next - planned.path.sets[0].in_first  # 0.05 m at 0.8 m: -0.0625
+    assert len(shift) >= memory.min_matches and np.median(shift[:, 0]) == pytest.approx(-0.0625, abs=0.002)
+
+
 def test_a_view_of_nothing_cannot_be_localized_and_says_which_end(taught, renderers):
     memory, _ = taught["planar"]
     blank = np.full((480, 640), 30, np.uint8)

@@ -112,13 +112,14 @@ class _End:
                                     f"{memory.min_matches})")
 
 
-def _pair_matches(memory: VisualMemory, ends: dict, a: int, b: int) -> tuple:
-    if a in ends or b in ends:
-        for edge in (l for e in ends.values() for l in e.links):
-            if (edge.a, edge.b) == (a, b):
-                return edge.in_a, edge.in_b
-            if (edge.a, edge.b) == (b, a):
-                return edge.in_b, edge.in_a
+def _pair_matches(memory: VisualMemory, extra: list, a: int, b: int) -> tuple:
+    """(indices in a, indices in b) of the matches of path step a-b: a link of the inserted views
+    (to the memory, or between them), else a memory edge."""
+    for edge in extra:
+        if (edge.a, edge.b) == (a, b):
+            return edge.in_a, edge.in_b
+        if (edge.a, edge.b) == (b, a):
+            return edge.in_b, edge.in_a
     return memory.graph.between(a, b)
 
 
@@ -155,7 +156,7 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None,
     ends = {e.node: e for e in (s, g) if e.image is not None}
     rng = np.random.default_rng(seed)
     found = [ends[v].found if v in ends else memory.features(v) for v in nodes]
-    matches = [_pair_matches(memory, ends, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    matches = [_pair_matches(memory, extra, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
     if max_per_set:
         matches = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
     path, models = matched_path(found, matches, memory.camera, 2.0)
