@@ -21,6 +21,7 @@ from .core.pose import make_pose, pose_to_vector
 from .core.rotation import rotation_from_thetau
 from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
+from .memory_commands import progress_bars
 from .resources import scene_path
 
 SCENES = ("planar", "object", "corridor")
@@ -42,16 +43,12 @@ def views(count: int, seed: int = 1):
         yield renderers[k].render(pose), float(i), pose_to_vector(pose)
 
 
-def _bar(desc):
-    return lambda iterable, **kw: tqdm(iterable, leave=False, mininterval=1.0, **{"desc": desc, **kw})
-
-
 def graph_build_seconds(count: int) -> float:
     """Wall time of build_memory (features, vocabulary, index, verified graph) on `count` images
     rendered beforehand (rendering is not timed)."""
     frames = list(tqdm(views(count, seed=count), total=count, desc=f"render {count}", leave=False))
     start = time.perf_counter()
-    build_memory(frames, load_scene(scene_path("planar")).camera, BuildParams(), progress=_bar("build"))
+    build_memory(frames, load_scene(scene_path("planar")).camera, BuildParams(), progress=progress_bars(True))
     return time.perf_counter() - start
 
 
@@ -61,7 +58,7 @@ def memory_10k(cache: Path, count: int = 10_000) -> Path:
     if not (root / "memory.json").is_file():
         build_memory_dir(root, tqdm(views(count), total=count, desc="render 10k", leave=False, mininterval=1.0),
                          load_scene(scene_path("planar")).camera, BuildParams(vocabulary_size=8192),
-                         progress=_bar("build 10k"))
+                         progress=progress_bars(True))
     return root
 
 

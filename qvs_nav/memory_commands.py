@@ -16,7 +16,8 @@ from .core.sim.scene import load_scene
 from .resources import scene_path
 
 
-def _progress(enabled: bool):
+def progress_bars(enabled: bool):
+    """The `progress` callable of build_memory: a tqdm bar per stage (its desc given by the stage)."""
     return lambda iterable, **kw: tqdm(iterable, leave=False, disable=not enabled, mininterval=0.5, **kw)
 
 
@@ -36,7 +37,7 @@ def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, prog
     poses = route.poses()
     frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
     return build_memory_dir(out, tqdm(frames, total=len(poses), desc="teach", leave=False, disable=not progress),
-                            scene.camera, params, _progress(progress))
+                            scene.camera, params, progress_bars(progress))
 
 
 def read_image(path: Path) -> np.ndarray:
@@ -54,7 +55,7 @@ def build_from_images(folder: Path, out: Path, camera, params: BuildParams, peri
     params.verification = params.verification or "fundamental"
     frames = ((read_image(f), i * period, None) for i, f in enumerate(files))
     return build_memory_dir(out, tqdm(frames, total=len(files), desc="images", leave=False, disable=not progress),
-                            camera, params, _progress(progress))
+                            camera, params, progress_bars(progress))
 
 
 def info(root: Path) -> dict:

@@ -61,11 +61,16 @@ def matched_path(found: list, matches: list, camera, threshold_px: float) -> tup
     nodes = [(i, k) for i, f in enumerate(found) for k in range(len(f))]
     root = _union_find([((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes)
     labels = {}
-    sets, models = [], []
+    sets = []
     for i, (i1, i2) in enumerate(matches):
         ids = np.array([labels.setdefault(root((i, a)), len(labels)) for a in i1])
         first = camera.to_normalized(found[i].points[i1])
         second = camera.to_normalized(found[i + 1].points[i2])
         sets.append(MatchedSet(ids, first, second))
-        models.append(fit_plane_parallax(first, second, threshold_px / camera.fx))
-    return ImagePath(sets), models
+    path = ImagePath(sets)
+    return path, transfer_models(path, camera, threshold_px)
+
+
+def transfer_models(path: ImagePath, camera, threshold_px: float) -> list:
+    """The plane + parallax model (eqs. 1-4) of each set M_i, fitted to its matches."""
+    return [fit_plane_parallax(S.in_first, S.in_next, threshold_px / camera.fx) for S in path.sets]

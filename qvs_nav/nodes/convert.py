@@ -2,6 +2,7 @@
 
 No cv_bridge: images are numpy views of the message data. Every converter raises
 MessageError with the reason when a message cannot be used; nodes drop such messages and log it.
+Stamps given to the message builders are seconds or a builtin_interfaces/Time.
 """
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -30,12 +31,17 @@ def from_time(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def image_message(image: np.ndarray, stamp: float, frame_id: str) -> Image:
+def _time(stamp) -> Time:
+    """A header stamp from seconds or from a Time (as it came in another message's header)."""
+    return stamp if isinstance(stamp, Time) else to_time(stamp)
+
+
+def image_message(image: np.ndarray, stamp, frame_id: str) -> Image:
     """A mono8 (2-D) or bgr8 (3-channel) sensor_msgs/Image of a uint8 array."""
     encoding = "mono8" if image.ndim == 2 else "bgr8"
     msg = Image(height=image.shape[0], width=image.shape[1], encoding=encoding, is_bigendian=0,
                 step=image.shape[1] * ENCODINGS[encoding])
-    msg.header.stamp, msg.header.frame_id = to_time(stamp), frame_id
+    msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     msg.data = np.ascontiguousarray(image).tobytes()
     return msg
 
@@ -72,10 +78,10 @@ def twist_message(v) -> Twist:
     return msg
 
 
-def pose_message(pose: np.ndarray, stamp: float, frame_id: str) -> PoseStamped:
+def pose_message(pose: np.ndarray, stamp, frame_id: str) -> PoseStamped:
     """PoseStamped of a 4x4 scene_T_camera pose (orientation as a unit quaternion)."""
     msg = PoseStamped()
-    msg.header.stamp, msg.header.frame_id = to_time(stamp), frame_id
+    msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in pose[:3, 3])
     thetau = thetau_from_rotation(pose[:3, :3])
     angle = np.linalg.norm(thetau)
@@ -99,9 +105,9 @@ def pose_array(msg) -> np.ndarray:
     return make_pose(rotation_from_thetau(axis * angle), [p.x, p.y, p.z])
 
 
-def camera_info_message(camera, stamp: float, frame_id: str) -> CameraInfo:
+def camera_info_message(camera, stamp, frame_id: str) -> CameraInfo:
     msg = CameraInfo(width=camera.width, height=camera.height, distortion_model="plumb_bob")
-    msg.header.stamp, msg.header.frame_id = to_time(stamp), frame_id
+    msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     msg.d = [0.0] * 5
     msg.k = [float(v) for v in camera.K.ravel()]
     msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
@@ -120,7 +126,7 @@ def cloud_message(rows: np.ndarray, fields: tuple, stamp, frame_id: str) -> Poin
     data = np.ascontiguousarray(rows, dtype=np.float32).reshape(-1, len(fields))
     msg = PointCloud2(height=1, width=len(data), is_bigendian=False, point_step=4 * len(fields),
                       row_step=4 * len(fields) * len(data), is_dense=False)
-    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate(fields)]
     msg.data = data.tobytes()
     return msg

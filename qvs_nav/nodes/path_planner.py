@@ -35,6 +35,8 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "max_per_set": "matches kept per set M_i (0: all)",
     "seed": "seed of the random choice of the kept matches",
 }
+
+
 class PathPlanner(Node):
     def __init__(self, **kwargs):
         super().__init__("path_planner", **kwargs)
@@ -67,10 +69,7 @@ class PathPlanner(Node):
             self.use_memory(root)
 
     def on_image(self, end: str, msg: Image) -> None:
-        try:
-            self.latest[end] = image_array(msg)
-        except MessageError as err:
-            self.get_logger().warning(f"{end} image dropped: {err}", throttle_duration_sec=1.0)
+        self.latest[end] = msg  # converted only when a plan needs it, not at every frame
 
     def _end(self, end: str, pose_stamped):
         frame = pose_stamped.header.frame_id
@@ -81,10 +80,13 @@ class PathPlanner(Node):
                 raise QvsNavError(f"{end}: frame_id {frame!r} is not memory/<integer id>") from None
         if frame:
             raise QvsNavError(f"{end}: frame_id {frame!r}: use memory/<id>, or leave it empty for the latest image")
+        source = "camera/image_raw" if end == "start" else "goal_image"
         if self.latest[end] is None:
-            source = "camera/image_raw" if end == "start" else "goal_image"
             raise QvsNavError(f"{end}: no image received on {source} yet")
-        return self.latest[end]
+        try:
+            return image_array(self.latest[end])
+        except MessageError as err:
+            raise QvsNavError(f"{end}: the latest image on {source} is not usable: {err}") from None
 
     def on_plan(self, request, response):
         stamp = self.get_clock().now().to_msg()
@@ -99,14 +101,9 @@ class PathPlanner(Node):
             return response
         for node, pose in zip(planned.nodes, planned.path.poses):
             frame = f"memory/{node}" if isinstance(node, int) else f"view/{node}"
-            msg = pose_message(np.eye(4) if pose is None else pose_from_vector(pose), 0.0, frame)
-            msg.header.stamp = stamp
-            response.plan.poses.append(msg)
+            response.plan.poses.append(pose_message(np.eye(4) if pose is None else pose_from_vector(pose), stamp, frame))
         for publisher, end in zip(self.end_pubs, ends):
-            image = self.memory.image(end) if isinstance(end, int) else end
-            msg = image_message(image, 0.0, "camera")
-            msg.header.stamp = stamp
-            publisher.publish(msg)
+            publisher.publish(image_message(self.memory.image(end) if isinstance(end, int) else end, stamp, "camera"))
         self.path_pub.publish(response.plan)
         self.sets_pub.publish(sets_message(planned.path, stamp, "memory"))
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")

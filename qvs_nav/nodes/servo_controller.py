@@ -89,8 +89,8 @@ class ServoController(Node):
         self.status(command.state, f"interest set M_{command.interest}, {command.visible} points visible",
                     interest=command.interest, visible=command.visible,
                     **{k: float(v) for k, v in command.objectives.items()})
-        if command.state in ("done", "lost") and command.state != self.state:
-            self.get_logger().info(f"navigation ended: {command.state}")
+        if command.state == "done" and self.state != "done":
+            self.get_logger().info("navigation ended: goal reached")
         self.state = command.state
 
     def on_lost(self, command) -> None:

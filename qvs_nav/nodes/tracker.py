@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from ..core.errors import QvsNavError
 from ..core.observation import TrackedObserver
 from ..core.memory.store import load_memory
-from ..core.transfer import fit_plane_parallax
+from ..core.path import transfer_models
 from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
 
@@ -79,12 +79,9 @@ class Tracker(Node):
         image_path = path_from_sets(sets)
         if len(frames) != image_path.N + 1:
             raise MessageError(f"path of {len(frames)} images but {image_path.N} sets")
-        if self.memory is None:
-            raise QvsNavError("no memory announced on memory/summary: its images and camera are needed")
         images = [image_array(start)] + [self.memory.image(int(f.split("/")[1])) for f in frames[1:-1]] + [image_array(goal)]
         camera = self.memory.camera
-        threshold = self.p["threshold_px"] / camera.fx
-        models = [fit_plane_parallax(S.in_first, S.in_next, threshold) for S in image_path.sets]
+        models = transfer_models(image_path, camera, self.p["threshold_px"])
         self.camera, self.path = camera, image_path
         self.observer = TrackedObserver(image_path, models, camera, images, self.p["threshold_px"])
         self.get_logger().info(f"tracking a path of {len(frames)} images")
@@ -100,9 +97,7 @@ class Tracker(Node):
             return
         self.points_pub.publish(observation_message(obs, self.path, msg.header.stamp, msg.header.frame_id))
         if self.p["debug_image"]:
-            debug = image_message(self.annotate(image, obs), 0.0, msg.header.frame_id)
-            debug.header.stamp = msg.header.stamp
-            self.debug_pub.publish(debug)
+            self.debug_pub.publish(image_message(self.annotate(image, obs), msg.header.stamp, msg.header.frame_id))
 
     def annotate(self, image: np.ndarray, obs) -> np.ndarray:
         out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
