@@ -81,15 +81,13 @@ def cmd_selfcheck(args) -> int:
 
 
 def cmd_experiment(args) -> int:
-    import json
-
     from .experiments import run_experiments
 
     runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet,
                            overrides=dict(args.param), memory=args.memory)
     if args.json:
         payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
-        _write_json(args.json, json.loads(json.dumps(payload, default=float)))
+        _write_json(args.json, payload)
     if args.plot:
         print(f"wrote {args.plot}")
     return 0 if all(r.success for r in runs) else 1
@@ -99,7 +97,7 @@ def _write_json(path: Path, payload) -> None:
     import json
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(payload, indent=1))
+    path.write_text(json.dumps(payload, indent=1, default=float))
     print(f"wrote {path}")
 
 

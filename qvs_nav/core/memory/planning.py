@@ -14,7 +14,7 @@ from .. import features
 from ..errors import LocalizationError, PlanningError, QvsNavError
 from ..homography import decompose_homography, euclidean_homography, normalized_homography
 from ..path import ImagePath, matched_path, subsample
-from .graph import link
+from .graph import Graph, link
 from .visual_memory import VisualMemory
 
 
@@ -112,17 +112,6 @@ class _End:
                                     f"{memory.min_matches})")
 
 
-def _pair_matches(memory: VisualMemory, extra: list, a: int, b: int) -> tuple:
-    """(indices in a, indices in b) of the matches of path step a-b: a link of the inserted views
-    (to the memory, or between them), else a memory edge."""
-    for edge in extra:
-        if (edge.a, edge.b) == (a, b):
-            return edge.in_a, edge.in_b
-        if (edge.a, edge.b) == (b, a):
-            return edge.in_b, edge.in_a
-    return memory.graph.between(a, b)
-
-
 def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError:
     labels = memory.graph.components()
     sizes = np.bincount(labels)
@@ -156,7 +145,8 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None,
     ends = {e.node: e for e in (s, g) if e.image is not None}
     rng = np.random.default_rng(seed)
     found = [ends[v].found if v in ends else memory.features(v) for v in nodes]
-    matches = [_pair_matches(memory, extra, a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    inserted = Graph(n + 2, extra)  # the new views' links: to the memory, and between them
+    matches = [inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])]
     if max_per_set:
         matches = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
     path, models = matched_path(found, matches, memory.camera, 2.0)
