@@ -144,7 +144,7 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
     """Teach, start the five nodes, plan, navigate; returns the outcome."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")[SCENARIO_OF_SCENE[scene_name]]
     scene = load_scene(scene_path(scenario.scene))
-    teach(scenario.scene, None, out / "memory", BuildParams(verification=None), progress)  # the route's model
+    teach(scenario.scene, None, out / "memory", BuildParams(), progress)
     processes = start_nodes(scenario, out / "memory", method, out / "logs")
     context = rclpy.Context()
     rclpy.init(context=context)

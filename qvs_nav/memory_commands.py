@@ -1,5 +1,6 @@
 """`qvs-nav teach`, `memory build`, `memory info`, `localize` and `plan`: the visual memory from
 the command line, with progress bars on long work."""
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -32,7 +33,7 @@ def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, prog
     if name not in scene.trajectories:
         raise QvsNavError(f"scene {scene.name} has no trajectory {name!r}; it has {', '.join(scene.trajectories)}")
     route = scene.trajectories[name]
-    params.verification = params.verification or route.verification
+    params = replace(params, verification=params.verification or route.verification)
     renderer = Renderer(scene)
     poses = route.poses()
     frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
@@ -52,7 +53,6 @@ def build_from_images(folder: Path, out: Path, camera, params: BuildParams, peri
     files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
     if not files:
         raise QvsNavError(f"{folder}: no .png or .jpg images")
-    params.verification = params.verification or "fundamental"
     frames = ((read_image(f), i * period, None) for i, f in enumerate(files))
     return build_memory_dir(out, tqdm(frames, total=len(files), desc="images", leave=False, disable=not progress),
                             camera, params, progress_bars(progress))

@@ -23,7 +23,7 @@ def _quiet(iterable, **_):
 
 @dataclass
 class BuildParams:
-    verification: str = "fundamental"  # 'homography' for a planar scene
+    verification: str = None            # homography (planar) or fundamental; None: the route's, else fundamental
     min_matches: int = 30               # verified matches an edge needs
     candidates: int = 6                 # retrieval candidates verified per image
     vocabulary_size: int = 2048
@@ -44,6 +44,7 @@ def build_memory(frames, camera: Camera, params: BuildParams = None, store=None,
     """A VisualMemory from frames (image, stamp, pose-or-None); store(id, image) -> file name keeps
     each image (on disk, for instance) so that the memory itself holds features only."""
     params = params or BuildParams()
+    model = params.verification or "fundamental"
     images, found = [], []
     for i, (image, stamp, pose) in enumerate(progress(frames, desc="features", unit="image")):
         found.append(features.detect(image))
@@ -55,11 +56,11 @@ def build_memory(frames, camera: Camera, params: BuildParams = None, store=None,
     index = RetrievalIndex.build(image_words, len(vocabulary))
     links = []
     for a, b in progress(candidate_pairs(index, image_words, params.candidates), desc="graph", unit="pair"):
-        edge = link(found[a], found[b], a, b, params.verification, params.min_matches, params.threshold_px)
+        edge = link(found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
         if edge is not None:
             links.append(edge)
     return VisualMemory(
-        camera=camera, verification=params.verification, min_matches=params.min_matches, images=images,
+        camera=camera, verification=model, min_matches=params.min_matches, images=images,
         points=np.concatenate([f.points for f in found]).astype(np.float32),
         descriptors=descriptors, words=np.concatenate(image_words).astype(np.int32),
         offsets=np.cumsum([0] + [len(f) for f in found]).astype(np.int64),
