@@ -5,7 +5,7 @@ import pytest
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
 from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
 from qvs_nav.core.pose import look_at, relative_motion
-from qvs_nav.core.rotation import angle_between_rotations_deg
+from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
 from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
@@ -45,6 +45,24 @@ def test_decomposition_recovers_rotation_translation_and_normal(scenes, pair):
         Hn = homography_from_motion(s.R, s.t_over_d, s.normal)
         H_back = cam.K @ Hn @ cam.K_inv
         np.testing.assert_allclose(H_back / H_back[2, 2], H, atol=1e-6 * np.abs(H).max())
+
+
+@pytest.mark.parametrize("pair", list(view_pairs()))
+def test_the_exact_homography_of_the_true_motion_decomposes_into_it(scenes, pair):
+    """R + (t/d) n^T of the simulator's motion gives back R, t/d and n to rounding; for the
+    third pair OpenCV's analytic decomposition returns NaNs (a minor of H^T H - I is zero)."""
+    scene, cam = scenes["planar"], scenes["planar"].camera
+    pose1, pose2 = pair
+    X = sample_surface_points(scene, 200, np.random.default_rng(0))
+    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+    n_true, _ = truth.plane_in_camera(scene.planes[0], pose1)
+    R_true, t_true = relative_motion(pose1, pose2)
+    t_over_d = t_true / (n_true @ truth.to_camera(pose1, X[:1])[0])
+    m1, m2 = (cam.to_normalized(truth.project(cam, p, X)[0]) for p in pair)
+    solutions = decompose_homography(homography_from_motion(R_true, t_over_d, n_true), m1, m2, normal_prior=n_true)
+    np.testing.assert_allclose(solutions[0].R, R_true, atol=1e-9)
+    np.testing.assert_allclose(solutions[0].t_over_d, t_over_d, atol=1e-9)
+    np.testing.assert_allclose(solutions[0].normal, n_true, atol=1e-9)
 
 
 def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
@@ -120,6 +138,15 @@ def test_homography_that_does_not_decompose_raises():
         decompose_homography(singular, m, m)
     with pytest.raises(DecompositionError, match="finite"):
         decompose_homography(np.full((3, 3), np.nan), m, m)
-    # a valid homography, but with the second view's points behind the camera: no solution survives
+    # a valid homography, but matches on both sides of the plane's horizon (n^T m changes sign):
+    # the plane cannot be in front of the camera at all of them, so no solution survives
+    H = homography_from_motion(rotation_from_thetau([0.0, 0.1, 0.0]), np.array([0.2, 0.05, 0.1]),
+                               np.array([0.6, 0.0, 0.8]))
+    across = np.array([[-3.0, 0.0], [3.0, 0.0], [0.0, -3.0], [0.0, 3.0], [0.0, 0.0]])
     with pytest.raises(DecompositionError, match="in front of both cameras"):
-        decompose_homography(np.eye(3), m, -m - 5.0)
+        decompose_homography(H, across, across)
+    # a pure rotation has one solution, with the prior as its (undefined) normal
+    R = rotation_from_thetau([0.05, -0.1, 0.2])
+    (only,) = decompose_homography(R, m, m, normal_prior=(0.0, 0.0, 1.0))
+    np.testing.assert_allclose(only.R, R, atol=1e-12)
+    assert np.linalg.norm(only.t_over_d) == 0.0

@@ -72,12 +72,17 @@ def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     params = ControlParams(stall_time=1.0, orientation="tilt")
     nav = Navigator(path, Camera(), dof_mask("arm6"), params)
     obs = Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)])
-    margins = []
+    margins, interest = [], []
     for k in range(60):
         command = nav.step(obs, k * 0.05)
         margins.append(nav.free_area[1])
-    assert len(nav.stalls) == 2 and nav.stalls[0]["t"] == pytest.approx(1.0, abs=0.06)
-    assert nav.tightened == 2 and margins[-1] < margins[0]  # I_free shrank twice
+        interest.append(nav.interest)
+    # a stall every stall_time: the first two shrink I_free, the third (max_tightening = 2 done)
+    # makes M_1 the interest set
+    assert [s["t"] for s in nav.stalls] == pytest.approx([1.0, 2.0, 3.0], abs=0.06)
+    assert [s["interest"] for s in nav.stalls] == [0, 0, 0]
+    assert margins[19] < margins[0] and margins[39] < margins[19]  # I_free shrank at each of the first two
+    assert interest[58] == 0 and interest[59] == 1 and nav.tightened == 0
     assert command.state == "qualitative"
 
 

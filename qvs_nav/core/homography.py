@@ -12,7 +12,7 @@ import numpy as np
 from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
 
-RANSAC_PARAMS = dict(method=cv2.USAC_DEFAULT, maxIters=4000, confidence=0.999)
+RANSAC_PARAMS = dict(method=cv2.RANSAC, maxIters=4000, confidence=0.999)
 
 
 @dataclass(frozen=True)
@@ -66,31 +66,57 @@ def euclidean_homography(Hn: np.ndarray, m1: np.ndarray) -> np.ndarray:
 def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0)) -> list:
     """Physically valid (R, t/d, n) solutions of a normalized homography, best first.
 
-    OpenCV's decomposition (Malis and Vargas' analytic form of Faugeras and Lustman's) gives
-    up to four solutions. The visibility constraint keeps those that put every plane point in
-    front of both cameras: n^T m1 > 0 and (R n)^T m2 > 0 for all matched points m1, m2 (n, 2)
-    in normalized coordinates. Two solutions generally survive from two views of a plane; they
-    are ordered by the angle between n and `normal_prior` (default the optical axis: a plane
-    facing the camera). Raises DecompositionError when no solution is valid.
+    The four solutions of Faugeras and Lustman's decomposition (_four_motions), filtered by the
+    visibility constraint: every plane point in front of both cameras, n^T m1 > 0 and
+    (R n)^T m2 > 0 for all matched points m1, m2 (n, 2) in normalized coordinates. Two
+    solutions generally survive from two views of a plane; they are ordered by the angle
+    between n and `normal_prior` (default the optical axis: a plane facing the camera). A pure
+    rotation has the one solution (R, 0, normal_prior). Raises DecompositionError when no
+    solution is valid.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     Hn = euclidean_homography(Hn, m1h[:, :2])
-    count, rotations, translations, normals = cv2.decomposeHomographyMat(Hn, np.eye(3))
-    valid = []
-    for R, t, n in zip(rotations, translations, normals):
-        n, t = n.ravel(), t.ravel()
-        if np.all(m1h @ n > 0) and np.all(m2h @ (R @ n) > 0):
-            valid.append(PlanarMotion(R, t, n))
-    if not valid:
-        raise DecompositionError(
-            f"none of the {count} decompositions of the homography puts all {len(m1h)} points in front of both cameras"
-        )
     prior = np.asarray(normal_prior, float)
     prior = prior / np.linalg.norm(prior)
-    unique = {}
-    for motion in valid:  # a pure rotation yields the same (R, 0) several times
-        unique.setdefault(tuple(np.round(np.concatenate([motion.R.ravel(), motion.normal]), 9)), motion)
-    return sorted(unique.values(), key=lambda m: -float(m.normal @ prior))
+    motions = _four_motions(Hn) or [PlanarMotion(_nearest_rotation(Hn), np.zeros(3), prior)]
+    valid = [m for m in motions if np.all(m1h @ m.normal > 0) and np.all(m2h @ (m.R @ m.normal) > 0)]
+    if not valid:
+        raise DecompositionError(
+            f"none of the {len(motions)} decompositions of the homography puts all {len(m1h)} points in front "
+            "of both cameras")
+    return sorted(valid, key=lambda m: -float(m.normal @ prior))
+
+
+def _four_motions(H: np.ndarray, rotation_tolerance: float = 1e-9):
+    """The four (R, t/d, n) with H = R + (t/d) n^T, H scaled to middle singular value 1 (eq. 2).
+
+    The SVD form of Faugeras and Lustman's decomposition as in Ma, Soatto, Kosecka and Sastry,
+    An Invitation to 3-D Vision, algorithm 5.2: from H^T H = V diag(s1^2, 1, s3^2) V^T, the
+    normal lies in the plane of v1 and v3, where H keeps the length of the vectors u1, u2.
+    Unlike the analytic form of cv2.decomposeHomographyMat, it stays finite when a minor of
+    H^T H - I vanishes (which gives OpenCV NaNs). None for a pure rotation (s1 = s3 = 1).
+    """
+    _, s2, Vt = np.linalg.svd(H.T @ H)
+    V = Vt.T * np.sign(np.linalg.det(Vt))  # a rotation, so that v2 x u is the normal's handedness
+    s1, s3 = np.sqrt(s2[0]), np.sqrt(s2[2])
+    if s1 - s3 < rotation_tolerance:
+        return None
+    v1, v2, v3 = V[:, 0], V[:, 1], V[:, 2]
+    a, b = np.sqrt(max(1.0 - s3 ** 2, 0.0)), np.sqrt(max(s1 ** 2 - 1.0, 0.0))
+    motions = []
+    for u in ((a * v1 + b * v3) / np.hypot(a, b), (a * v1 - b * v3) / np.hypot(a, b)):
+        U = np.column_stack([v2, u, np.cross(v2, u)])
+        W = np.column_stack([H @ v2, H @ u, np.cross(H @ v2, H @ u)])
+        R = W @ U.T
+        n = np.cross(v2, u)
+        t = (H - R) @ n
+        motions += [PlanarMotion(R, t, n), PlanarMotion(R, -t, -n)]
+    return motions
+
+
+def _nearest_rotation(M: np.ndarray) -> np.ndarray:
+    U, _, Vt = np.linalg.svd(M)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
 
 
 def homography_from_motion(R: np.ndarray, t_over_d: np.ndarray, normal: np.ndarray) -> np.ndarray:
