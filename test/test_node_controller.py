@@ -13,8 +13,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.navigator import Observation
@@ -24,6 +22,7 @@ from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import (POINT_FIELDS, cloud_message, observation_message, sets_message, to_time,
                                    twist_array)
 from qvs_nav.nodes.servo_controller import ServoController
+from ros_harness import Harness, parameters
 
 
 @pytest.fixture
@@ -38,47 +37,50 @@ def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4
     """On simulated time (/clock from the test): the zero Twist comes within watchdog_timeout (plus
     one watchdog period) of the last tracked points, and the status says why."""
     path, X, poses = exp4_path
-    controller = ServoController(context=context, parameter_overrides=[
-        Parameter("watchdog_timeout", value=0.2), Parameter("use_sim_time", value=True)])
-    node = rclpy.create_node("feeder", context=context)
-    now = {"t": 10.0}
+    controller = ServoController(context=context, parameter_overrides=parameters(watchdog_timeout=0.2))
+    h = Harness(context, [controller], start=10.0)
+    advance = h.advance
     commands, status = [], []
-    node.create_subscription(Twist, "cmd_vel", lambda m: commands.append((now["t"], twist_array(m))), COMMAND_QOS)
-    node.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
-    clock_pub = node.create_publisher(Clock, "/clock", COMMAND_QOS)
-    sets_pub = node.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
-    points_pub = node.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(controller)
-    executor.add_node(node)
+    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append((h.now, twist_array(m))), COMMAND_QOS)
+    h.client.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    assert h.on_clock(controller)
 
-    def advance(seconds, step=0.01):
-        for _ in range(int(round(seconds / step))):
-            now["t"] += step
-            clock_pub.publish(Clock(clock=to_time(now["t"])))
-            for _ in range(3):
-                executor.spin_once(timeout_sec=0.005)
-
-    sets_pub.publish(sets_message(path, to_time(now["t"]), "memory"))
+    sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
     advance(0.5)
     obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
     for _ in range(5):
-        points_pub.publish(observation_message(obs, path, to_time(now["t"]), "camera"))
+        points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
         advance(0.05)
     assert len([c for c in commands if np.any(c[1] != 0)]) >= 3  # the law moves the robot towards psi_1
-    last_points = now["t"] - 0.05
+    last_points = h.now - 0.05
     advance(0.6)
     stops = [t for t, v in commands if t > last_points and not np.any(v)]
     assert stops and stops[0] - last_points <= 0.2 + 0.05 + 0.02  # watchdog, its period, the clock step
     assert status[-1].values[0].value == "stopped" and "no tracked points" in status[-1].message
 
-    # a cloud that does not belong to the plan: no velocity, a zero Twist and the reason
-    points_pub.publish(cloud_message(np.zeros((3, len(POINT_FIELDS))), POINT_FIELDS, to_time(now["t"]), "camera"))
-    advance(0.2)
-    assert not np.any(commands[-1][1]) and "3 points for a path of" in status[-1].message
-    executor.shutdown()
-    controller.destroy_node()
-    node.destroy_node()
+    # a well-formed cloud of another plan (as while a new plan reaches the nodes) is dropped: no
+    # velocity from it, and the watchdog stops the robot if nothing else comes
+    points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
+    advance(0.05)
+    assert np.any(commands[-1][1])
+    moving_until, sent = h.now, len(commands)
+    other = cloud_message(np.zeros((3, len(POINT_FIELDS))), POINT_FIELDS, to_time(h.now), "camera")
+    for _ in range(5):
+        points_pub.publish(other)
+        advance(0.05)
+    assert not np.any(commands[sent][1]) and commands[sent][0] - moving_until <= 0.2 + 0.05 + 0.02
+    assert "no tracked points of the current plan" in status[-1].message
+
+    # a malformed cloud (a field missing) stops the robot at once, saying why
+    points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
+    advance(0.02)
+    assert np.any(commands[-1][1])
+    points_pub.publish(cloud_message(np.zeros((3, 5)), POINT_FIELDS[:5], to_time(h.now), "camera"))
+    advance(0.02)
+    assert not np.any(commands[-1][1]) and "point cloud fields" in status[-1].message
+    h.close()
 
 
 def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):

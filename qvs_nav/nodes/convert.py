@@ -22,6 +22,11 @@ class MessageError(QvsNavError, ValueError):
     """A message that cannot be used; the text says why."""
 
 
+class PlanMismatchError(MessageError):
+    """A well-formed tracked-points cloud made for another plan's sets (as while a new plan
+    reaches the tracker and the controller)."""
+
+
 def to_time(seconds: float) -> Time:
     ns = int(round(seconds * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -170,9 +175,9 @@ def observation_from_message(msg: PointCloud2, path: ImagePath) -> Observation:
     rows = cloud_array(msg, POINT_FIELDS).astype(float)
     sizes = [len(S) for S in path.sets]
     if len(rows) != sum(sizes):
-        raise MessageError(f"tracked points: {len(rows)} points for a path of {sum(sizes)}")
+        raise PlanMismatchError(f"tracked points: {len(rows)} points for a path of {sum(sizes)}")
     parts = np.split(rows, np.cumsum(sizes)[:-1])
     for i, (S, part) in enumerate(zip(path.sets, parts)):
         if not (np.all(part[:, 0] == i) and np.array_equal(part[:, 1].astype(int), S.ids)):
-            raise MessageError(f"tracked points of set {i} do not match the path's (another plan?)")
+            raise PlanMismatchError(f"tracked points of set {i} do not match the path's (another plan?)")
     return Observation([p[:, 2:4].copy() for p in parts], [p[:, 5] > 0.5 for p in parts], [p[:, 4] > 0.5 for p in parts])

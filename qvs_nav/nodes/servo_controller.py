@@ -25,7 +25,7 @@ from ..core.control.navigator import ControlParams, Navigator
 from ..core.errors import QvsNavError
 from ..core.sim.robot import dof_mask
 from .common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, declare, run_node
-from .convert import MessageError, from_time, observation_from_message, path_from_sets, twist_message
+from .convert import MessageError, PlanMismatchError, from_time, observation_from_message, path_from_sets, twist_message
 
 ROLE = "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the tracked points"
 PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
@@ -72,13 +72,17 @@ class ServoController(Node):
     def on_points(self, msg: PointCloud2) -> None:
         if self.navigator is None:
             return
-        self.last_points = self.get_clock().now()
         try:
-            command = self.navigator.step(observation_from_message(msg, self.navigator.path), from_time(msg.header.stamp))
+            observation = observation_from_message(msg, self.navigator.path)
+            self.last_points = self.get_clock().now()
+            command = self.navigator.step(observation, from_time(msg.header.stamp))
             velocity = command.velocity
             if not np.all(np.isfinite(velocity)):
                 raise QvsNavError(f"the law gave a non-finite velocity {velocity.tolist()}")
-        except (MessageError, QvsNavError) as err:
+        except PlanMismatchError as err:  # the watchdog stops the robot if only such clouds come
+            self.get_logger().warning(f"tracked points dropped: {err}", throttle_duration_sec=1.0)
+            return
+        except QvsNavError as err:  # a malformed cloud, or the law cannot give a velocity
             self.stop("stopped", f"no velocity: {err}")
             return
         if command.state == "lost":
@@ -87,7 +91,7 @@ class ServoController(Node):
         self.cmd_pub.publish(twist_message(velocity))
         self.moving = bool(np.any(velocity != 0))
         self.status(command.state, f"interest set M_{command.interest}, {command.visible} points visible",
-                    interest=command.interest, visible=command.visible,
+                    stamp=msg.header.stamp, interest=command.interest, visible=command.visible,
                     **{k: float(v) for k, v in command.objectives.items()})
         if command.state == "done" and self.state != "done":
             self.get_logger().info("navigation ended: goal reached")
@@ -120,7 +124,8 @@ class ServoController(Node):
             return
         silent = (self.get_clock().now() - self.last_points).nanoseconds * 1e-9
         if silent > self.p["watchdog_timeout"]:
-            self.stop("stopped", f"no tracked points for {silent:.2f} s (watchdog {self.p['watchdog_timeout']} s)")
+            self.stop("stopped", f"no tracked points of the current plan for {silent:.2f} s "
+                                 f"(watchdog {self.p['watchdog_timeout']} s)")
 
     def on_shutdown(self) -> None:
         """Leave the robot stopped when the node goes down (the zero Twist acknowledged, or 1 s)."""
@@ -133,9 +138,11 @@ class ServoController(Node):
         self.get_logger().warning(f"robot stopped: {why}", throttle_duration_sec=1.0)
         self.status(state, why)
 
-    def status(self, state: str, message: str, **values) -> None:
+    def status(self, state: str, message: str, stamp=None, **values) -> None:
+        """Publish the status; stamped as the tracked points (so the image) a command came from,
+        else with the node's clock."""
         msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         level = LEVELS.get(state, DiagnosticStatus.OK)
         pairs = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg.status = [DiagnosticStatus(level=level, name="qvs_nav/servo_controller", message=message, values=pairs)]
