@@ -54,8 +54,10 @@ def _ros_args(values: dict) -> list:
     return out
 
 
-def start_nodes(scenario, memory: Path, method: str, log_dir: Path) -> dict:
-    """The five node processes, each in its own process group, logging to log_dir/<node>.log."""
+def start_nodes(scenario, memory: Path, method: str, log_dir: Path, overrides: dict = None) -> dict:
+    """The five node processes, each in its own process group, logging to log_dir/<node>.log.
+
+    overrides: {node: {parameter: value}} over the demo's parameters (lockstep simulation)."""
     parameters = {
         "sim_camera_robot": {"scene": scenario.scene, "kinematics": scenario.kinematics, "lockstep": True,
                              "lockstep_timeout": 0.3, "start_pose": pose_to_vector(scenario.start).tolist()},
@@ -64,6 +66,10 @@ def start_nodes(scenario, memory: Path, method: str, log_dir: Path) -> dict:
         "tracker": {"debug_image": False},
         "servo_controller": {"method": method, "kinematics": scenario.kinematics},
     }
+    for node, values in (overrides or {}).items():
+        parameters[node].update(values)
+    for values in parameters.values():
+        values["use_sim_time"] = True  # every node on the simulator's /clock
     log_dir.mkdir(parents=True, exist_ok=True)
     processes = {}
     for node in NODES:

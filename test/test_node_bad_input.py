@@ -1,43 +1,34 @@
 """Malformed messages and requests: dropped with a logged reason, the nodes keep running and
 the next good input is used."""
-import time
-
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import image_message
+from qvs_nav.nodes.convert import from_time, image_message
 from qvs_nav.nodes.memory_server import MemoryServer
 from qvs_nav.nodes.path_planner import PathPlanner
 from qvs_nav.nodes.servo_controller import ServoController
 from qvs_nav.nodes.tracker import Tracker
+from ros_harness import Harness, parameters
 
 
 def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context, planar_memory, renderers):
     root, poses = planar_memory
-    nodes = [MemoryServer(context=context, parameter_overrides=[Parameter("memory", value=str(root))]),
-             PathPlanner(context=context), Tracker(context=context), ServoController(context=context)]
-    client = rclpy.create_node("client", context=context)
-    camera = client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
-    sets_pub = client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    nodes = [MemoryServer(context=context, parameter_overrides=parameters(memory=str(root))),
+             PathPlanner(context=context, parameter_overrides=parameters()),
+             Tracker(context=context, parameter_overrides=parameters()),
+             ServoController(context=context, parameter_overrides=parameters())]
+    h = Harness(context, nodes)
+    spin_until = h.spin_until
+    camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points = []
-    client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
-    planner = client.create_client(GetPlan, "plan_path")
-    executor = SingleThreadedExecutor(context=context)
-    for n in nodes + [client]:
-        executor.add_node(n)
-
-    def spin_until(condition, timeout=20.0):
-        end = time.monotonic() + timeout
-        while not condition() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
-        return condition()
+    h.client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
+    planner = h.client.create_client(GetPlan, "plan_path")
+    assert all(h.on_clock(n) for n in nodes)
 
     def request(start, goal):
         future = planner.call_async(GetPlan.Request(start=PoseStamped(header=Header(frame_id=start)),
@@ -53,27 +44,26 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context,
     assert spin_until(lambda: nodes[2].observer is not None)
 
     # images the tracker cannot use: unsupported encoding, wrong step, truncated data
-    good = image_message(renderers["planar"].render(poses[0]), 0.0, "camera")
+    good = image_message(renderers["planar"].render(poses[0]), h.now, "camera")
     bad = [Image(height=480, width=640, encoding="mono16", step=1280, data=bytes(1280 * 480)),
            Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
            Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000))]
     for msg in bad:
         camera.publish(msg)
-        spin_until(lambda: False, 0.2)
+        h.advance(0.1)
     assert points == []  # nothing came out of the bad frames
-    end = time.monotonic() + 20  # best effort: publish the good frame until it gets through
-    while not points and time.monotonic() < end:
+    for _ in range(100):  # best effort: publish the good frame until it gets through
         camera.publish(good)
-        spin_until(lambda: bool(points), 0.2)
+        if spin_until(lambda: bool(points), 0.2):
+            break
     assert points and np.isfinite(np.frombuffer(bytes(points[-1].data), np.float32)).any()
+    assert from_time(points[-1].header.stamp) == from_time(good.header.stamp)  # stamped as its image
 
     # a sets cloud without the expected fields: the controller keeps no path from it
     before = nodes[3].navigator
     broken = PointCloud2(height=1, width=1, point_step=4, row_step=4, data=bytes(4),
                          fields=[PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)])
     sets_pub.publish(broken)
-    spin_until(lambda: False, 0.5)
+    h.advance(0.3)
     assert nodes[3].navigator is before
-    executor.shutdown()
-    for n in nodes + [client]:
-        n.destroy_node()
+    h.close()

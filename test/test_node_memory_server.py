@@ -1,61 +1,50 @@
-"""memory_server over DDS: the load_memory service's result codes, and a bad memory never
-replaces the good one."""
+"""memory_server over DDS on simulated time: the load_memory service's result codes, and a bad
+memory never replaces the good one."""
 import json
-import time
 
-import rclpy
 from nav_msgs.srv import LoadMap
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
 from qvs_nav.nodes.common import LATCHED_QOS
 from qvs_nav.nodes.memory_server import MemoryServer
+from ros_harness import Harness, parameters
 
 
-def _call(context, executor, client, url):
+def _call(h, client, url):
     future = client.call_async(LoadMap.Request(map_url=url))
-    end = time.monotonic() + 20
-    while not future.done() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
+    assert h.spin_until(future.done)
     return future.result().result
 
 
 def test_load_memory_codes_and_the_latched_summary(context, planar_memory, tmp_path):
     good_memory, poses = planar_memory
-    server = MemoryServer(context=context)
-    client_node = rclpy.create_node("client", context=context)
-    client = client_node.create_client(LoadMap, "load_memory")
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(server)
-    executor.add_node(client_node)
+    server = MemoryServer(context=context, parameter_overrides=parameters())
+    h = Harness(context, [server])
+    client = h.client.create_client(LoadMap, "load_memory")
     assert client.wait_for_service(timeout_sec=10)
+    assert h.on_clock(server)
 
-    assert _call(context, executor, client, str(tmp_path / "nowhere")) == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
-    assert _call(context, executor, client, f"file://{good_memory}") == LoadMap.Response.RESULT_SUCCESS
+    assert _call(h, client, str(tmp_path / "nowhere")) == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
+    assert _call(h, client, f"file://{good_memory}") == LoadMap.Response.RESULT_SUCCESS
     # a late subscriber still gets the summary (transient local)
     summaries = []
-    client_node.create_subscription(String, "memory/summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS)
-    end = time.monotonic() + 10
-    while not summaries and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
+    h.client.create_subscription(String, "memory/summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS)
+    assert h.spin_until(lambda: summaries, 10)
     assert summaries[-1]["images"] == len(poses) and summaries[-1]["memory"] == str(good_memory.resolve())
 
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "memory.json").write_text(json.dumps({"format": "qvs_nav visual memory", "version": 99}))
-    assert _call(context, executor, client, str(broken)) == LoadMap.Response.RESULT_INVALID_MAP_METADATA
+    assert _call(h, client, str(broken)) == LoadMap.Response.RESULT_INVALID_MAP_METADATA
     manifest = json.loads((good_memory / "memory.json").read_text())
     corrupt = tmp_path / "corrupt"
     (corrupt / manifest["data"]).mkdir(parents=True)
     (corrupt / "memory.json").write_text(json.dumps(manifest))
     (corrupt / manifest["data"] / "features.npz").write_bytes(b"PK\x03\x04 not a zip")
-    assert _call(context, executor, client, str(corrupt)) == LoadMap.Response.RESULT_INVALID_MAP_DATA
+    assert _call(h, client, str(corrupt)) == LoadMap.Response.RESULT_INVALID_MAP_DATA
     # the good memory is still the one in use, and the summary still names it
     assert server.memory is not None and len(server.memory) == len(poses)
     count = len(summaries)
-    for _ in range(20):
-        executor.spin_once(timeout_sec=0.02)
+    h.advance(0.2)
     assert len(summaries) == count and summaries[-1]["memory"] == str(good_memory.resolve())
-    executor.shutdown()
-    server.destroy_node()
-    client_node.destroy_node()
+    h.close()

@@ -1,70 +1,51 @@
-"""path_planner over DDS: plans through the memory memory_server announces (GetPlan convention:
+"""path_planner over DDS on simulated time: plans through the memory memory_server announces (GetPlan convention:
 memory/<id>, or empty for the latest image), publishes the path and its sets latched."""
-import time
-
 import numpy as np
-import rclpy
+import pytest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
 
 from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import image_message, pose_array
+from qvs_nav.nodes.convert import SET_FIELDS, from_time, image_message, pose_array
 from qvs_nav.nodes.memory_server import MemoryServer
-from qvs_nav.nodes.convert import SET_FIELDS
 from qvs_nav.nodes.path_planner import PathPlanner
+from ros_harness import Harness, parameters
 
 
-class Harness:
+class PlannerHarness(Harness):
+    """memory_server and path_planner on simulated time, with the test's client and publishers."""
+
     def __init__(self, context, memory_dir):
-        self.server = MemoryServer(context=context, parameter_overrides=[Parameter("memory", value=str(memory_dir))])
-        self.planner = PathPlanner(context=context)
-        self.client_node = rclpy.create_node("client", context=context)
-        self.client = self.client_node.create_client(GetPlan, "plan_path")
-        self.camera = self.client_node.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
-        self.goal = self.client_node.create_publisher(Image, "goal_image", LATCHED_QOS)
+        self.server = MemoryServer(context=context, parameter_overrides=parameters(memory=str(memory_dir)))
+        self.planner = PathPlanner(context=context, parameter_overrides=parameters())
+        super().__init__(context, [self.server, self.planner])
+        self.plan_client = self.client.create_client(GetPlan, "plan_path")
+        self.camera = self.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+        self.goal = self.client.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.paths, self.clouds = [], []
-        self.client_node.create_subscription(Path, "path", self.paths.append, LATCHED_QOS)
-        self.client_node.create_subscription(PointCloud2, "path/sets", self.clouds.append, LATCHED_QOS)
-        self.executor = SingleThreadedExecutor(context=context)
-        for n in (self.server, self.planner, self.client_node):
-            self.executor.add_node(n)
-        assert self.client.wait_for_service(timeout_sec=10)
-        self.spin_until(lambda: self.planner.memory is not None)
-
-    def spin_until(self, condition, timeout=20.0):
-        end = time.monotonic() + timeout
-        while not condition() and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-        return condition()
+        self.client.create_subscription(Path, "path", self.paths.append, LATCHED_QOS)
+        self.client.create_subscription(PointCloud2, "path/sets", self.clouds.append, LATCHED_QOS)
+        assert self.plan_client.wait_for_service(timeout_sec=10)
+        assert self.spin_until(lambda: self.planner.memory is not None)
+        assert self.on_clock(self.planner)
 
     def request(self, start_frame="", goal_frame=""):
-        future = self.client.call_async(GetPlan.Request(
-            start=PoseStamped(header=_header(start_frame)), goal=PoseStamped(header=_header(goal_frame))))
+        future = self.plan_client.call_async(GetPlan.Request(
+            start=PoseStamped(header=Header(frame_id=start_frame)), goal=PoseStamped(header=Header(frame_id=goal_frame))))
         assert self.spin_until(future.done)
         return future.result().plan
-
-    def close(self):
-        self.executor.shutdown()
-        for n in (self.server, self.planner, self.client_node):
-            n.destroy_node()
-
-
-def _header(frame):
-    from std_msgs.msg import Header
-
-    return Header(frame_id=frame)
 
 
 def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context, planar_memory):
     root, poses = planar_memory
-    h = Harness(context, root)
+    h = PlannerHarness(context, root)
     last = len(poses) - 1
     path = h.request("memory/0", f"memory/{last}")
+    assert from_time(path.header.stamp) == pytest.approx(h.now, abs=1e-9)  # stamped on the simulated clock
     frames = [p.header.frame_id for p in path.poses]
     assert frames[0] == "memory/0" and frames[-1] == f"memory/{last}" and len(frames) >= 3
     for p in path.poses:
@@ -80,17 +61,17 @@ def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context,
 
 def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(context, planar_memory, renderers):
     root, _ = planar_memory
-    h = Harness(context, root)
+    h = PlannerHarness(context, root)
     assert len(h.request("", "memory/3").poses) == 0  # no camera image yet
     assert len(h.request("map", "memory/3").poses) == 0  # a frame that names nothing
     render = renderers["planar"].render
     h.goal.publish(image_message(render(pose_from_vector([0.6, 0.7, -0.8, 0.0, 0.0, 0.05])), 0.0, "camera"))
     start = image_message(render(pose_from_vector([-0.55, -0.4, -0.8, 0.0, 0.0, 0.0])), 0.0, "camera")
     received = lambda: all(v is not None for v in h.planner.latest.values())  # noqa: E731
-    end = time.monotonic() + 30  # sensor-data QoS is best effort: publish until one arrives
-    while not received() and time.monotonic() < end:
+    for _ in range(100):  # sensor-data QoS is best effort: publish until one arrives
         h.camera.publish(start)
-        h.spin_until(received, timeout=0.2)
+        if h.spin_until(received, timeout=0.2):
+            break
     assert received()
     frames = [p.header.frame_id for p in h.request().poses]
     assert frames[0] == "view/start" and frames[-1] == "view/goal" and all(f.startswith("memory/") for f in frames[1:-1])

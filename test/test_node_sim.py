@@ -1,9 +1,9 @@
-"""sim_camera_robot over real DDS: lockstep frames, exact kinematics and images, bad commands."""
+"""sim_camera_robot over real DDS, on the simulated time it publishes: lockstep frames, exact
+kinematics and images, bad commands."""
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -13,6 +13,7 @@ from qvs_nav.core.sim.robot import integrate
 from qvs_nav.nodes.common import COMMAND_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import from_time, image_array, pose_array, twist_message
 from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
+from ros_harness import parameters
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
 
@@ -54,12 +55,13 @@ def _spin(context, nodes, until, timeout=30.0):
     while not until() and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     executor.shutdown()
+    return until()
 
 
 def _sim(context, **overrides):
     params = {"scene": "planar", "kinematics": "arm6", "start_pose": START, "frame_rate": 20.0, "lockstep": True,
               "lockstep_timeout": 0.3, **overrides}
-    return SimCameraRobot(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    return SimCameraRobot(context=context, parameter_overrides=parameters(**params))
 
 
 def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
@@ -78,6 +80,8 @@ def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
             np.testing.assert_allclose(driver.poses[s1], expected, atol=1e-9)
         np.testing.assert_array_equal(image, renderer.render(driver.poses[s1]))
     assert set(stamps) <= set(driver.clock)  # /clock published for every frame
+    # with use_sim_time the simulator's own clock is the /clock it publishes
+    assert _spin(context, [sim, driver.node], lambda: from_time(sim.get_clock().now().to_msg()) == max(driver.clock), 5)
     assert driver.infos[-1].k[0] == scenes["planar"].camera.fx and driver.infos[-1].width == 640
     sim.destroy_node()
 

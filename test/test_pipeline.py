@@ -1,14 +1,9 @@
 """The five nodes together over DDS, in lockstep: exp4 from a rendered start view to a rendered
 goal view through the planar memory, planned with plan_path and driven by the qualitative law."""
-import time
-
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 
 from qvs_nav.core.pose import pose_from_vector
@@ -20,26 +15,24 @@ from qvs_nav.nodes.path_planner import PathPlanner
 from qvs_nav.nodes.servo_controller import ServoController
 from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
 from qvs_nav.nodes.tracker import Tracker
+from ros_harness import Harness, parameters
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]   # exp4's psi_0
 GOAL = [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]      # exp4's psi_N
 
 
-def _params(**values):
-    return [Parameter(k, value=v) for k, v in values.items()]
+class Pipeline(Harness):
+    """The five nodes on the simulator's clock (use_sim_time), and the test's client."""
 
-
-class Pipeline:
     def __init__(self, context, memory_root, renderer):
-        self.nodes = [
-            SimCameraRobot(context=context, parameter_overrides=_params(scene="planar", start_pose=START,
-                                                                         lockstep=True, lockstep_timeout=0.2)),
-            MemoryServer(context=context, parameter_overrides=_params(memory=str(memory_root))),
-            PathPlanner(context=context),
-            Tracker(context=context, parameter_overrides=_params(debug_image=False)),
-            ServoController(context=context, parameter_overrides=_params(method="qualitative", kinematics="arm6")),
-        ]
-        self.client = rclpy.create_node("client", context=context)
+        super().__init__(context, [
+            SimCameraRobot(context=context, parameter_overrides=parameters(scene="planar", start_pose=START,
+                                                                           lockstep=True, lockstep_timeout=0.2)),
+            MemoryServer(context=context, parameter_overrides=parameters(memory=str(memory_root))),
+            PathPlanner(context=context, parameter_overrides=parameters()),
+            Tracker(context=context, parameter_overrides=parameters(debug_image=False)),
+            ServoController(context=context, parameter_overrides=parameters(method="qualitative", kinematics="arm6")),
+        ])
         self.truth, self.status, self.commands = [], [], []
         self.client.create_subscription(PoseStamped, "ground_truth/pose", lambda m: self.truth.append(pose_array(m.pose)),
                                         COMMAND_QOS)
@@ -48,16 +41,7 @@ class Pipeline:
         self.set_pose = self.client.create_publisher(PoseStamped, "set_pose", COMMAND_QOS)
         goal_pub = self.client.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.client.create_client(GetPlan, "plan_path")
-        self.executor = SingleThreadedExecutor(context=context)
-        for n in self.nodes + [self.client]:
-            self.executor.add_node(n)
         goal_pub.publish(image_message(renderer.render(pose_from_vector(GOAL)), 0.0, "camera"))
-
-    def spin_until(self, condition, timeout):
-        end = time.monotonic() + timeout
-        while not condition() and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
-        return condition()
 
     def plan(self) -> list:
         planner = self.nodes[2]
@@ -68,11 +52,6 @@ class Pipeline:
 
     def state(self) -> str:
         return self.status[-1].values[0].value if self.status else ""
-
-    def close(self):
-        self.executor.shutdown()
-        for n in self.nodes + [self.client]:
-            n.destroy_node()
 
 
 def _at_goal(pipeline):

@@ -1,0 +1,58 @@
+"""Nodes under test on one executor with a client node of the test's, on a test-driven /clock.
+
+Every node is created with use_sim_time=True (SIM_TIME); `advance` publishes /clock in steps
+and spins, so simulated time passes only when the test says so. `spin_until` waits for DDS to
+deliver (a bound in wall seconds on message transport, not a wait for a simulated event).
+"""
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from qvs_nav.nodes.common import COMMAND_QOS
+from qvs_nav.nodes.convert import from_time, to_time
+
+SIM_TIME = Parameter("use_sim_time", value=True)
+
+
+def parameters(**values) -> list:
+    """Parameter overrides for a node under test: the given values, on simulated time."""
+    return [SIM_TIME] + [Parameter(name, value=value) for name, value in values.items()]
+
+
+class Harness:
+    def __init__(self, context, nodes, start: float = 100.0):
+        self.nodes = list(nodes)
+        self.client = rclpy.create_node("test_client", context=context)
+        self.now = start
+        self.clock_pub = self.client.create_publisher(Clock, "/clock", COMMAND_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        for node in self.nodes + [self.client]:
+            self.executor.add_node(node)
+
+    def spin_until(self, condition, timeout: float = 20.0) -> bool:
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+        return bool(condition())
+
+    def advance(self, seconds: float, step: float = 0.01, spins: int = 3) -> None:
+        """Simulated time moves on by `seconds` in clock ticks of `step`, spinning after each."""
+        for _ in range(int(round(seconds / step))):
+            self.now = round(self.now + step, 9)
+            self.clock_pub.publish(Clock(clock=to_time(self.now)))
+            for _ in range(spins):
+                self.executor.spin_once(timeout_sec=0.005)
+
+    def on_clock(self, node) -> bool:
+        """The node's clock reads the test's /clock, not the wall clock."""
+        self.advance(0.05)
+        self.spin_until(lambda: abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9, 5.0)
+        return abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        for node in self.nodes + [self.client]:
+            node.destroy_node()
