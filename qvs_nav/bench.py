@@ -182,10 +182,12 @@ def measure(step, repeat: int, warmup: int = 3) -> dict:
     return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3)}
 
 
-def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=None) -> dict:
+def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=None, live_seconds=None,
+        cache=Path("out/bench")) -> dict:
     """Run the named benchmarks (all by default), print a table, write JSON; returns the results.
 
     memory_cache: also run the memory benchmarks (memory_bench.py), caching their 10k memory there.
+    live_seconds: also run the live loop (live_bench.py) that long, its memory and logs in `cache`.
     """
     names = list(BENCHMARKS) if names is None else names
     unknown = set(names) - set(BENCHMARKS)
@@ -202,6 +204,10 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
         from . import memory_bench
 
         results.update(memory_bench.run(Path(memory_cache), repeat, measure, echo))
+    if live_seconds:
+        from . import live_bench
+
+        results.update(live_bench.run(Path(cache), live_seconds, echo=echo))
     if json_path:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)

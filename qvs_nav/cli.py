@@ -61,7 +61,8 @@ def cmd_render(args) -> int:
 def cmd_bench(args) -> int:
     from . import bench
 
-    bench.run(args.only, repeat=args.repeat, json_path=args.json, memory_cache=args.cache if args.memory else None)
+    bench.run(args.only, repeat=args.repeat, json_path=args.json, memory_cache=args.cache if args.memory else None,
+              live_seconds=args.live, cache=args.cache)
     if args.json:
         print(f"wrote {args.json}")
     return 0
@@ -257,7 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--only", nargs="*", help="benchmark names to run (default all; none: `--only`)")
     bench.add_argument("--memory", action="store_true", help="the memory benchmarks (minutes): graph build for "
                        "250/500/1000 images, retrieval against 10,000 images and its resident memory")
-    bench.add_argument("--cache", type=Path, default=Path("out/bench"), help="where the 10,000-image memory is kept")
+    bench.add_argument("--live", type=float, nargs="?", const=60.0, metavar="SECONDS",
+                       help="also the live loop: the five nodes, real time at 30 Hz, image-to-command latency "
+                            "(default 60 s)")
+    bench.add_argument("--cache", type=Path, default=Path("out/bench"),
+                       help="where the 10,000-image memory and the live loop's memory and logs are kept")
     bench.set_defaults(run=cmd_bench)
 
     from .core.control.navigator import METHODS

@@ -1,0 +1,142 @@
+"""The live-loop benchmark (`qvs-nav bench --live`): the five nodes as separate processes, the
+simulator in real time, and the latency from each camera image to the command computed from it.
+
+A probe node receives every camera/image_raw frame and every controller status; the controller
+stamps the status of a command with the stamp of the tracked points it came from, which the
+tracker stamps with the image's. The latency of a frame is the probe's wall time at the status
+minus its wall time at the image: image transport, tracking and transfer, the point cloud's
+transport, the law, the Twist and the status published right after it. The robot goes back and
+forth between the exp4 start and goal views (a new goal image and a plan_path call at each end),
+so the loop is measured while it navigates. CPU use per node is read from /proc for each node's
+process group.
+"""
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import Image, PointCloud2
+from tqdm import tqdm
+
+from .core.errors import QvsNavError
+from .core.experiments.scenarios import load_scenarios
+from .core.memory.build import BuildParams
+from .core.sim.renderer import Renderer
+from .core.sim.scene import load_scene
+from .demo import NODES, Observer, _plan, start_nodes, stop_nodes
+from .memory_commands import teach
+from .nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from .nodes.convert import from_time, image_message
+from .resources import config_dir, scene_path
+
+TARGETS = {"live_latency_median_ms": 10.0, "live_latency_p99_ms": 25.0, "live_frames_dropped": 0}
+
+
+def _cpu_seconds(pgid: int) -> float:
+    """User + system CPU seconds of the live processes of process group `pgid`."""
+    total = 0
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the process ended meanwhile
+        if int(fields[2]) == pgid:  # fields[0] is field 3 (state); pgrp is field 5
+            total += int(fields[11]) + int(fields[12])  # utime, stime: fields 14 and 15
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+class Probe(Observer):
+    """The demo's observer, plus the wall time at which each image and each command status came,
+    and the size of the plan's point sets."""
+
+    def __init__(self, context):
+        super().__init__(context)
+        self.image_wall, self.commands, self.plan_points = {}, [], []
+        self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
+        self.node.create_subscription(PointCloud2, "path/sets", lambda m: self.plan_points.append(m.width * m.height),
+                                      LATCHED_QOS)
+
+    def on_image(self, msg) -> None:
+        self.image_wall[from_time(msg.header.stamp)] = time.perf_counter()
+
+    def on_status(self, msg) -> None:
+        if msg.status[0].values[0].value not in ("waiting", "replanning"):
+            self.commands.append((from_time(msg.header.stamp), time.perf_counter()))
+
+
+def _latencies(probe: Probe, legs: list) -> tuple:
+    """(latencies in ms, frames dropped): per navigation leg (a range of probe.commands), each
+    frame the probe saw between the leg's first and last command that got none counts as dropped."""
+    latencies, dropped = [], 0
+    for first, last in legs:
+        commanded = {stamp: (wall - probe.image_wall[stamp]) * 1e3
+                     for stamp, wall in probe.commands[first:last] if stamp in probe.image_wall}
+        if commanded:
+            lo, hi = min(commanded), max(commanded)
+            dropped += sum(1 for s in probe.image_wall if lo <= s <= hi and s not in commanded)
+            latencies += list(commanded.values())
+    return np.array(latencies), dropped
+
+
+def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, echo=print) -> dict:
+    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
+    scene = load_scene(scene_path(scenario.scene))
+    memory = Path(cache) / "live_memory"
+    if not (memory / "memory.json").is_file():
+        teach(scenario.scene, None, memory, BuildParams(), progress=True)
+    renderer = Renderer(scene)
+    ends = [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
+    processes = start_nodes(scenario, memory, "qualitative", Path(cache) / "live_logs", {
+        "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate}})
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        return _measure(Probe(context), processes, ends, seconds, Path(cache) / "live_logs", echo)
+    finally:
+        stop_nodes(processes)
+        rclpy.shutdown(context=context)
+
+
+def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir: Path, echo) -> dict:
+    """Navigate back and forth for `seconds` of wall time; latencies, drops and CPU per node."""
+    legs = []
+    probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
+    _plan(probe, processes, log_dir)
+    cpu = {n: _cpu_seconds(p.pid) for n, p in processes.items()}
+    start, leg_start = time.perf_counter(), 0
+    bar = tqdm(total=int(seconds), desc="live loop", unit="s", leave=False)
+    while time.perf_counter() - start < seconds:
+        probe.executor.spin_once(timeout_sec=0.05)
+        bar.update(int(time.perf_counter() - start) - bar.n)
+        if probe.state() in ("lost", "stopped"):
+            raise QvsNavError(f"the live loop stopped: {probe.status[-1].message}; see {log_dir}")
+        if probe.state() == "done":
+            legs.append((leg_start, len(probe.commands)))
+            ends.reverse()
+            probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
+            _plan(probe, processes, log_dir)
+            probe.spin_until(lambda: probe.state() != "done", 10.0)
+            leg_start = len(probe.commands)
+    bar.close()
+    wall = time.perf_counter() - start
+    legs.append((leg_start, len(probe.commands)))
+    cpu = {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
+    latencies, dropped = _latencies(probe, legs)
+    if len(latencies) == 0:
+        raise QvsNavError(f"no command came from any frame; see {log_dir}")
+    results = {"live_latency_median_ms": float(np.median(latencies)),
+               "live_latency_p99_ms": float(np.percentile(latencies, 99)),
+               "live_frames_commanded": len(latencies), "live_frames_dropped": dropped,
+               "live_plan_points_max": max(probe.plan_points, default=0),
+               "live_legs_completed": len(legs) - 1, "live_seconds": wall,
+               **{f"live_cpu_percent_{n}": cpu[n] for n in NODES}}
+    for name, value in results.items():
+        target = TARGETS.get(name)
+        echo(f"{name:<34} {value:>10.2f} {'' if target is None else f'{target:.1f}':>10}")
+    return results
+
