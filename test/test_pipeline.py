@@ -6,7 +6,12 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Image
 
-from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.control.navigator import ControlParams
+from qvs_nav.core.experiments.runner import run
+from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.memory.store import load_memory
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector
+from qvs_nav.core.sim.scene import load_scene
 from qvs_nav.core.rotation import angle_between_rotations_deg
 from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS
 from qvs_nav.nodes.convert import image_message, pose_array, pose_message, twist_array
@@ -15,6 +20,7 @@ from qvs_nav.nodes.path_planner import PathPlanner
 from qvs_nav.nodes.servo_controller import ServoController
 from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
 from qvs_nav.nodes.tracker import Tracker
+from qvs_nav.resources import config_dir, scene_path
 from ros_harness import Harness, parameters
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]   # exp4's psi_0
@@ -72,6 +78,24 @@ def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, pla
     path_length = sum(np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(p.truth[:-1], p.truth[1:]))
     assert path_length < 3.0  # the L's two legs are 2.4 m; a lost robot wanders further
     p.close()
+
+    # the same run offline (`qvs-nav experiment exp4 --features tracked --memory`): same plan,
+    # same tracker and law, but float64 points where the nodes send float32, so the two runs
+    # are close, not equal. Both end within the success tolerance (1 cm, 1 deg) of the goal, the
+    # final poses within 1 cm of each other and the path lengths within 5 % (measured: 0.5 %).
+    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
+    offline = run(scenario, load_scene(scene_path("planar")), ControlParams(), features="tracked",
+                  memory=load_memory(planar_memory[0]))
+    taught = planar_memory[1]
+    assert offline.success
+    np.testing.assert_allclose(offline.path_poses[1:-1], [pose_to_vector(taught[int(f.split("/")[1])])
+                                                          for f in frames[1:-1]], atol=1e-9)  # the same plan
+    print(f"live: {path_length:.3f} m, {error_m * 1e3:.2f} mm, {error_deg:.3f} deg; offline: "
+          f"{offline.path_length:.3f} m, {offline.final_translation_error * 1e3:.2f} mm, "
+          f"{offline.final_rotation_error_deg:.3f} deg")
+    final_offline = pose_from_vector(offline.trajectory[-1][1:])
+    assert np.linalg.norm(final_offline[:3, 3] - p.truth[-1][:3, 3]) < 0.01
+    assert abs(offline.path_length - path_length) < 0.05 * offline.path_length
 
 
 def test_after_a_kidnapping_the_controller_replans_from_the_current_view_and_reaches_the_goal(
