@@ -179,16 +179,39 @@ def cmd_plan(args) -> int:
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
-    outcome = run_demo(args.scene, args.method, args.out, args.timeout, not args.quiet)
+    outcome = run_demo(args.scene, args.method, args.out, args.timeout, not args.quiet, not args.no_record,
+                       args.record_frames)
     print(f"{outcome['scenario']} {outcome['method']}: {'reached the goal' if outcome['success'] else 'did not reach the goal'}"
           f" ({outcome['end_state']}: {outcome['status']})")
     print(f"  path {' -> '.join(outcome['path'])}")
     print(f"  {outcome['iterations']} iterations, path {outcome['path_length']:.3f} m, final error "
           f"{outcome['final_translation_error'] * 1000:.1f} mm / {outcome['final_rotation_error_deg']:.2f} deg, "
           f"{outcome['wall_seconds']:.0f} s; node logs in {outcome['logs']}")
+    if outcome["bag"]:
+        print(f"  recorded run: {outcome['bag']} (qvs-nav replay {outcome['bag']} --check)")
     if args.json:
         _write_json(args.json, outcome)
     return 0 if outcome["success"] else 1
+
+
+def cmd_replay(args) -> int:
+    from .replay import replay
+
+    result = replay(args.bag, args.memory, args.check, progress=not args.quiet)
+    print(f"replayed {result.frames} frames, {result.commands} commands in {result.wall_seconds:.1f} s "
+          f"({result.speedup:.1f}x real time); largest difference {result.max_difference:.3g}")
+    if args.json:
+        _write_json(args.json, {**result.__dict__, "speedup": result.speedup})
+    if result.first_divergence is None:
+        print("the replayed commands equal the recorded ones" if args.check else "no divergence")
+        return 0
+    print(f"first divergence at {result.divergence}")
+    if args.check:
+        print(f"if the change of behaviour is intended, re-record the reference: {_RERECORD}")
+    return 1 if args.check else 0
+
+
+_RERECORD = "make bags (bags/README.md)"
 
 
 def _memory_build_args(parser) -> None:
@@ -265,6 +288,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where the 10,000-image memory and the live loop's memory and logs are kept")
     bench.set_defaults(run=cmd_bench)
 
+    replay = sub.add_parser("replay", help="feed a recorded run through the tracker and the controller again")
+    replay.add_argument("bag", type=Path, help="a bag recorded by qvs-nav demo (directory with metadata.yaml)")
+    replay.add_argument("--check", action="store_true",
+                        help="exit 1 unless every replayed Twist equals the recorded one within 1e-9")
+    replay.add_argument("--memory", type=Path, help="memory directory (default: the one the recorded summary names)")
+    replay.add_argument("--json", type=Path, help="the replay's figures as JSON")
+    replay.add_argument("--quiet", action="store_true", help="no progress bar")
+    replay.set_defaults(run=cmd_replay)
+
     from .core.control.navigator import METHODS
 
     experiment = sub.add_parser("experiment", help="run the paper's experiments in closed loop (section 3)")
@@ -290,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--json", type=Path, help="the outcome as JSON")
     demo.add_argument("--timeout", type=float, default=600.0, help="seconds before giving up the navigation")
     demo.add_argument("--quiet", action="store_true", help="no progress bars")
+    demo.add_argument("--no-record", action="store_true", help="do not record the run into OUT/bag")
+    demo.add_argument("--record-frames", type=int, default=0, metavar="N",
+                      help="record only the first N camera frames and what came with them (0: the whole run)")
     demo.set_defaults(run=cmd_demo)
 
     check = sub.add_parser("selfcheck", help="render the scenes and check the geometry core against ground truth")

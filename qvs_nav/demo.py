@@ -8,6 +8,7 @@ outcome, and stop every node with SIGINT (SIGKILL after a grace period).
 """
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -23,6 +24,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
 from tqdm import tqdm
 
+from .bags import BagRecorder, navigation_topics
 from .core.errors import QvsNavError
 from .core.experiments.scenarios import load_scenarios
 from .core.memory.build import BuildParams
@@ -146,26 +148,43 @@ def _plan(observer: Observer, processes: dict, log_dir: Path) -> list:
 
 
 def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path = Path("out/demo"),
-             timeout: float = 600.0, progress: bool = True) -> dict:
-    """Teach, start the five nodes, plan, navigate; returns the outcome."""
+             timeout: float = 600.0, progress: bool = True, record: bool = True, record_frames: int = 0) -> dict:
+    """Teach, start the five nodes, plan, navigate, and record the run into out/bag (the first
+    `record_frames` camera frames and what came with them, or all of it with 0); the outcome."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")[SCENARIO_OF_SCENE[scene_name]]
     scene = load_scene(scene_path(scenario.scene))
     teach(scenario.scene, None, out / "memory", BuildParams(), progress)
+    if (out / "bag").exists():
+        shutil.rmtree(out / "bag")  # the previous demo's recording
     processes = start_nodes(scenario, out / "memory", method, out / "logs")
     context = rclpy.Context()
     rclpy.init(context=context)
     started = time.monotonic()
     try:
         observer = Observer(context)
+        recorder = BagRecorder(observer.node, out / "bag", navigation_topics(), custom={
+            "scenario": scenario.name, "method": method, "kinematics": scenario.kinematics,
+            "made_by": f"qvs-nav demo --scene {scene_name} --method {method}"}) if record else None
         goal = scenario.path[-1]
         observer.goal_pub.publish(image_message(Renderer(scene).render(goal), 0.0, "camera"))
+        if recorder and not observer.spin_until(lambda: recorder.counts["/camera/image_raw"] and recorder.counts["/clock"], 60,
+                                                tick=lambda: _check_alive(processes, out / "logs")):
+            raise QvsNavError(f"no camera frames to record; see {out / 'logs' / 'sim_camera_robot.log'}")
         frames = _plan(observer, processes, out / "logs")
         bar = tqdm(total=None, desc=f"{scenario.name} {method}", unit="frame", disable=not progress, leave=False,
                    mininterval=0.5)
-        observer.spin_until(lambda: observer.state() in ENDED, timeout, tick=lambda: (
-            bar.set_postfix_str(observer.state(), refresh=False), bar.update(len(observer.status) - bar.n)))
+
+        def tick():
+            bar.set_postfix_str(observer.state(), refresh=False)
+            bar.update(len(observer.status) - bar.n)
+            if recorder and record_frames and recorder.counts["/camera/image_raw"] >= record_frames:
+                recorder.close()
+
+        observer.spin_until(lambda: observer.state() in ENDED, timeout, tick=tick)
         bar.close()
         observer.spin_until(lambda: False, 0.5)
+        if recorder:
+            recorder.close()
         final = observer.truth[-1] if observer.truth else scenario.start
         lengths = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(observer.truth[:-1], observer.truth[1:])]
         outcome = {
@@ -176,6 +195,7 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
             "final_translation_error": float(np.linalg.norm(final[:3, 3] - goal[:3, 3])),
             "final_rotation_error_deg": angle_between_rotations_deg(final[:3, :3], goal[:3, :3]),
             "wall_seconds": time.monotonic() - started, "logs": str(out / "logs"),
+            "bag": str(out / "bag") if record else None,
         }
         observer.node.destroy_node()
     finally:
