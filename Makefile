@@ -9,7 +9,7 @@ DEPS := $(VENV)/.deps-installed
 # ROS 2 discovery stays on this machine, in a domain of its own per run (see test/conftest.py).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: demo test install bench clean
+.PHONY: demo test install bench bags clean
 
 $(DEPS): requirements.txt
 	@$(PYTHON) -c 'import sys; assert (3, 11) <= sys.version_info[:2] <= (3, 12), "qvs_nav needs Python 3.11 or 3.12 (ROS 2 Jazzy wheels)"'
@@ -32,6 +32,14 @@ test: install
 
 bench: install
 	$(BIN)/qvs-nav bench --json out/bench.json
+
+# The reference bags of the replay tests (bags/README.md); remake them when a change of
+# tracking or control is intended.
+bags: install
+	rm -rf bags/planar_teach bags/exp4_nav out/bags
+	$(BIN)/qvs-nav teach --scene planar --out out/bags/memory --bag bags/planar_teach
+	$(BIN)/qvs-nav demo --scene planar --record-frames 100 --out out/bags/demo
+	mv out/bags/demo/bag bags/exp4_nav
 
 clean:
 	rm -rf $(VENV) build out *.egg-info

@@ -155,8 +155,8 @@ def messages(path, topics: dict) -> tuple:
         try:
             records = [(c.topic, stamp, deserialize_message(raw, classes[c.topic]))
                        for c, stamp, raw in reader.messages(connections=connections)]
-        except (ReaderError, OSError, ValueError, KeyError, RuntimeError) as err:
-            raise BagError(f"{path}: the bag is damaged: {err}") from None
+        except Exception as err:  # noqa: BLE001 - a damaged file fails anywhere in the parsers and decompressors
+            raise BagError(f"{path}: the bag is damaged ({type(err).__name__}: {err})") from None
         return records, custom_data(path)
     finally:
         reader.close()

@@ -120,17 +120,32 @@ def cmd_teach(args) -> int:
     from . import memory_commands
 
     memory = memory_commands.teach(args.scene, args.trajectory, args.out, _build_params(args), not args.quiet)
+    if args.bag:
+        count = memory_commands.record_teach_bag(args.scene, args.trajectory, args.bag, args.bag_step,
+                                                 progress=not args.quiet)
+        print(f"wrote the teach run to {args.bag} ({count} frames)")
     return _memory_done(memory, args.out)
 
 
 def cmd_memory_build(args) -> int:
+    from dataclasses import replace
+
     from . import memory_commands
     from .core.sim.scene import load_scene
     from .resources import scene_path
 
-    camera = load_scene(scene_path(args.scene)).camera
-    memory = memory_commands.build_from_images(args.images, args.out, camera, _build_params(args), args.period,
-                                               not args.quiet)
+    scene = load_scene(scene_path(args.scene))
+    camera, params = scene.camera, _build_params(args)
+    if params.verification is None and scene.trajectories:  # the scene's model, as teach takes it
+        params = replace(params, verification=next(iter(scene.trajectories.values())).verification)
+    if args.bag:
+        if sum(v is not None for v in (args.every_s, args.every_m, args.every_px)) != 1:
+            raise QvsNavError("--bag needs one of --every-s, --every-m or --every-px (how frames are chosen)")
+        memory = memory_commands.build_from_bag(args.bag, args.topic, args.out, camera, params,
+                                                args.every_s, args.every_m, args.every_px, not args.quiet)
+    else:
+        memory = memory_commands.build_from_images(args.images, args.out, camera, params, args.period,
+                                                   not args.quiet)
     return _memory_done(memory, args.out)
 
 
@@ -217,7 +232,7 @@ _RERECORD = "make bags (bags/README.md)"
 def _memory_build_args(parser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="memory directory (replaced atomically)")
     parser.add_argument("--verification", choices=["homography", "fundamental"],
-                        help="geometric verification of matches (default: the trajectory's, else fundamental)")
+                        help="geometric verification of matches (default: the scene's teach trajectory's, else fundamental)")
     parser.add_argument("--min-matches", type=int, default=30, help="verified matches an edge needs")
     parser.add_argument("--candidates", type=int, default=6, help="retrieval candidates verified per image")
     parser.add_argument("--vocabulary-size", type=int, default=2048, help="visual words (at most)")
@@ -228,13 +243,21 @@ def _memory_parsers(sub) -> None:
     teach = sub.add_parser("teach", help="drive the simulated robot along a teach trajectory and build the memory")
     teach.add_argument("--scene", default="planar", help="scene name (config/scenes) or YAML path")
     teach.add_argument("--trajectory", help="trajectory of the scene (default its first)")
+    teach.add_argument("--bag", type=Path, help="also record the teach run into this new bag (a video of it)")
+    teach.add_argument("--bag-step", type=int, default=5, help="bag frames per memory image spacing")
     _memory_build_args(teach)
     teach.set_defaults(run=cmd_teach)
 
     memory = sub.add_parser("memory", help="build or inspect a visual memory")
     memory_sub = memory.add_subparsers(dest="memory_command", required=True)
-    build = memory_sub.add_parser("build", help="build a memory from a folder of images (name order)")
-    build.add_argument("--images", type=Path, required=True, help="folder of .png/.jpg images")
+    build = memory_sub.add_parser("build", help="build a memory from a folder of images or a recorded teach run")
+    source = build.add_mutually_exclusive_group(required=True)
+    source.add_argument("--images", type=Path, help="folder of .png/.jpg images (name order)")
+    source.add_argument("--bag", type=Path, help="a recorded teach run (rosbag2 MCAP bag)")
+    build.add_argument("--topic", default="/camera/image_raw", help="--bag: the image topic")
+    build.add_argument("--every-s", type=float, help="--bag: keep a frame every this many seconds")
+    build.add_argument("--every-m", type=float, help="--bag: every this many metres of /ground_truth/pose travel")
+    build.add_argument("--every-px", type=float, help="--bag: when the image has moved this many pixels (KLT)")
     build.add_argument("--scene", default="planar", help="scene whose camera took the images")
     build.add_argument("--period", type=float, default=1.0, help="seconds between images (their stamps)")
     _memory_build_args(build)

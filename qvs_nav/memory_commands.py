@@ -22,23 +22,99 @@ def progress_bars(enabled: bool):
     return lambda iterable, **kw: tqdm(iterable, leave=False, disable=not enabled, mininterval=0.5, **kw)
 
 
-def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, progress: bool = True):
-    """Drive the simulated robot along a teach trajectory of the scene and build the memory in `out`.
-
-    `params.verification` None takes the trajectory's."""
+def _route(scene_name: str, trajectory: str) -> tuple:
+    """(scene, teach trajectory): the named one, or the scene's first."""
     scene = load_scene(scene_path(scene_name))
     if not scene.trajectories:
         raise QvsNavError(f"scene {scene.name} ({scene.source}) defines no teach trajectory")
     name = trajectory or next(iter(scene.trajectories))
     if name not in scene.trajectories:
         raise QvsNavError(f"scene {scene.name} has no trajectory {name!r}; it has {', '.join(scene.trajectories)}")
-    route = scene.trajectories[name]
+    return scene, scene.trajectories[name]
+
+
+def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, progress: bool = True):
+    """Drive the simulated robot along a teach trajectory of the scene and build the memory in `out`.
+
+    `params.verification` None takes the trajectory's."""
+    scene, route = _route(scene_name, trajectory)
     params = replace(params, verification=params.verification or route.verification)
     renderer = Renderer(scene)
     poses = route.poses()
     frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
     return build_memory_dir(out, tqdm(frames, total=len(poses), desc="teach", leave=False, disable=not progress),
                             scene.camera, params, progress_bars(progress))
+
+
+def record_teach_bag(scene_name: str, trajectory: str, bag: Path, step: int = 5, rate: float = 10.0,
+                     progress: bool = True) -> int:
+    """The teach run as a video in a bag: the frames sim_camera_robot would publish while the robot
+    moves along the trajectory, `step` of them from each memory image's pose to the next, `rate`
+    frames per second of simulated time, with /clock, camera_info and the true pose. Every
+    `step`-th frame is a memory image of the live teach: `memory build --bag --every-s step/rate`
+    builds the same memory. Returns the frame count."""
+    from rosgraph_msgs.msg import Clock
+
+    from .bags import BagWriter, navigation_topics
+    from .core.sim.trajectory import between
+    from .nodes.convert import camera_info_message, image_message, pose_message, to_time
+
+    scene, route = _route(scene_name, trajectory)
+    taught = route.poses()
+    poses = [taught[0]] + [b if j == step else between(a, b, j / step)
+                           for a, b in zip(taught[:-1], taught[1:]) for j in range(1, step + 1)]
+    topics = {t: navigation_topics()[t] for t in ("/clock", "/camera/image_raw", "/camera/camera_info",
+                                                   "/ground_truth/pose")}
+    writer = BagWriter(bag, topics, custom={"scene": scene.name, "trajectory": route.name, "spacing": route.spacing,
+                                            "memory_every_s": step / rate,
+                                            "made_by": f"qvs-nav teach --scene {scene_name} --bag {bag} --bag-step {step}"})
+    renderer = Renderer(scene)
+    try:
+        for k, pose in enumerate(tqdm(poses, desc="teach bag", leave=False, disable=not progress)):
+            t, time_ns = k / rate, int(round(k / rate * 1e9))
+            writer.write("/clock", time_ns, Clock(clock=to_time(t)))
+            writer.write("/camera/camera_info", time_ns, camera_info_message(scene.camera, t, "camera"))
+            writer.write("/camera/image_raw", time_ns, image_message(renderer.render(pose), t, "camera"))
+            writer.write("/ground_truth/pose", time_ns, pose_message(pose, t, "scene"))
+    finally:
+        writer.close()
+    return len(poses)
+
+
+def build_from_bag(bag: Path, topic: str, out: Path, camera, params: BuildParams, every_s: float = None,
+                   every_m: float = None, every_px: float = None, progress: bool = True):
+    """A memory from the images of a recorded teach run, subsampled by time (every_s), by the
+    distance the recorded /ground_truth/pose travelled (every_m) or by image motion (every_px)."""
+    from .bags import BagError, messages
+    from .core.memory import keyframes
+    from .nodes.convert import MessageError, from_time, image_array, pose_array
+
+    wanted = {topic: "sensor_msgs/msg/Image", **({"/ground_truth/pose": "geometry_msgs/msg/PoseStamped"} if every_m else {})}
+    records, _ = messages(bag, wanted)
+    frames, poses = [], {}
+    for name, _, msg in records:
+        if name == topic:
+            try:
+                frames.append((image_array(msg), from_time(msg.header.stamp)))
+            except MessageError as err:
+                raise BagError(f"{bag}: {topic}: {err}") from None
+        else:
+            poses[from_time(msg.header.stamp)] = pose_array(msg.pose)
+    if not frames:
+        raise BagError(f"{bag}: no images on {topic}")
+    if every_m:
+        missing = [t for _, t in frames if t not in poses]
+        if missing:
+            raise BagError(f"{bag}: no /ground_truth/pose for the images stamped {missing[:3]}...")
+        kept = keyframes.by_distance([poses[t] for _, t in frames], every_m)
+    elif every_s:
+        kept = keyframes.by_time([t for _, t in frames], every_s)
+    else:
+        kept = keyframes.by_appearance([image for image, _ in frames], every_px)
+    chosen = ((frames[i][0], frames[i][1], pose_to_vector(poses[frames[i][1]]) if frames[i][1] in poses else None)
+              for i in kept)
+    return build_memory_dir(out, tqdm(chosen, total=len(kept), desc="bag", leave=False, disable=not progress),
+                            camera, params, progress_bars(progress))
 
 
 def read_image(path: Path) -> np.ndarray:

@@ -1,4 +1,11 @@
-"""`qvs-nav demo`: teach, then the five nodes as separate processes drive exp4 to the goal."""
+"""`qvs-nav demo`: teach, then the five nodes as separate processes drive exp4 to the goal, and
+the run is recorded into a bag that an independent MCAP reader decodes."""
+from collections import Counter
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
 from qvs_nav.demo import run_demo
 
 
@@ -10,3 +17,11 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
     assert outcome["exit_codes"] == {name: 0 for name in outcome["exit_codes"]} and len(outcome["exit_codes"]) == 5
     for name in outcome["exit_codes"]:
         assert (tmp_path / "demo" / "logs" / f"{name}.log").stat().st_size > 0
+
+    (mcap_file,) = Path(outcome["bag"]).glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        decoded = Counter((channel.topic, type(msg).__name__) for _, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/camera/image_raw", "/cmd_vel"]))
+    # every command of the run is in the bag, and at least as many camera frames
+    assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
+    assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]

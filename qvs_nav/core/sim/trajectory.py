@@ -31,10 +31,14 @@ class TeachTrajectory:
             motion = thetau_from_rotation(a[:3, :3].T @ b[:3, :3])
             length = np.linalg.norm(b[:3, 3] - a[:3, 3]) + self.rotation_scale * np.linalg.norm(motion)
             steps = max(1, int(np.ceil(length / self.spacing - 1e-9)))
-            for s in np.arange(1, steps + 1) / steps:
-                R = a[:3, :3] @ rotation_from_thetau(s * motion)
-                out.append(make_pose(R, (1 - s) * a[:3, 3] + s * b[:3, 3]))
+            out += [between(a, b, s) for s in np.arange(1, steps + 1) / steps]
         return out
+
+
+def between(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """The pose a share s in [0, 1] of the way from a to b: straight line, geodesic rotation."""
+    R = a[:3, :3] @ rotation_from_thetau(s * thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
+    return make_pose(R, (1 - s) * a[:3, 3] + s * b[:3, 3])
 
 
 def pose_from_spec(path, field: str, spec) -> np.ndarray:
