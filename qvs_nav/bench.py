@@ -183,11 +183,12 @@ def measure(step, repeat: int, warmup: int = 3) -> dict:
 
 
 def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=None, live_seconds=None,
-        cache=Path("out/bench")) -> dict:
+        cache=Path("out/bench"), replay: bool = False) -> dict:
     """Run the named benchmarks (all by default), print a table, write JSON; returns the results.
 
     memory_cache: also run the memory benchmarks (memory_bench.py), caching their 10k memory there.
     live_seconds: also run the live loop (live_bench.py) that long, its memory and logs in `cache`.
+    replay: also time the replay of the reference navigation bag (bags/exp4_nav).
     """
     names = list(BENCHMARKS) if names is None else names
     unknown = set(names) - set(BENCHMARKS)
@@ -208,6 +209,10 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
         from . import live_bench
 
         results.update(live_bench.run(Path(cache), live_seconds, echo=echo))
+    if replay:
+        from . import live_bench
+
+        results.update(live_bench.replay_speed(Path(cache), echo=echo))
     if json_path:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -62,7 +62,7 @@ def cmd_bench(args) -> int:
     from . import bench
 
     bench.run(args.only, repeat=args.repeat, json_path=args.json, memory_cache=args.cache if args.memory else None,
-              live_seconds=args.live, cache=args.cache)
+              live_seconds=args.live, cache=args.cache, replay=args.replay)
     if args.json:
         print(f"wrote {args.json}")
     return 0
@@ -307,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--live", type=float, nargs="?", const=60.0, metavar="SECONDS",
                        help="also the live loop: the five nodes, real time at 30 Hz, image-to-command latency "
                             "(default 60 s)")
+    bench.add_argument("--replay", action="store_true",
+                       help="also the replay of bags/exp4_nav: how much faster than real time")
     bench.add_argument("--cache", type=Path, default=Path("out/bench"),
                        help="where the 10,000-image memory and the live loop's memory and logs are kept")
     bench.set_defaults(run=cmd_bench)

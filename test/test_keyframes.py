@@ -1,0 +1,25 @@
+"""Frames kept from a recorded teach run: by time, by camera travel, by image motion."""
+import numpy as np
+
+from qvs_nav.core.memory import keyframes
+from qvs_nav.core.pose import pose_from_vector
+
+
+def test_by_time_keeps_one_frame_per_period():
+    stamps = np.arange(0, 3.01, 0.1)
+    assert keyframes.by_time(list(stamps), 0.5) == [0, 5, 10, 15, 20, 25, 30]
+
+
+def test_by_distance_counts_translation_and_scaled_rotation():
+    # 0.05 m per frame along x, then a turn of 0.1 rad per frame in place
+    poses = [pose_from_vector([0.05 * k, 0, 0, 0, 0, 0]) for k in range(11)]
+    poses += [pose_from_vector([0.5, 0, 0, 0, 0.1 * k, 0]) for k in range(1, 6)]
+    kept = keyframes.by_distance(poses, 0.25, rotation_scale=0.5)
+    assert kept == [0, 5, 10, 15]  # every 5 frames of 0.05 m, then every 5 turns of 0.1 rad x 0.5
+
+
+def test_by_appearance_keeps_a_frame_when_the_image_moved_far_enough(renderers):
+    """Sideways steps of 1 cm at 0.8 m from the plane move the image by fx 0.01 / 0.8 = 6.25 px:
+    a shift of 20 px is reached every 4th frame."""
+    images = [renderers["planar"].render(pose_from_vector([-0.3 + 0.01 * k, -0.4, -0.8, 0, 0, 0])) for k in range(17)]
+    assert keyframes.by_appearance(images, 20.0) == [0, 4, 8, 12, 16]
