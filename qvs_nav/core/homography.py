@@ -12,7 +12,7 @@ import numpy as np
 from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
 
-RANSAC_PARAMS = dict(method=cv2.RANSAC, maxIters=4000, confidence=0.999)
+RANSAC_PARAMS = dict(method=cv2.USAC_DEFAULT, maxIters=4000, confidence=0.999)
 
 
 @dataclass(frozen=True)
