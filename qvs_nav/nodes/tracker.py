@@ -23,7 +23,7 @@ from ..core.errors import QvsNavError
 from ..core.observation import TrackedObserver
 from ..core.memory.store import load_memory
 from ..core.path import transfer_models
-from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
+from .common import LATCHED_QOS, LATEST_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
 
 ROLE = "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
@@ -47,7 +47,7 @@ class Tracker(Node):
         self.create_subscription(PointCloud2, "path/sets", lambda m: self.on_plan_part("sets", m), LATCHED_QOS)
         self.create_subscription(Image, "path/start_image", lambda m: self.on_plan_part("start", m), LATCHED_QOS)
         self.create_subscription(Image, "path/goal_image", lambda m: self.on_plan_part("goal", m), LATCHED_QOS)
-        self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.create_subscription(Image, "camera/image_raw", self.on_image, LATEST_QOS)
 
     def on_summary(self, msg: String) -> None:
         try:
