@@ -18,7 +18,11 @@ memory_server:
 path_planner:
   ros__parameters: {memory: '', k: 5, max_per_set: 60, seed: 1}
 tracker:
-  ros__parameters: {threshold_px: 2.0, free_margin_px: 40.0, debug_image: true}
+  ros__parameters:
+    threshold_px: 2.0
+    free_margin_px: 40.0
+    debug_image: true
+    camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
 servo_controller:
   ros__parameters:
     method: qualitative

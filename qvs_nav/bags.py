@@ -34,7 +34,7 @@ def navigation_topics() -> dict:
     from sensor_msgs.msg import CameraInfo, Image, PointCloud2
     from std_msgs.msg import String
 
-    from .nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+    from .nodes.common import COMMAND_QOS, LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
 
     return {"/clock": (Clock, COMMAND_QOS), "/camera/image_raw": (Image, SENSOR_QOS),
             "/camera/camera_info": (CameraInfo, SENSOR_QOS), "/ground_truth/pose": (PoseStamped, COMMAND_QOS),
@@ -42,7 +42,7 @@ def navigation_topics() -> dict:
             "/status": (DiagnosticArray, COMMAND_QOS), "/goal_image": (Image, LATCHED_QOS),
             "/memory/summary": (String, LATCHED_QOS), "/path": (PathMsg, LATCHED_QOS),
             "/path/sets": (PointCloud2, LATCHED_QOS), "/path/start_image": (Image, LATCHED_QOS),
-            "/path/goal_image": (Image, LATCHED_QOS)}
+            "/path/goal_image": (Image, LATCHED_QOS), "/path/images": (Image, PATH_IMAGES_QOS)}
 
 
 class BagError(QvsNavError):

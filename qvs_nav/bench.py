@@ -212,7 +212,7 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
     if replay:
         from . import live_bench
 
-        results.update(live_bench.replay_speed(Path(cache), echo=echo))
+        results.update(live_bench.replay_speed(echo=echo))
     if json_path:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)

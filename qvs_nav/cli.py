@@ -212,7 +212,7 @@ def cmd_demo(args) -> int:
 def cmd_replay(args) -> int:
     from .replay import replay
 
-    result = replay(args.bag, args.memory, args.check, progress=not args.quiet)
+    result = replay(args.bag, args.check, progress=not args.quiet)
     print(f"replayed {result.frames} frames, {result.commands} commands in {result.wall_seconds:.1f} s "
           f"({result.speedup:.1f}x real time); largest difference {result.max_difference:.3g}")
     if args.json:
@@ -317,7 +317,6 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("bag", type=Path, help="a bag recorded by qvs-nav demo (directory with metadata.yaml)")
     replay.add_argument("--check", action="store_true",
                         help="exit 1 unless every replayed Twist equals the recorded one within 1e-9")
-    replay.add_argument("--memory", type=Path, help="memory directory (default: the one the recorded summary names)")
     replay.add_argument("--json", type=Path, help="the replay's figures as JSON")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.set_defaults(run=cmd_replay)

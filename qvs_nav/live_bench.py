@@ -142,19 +142,14 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
 
 
 
-def replay_speed(cache: Path, bags: Path = Path("bags"), runs: int = 3, echo=print) -> dict:
+def replay_speed(bags: Path = Path("bags"), runs: int = 3, echo=print) -> dict:
     """`qvs-nav replay bags/exp4_nav`, `runs` times: how much faster than real time it goes
     (the bags of the source tree, so run from it)."""
-    from .memory_commands import build_from_bag
     from .replay import replay
 
     if not (bags / "exp4_nav").is_dir():
         raise QvsNavError(f"{bags / 'exp4_nav'}: no reference bag here; run the replay benchmark from the source tree")
-    memory = Path(cache) / "teach_bag_memory"
-    if not (memory / "memory.json").is_file():
-        build_from_bag(bags / "planar_teach", "/camera/image_raw", memory, load_scene(scene_path("planar")).camera,
-                       BuildParams(verification="homography"), every_s=0.5, progress=False)
-    results = [replay(bags / "exp4_nav", memory, check=True, progress=False) for _ in range(runs)]
+    results = [replay(bags / "exp4_nav", check=True, progress=False) for _ in range(runs)]
     speedups = [r.speedup for r in results]
     out = {"replay_speedup_median": float(np.median(speedups)), "replay_speedup_min": float(np.min(speedups)),
            "replay_frame_ms_median": float(np.median([r.wall_seconds / r.frames * 1e3 for r in results]))}

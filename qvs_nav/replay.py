@@ -1,33 +1,32 @@
 """`qvs-nav replay BAG [--check]`: a recorded run fed again through the real tracker and
 servo_controller nodes, in process, on the bag's clock.
 
-The latched plan and memory summary are published as they come in the bag; then, frame by
-frame, the bag's /clock and the camera image the live tracker used (those with recorded
-tracked points), waiting each time until the controller has answered with as many commands
-as it did live. The commands are assigned to the frame they answer; with `check`, each
-replayed Twist must equal the recorded one within `tolerance` on every component (same code,
-same inputs: the nodes are deterministic), and the first frame where they do not is reported.
+The latched plan (path, sets and the images of its views) is published as it comes in the
+bag; then, frame by frame, the bag's /clock and the camera image the live tracker used (those
+with recorded tracked points), waiting each time for the tracker's points and until the
+controller has answered with as many commands as it did live. The commands are assigned to
+the frame they answer (schedule); with `check`, each replayed Twist must equal the recorded
+one within `tolerance` on every component (same code, same inputs: the nodes are
+deterministic), and the first frame where they do not is reported.
 """
-import json
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from std_msgs.msg import String
 from tqdm import tqdm
 
 from .bags import BagError, message_class, messages, navigation_topics, type_name
-from .nodes.common import COMMAND_QOS
+from .nodes.common import COMMAND_QOS, SENSOR_QOS
 from .nodes.convert import from_time, twist_array
 from .nodes.servo_controller import ServoController
 from .nodes.tracker import Tracker
 
-PLAN_TOPICS = ("/memory/summary", "/path", "/path/sets", "/path/start_image", "/path/goal_image")
-FRAME_TOPICS = ("/clock", "/camera/image_raw", "/tracked_points", "/cmd_vel")
+PLAN_TOPICS = ("/path/images", "/path", "/path/sets", "/path/start_image", "/path/goal_image")
+FRAME_TOPICS = ("/clock", "/camera/image_raw")
+RECORD_TOPICS = ("/tracked_points", "/cmd_vel", "/status")  # what the live nodes answered
 
 
 @dataclass
@@ -56,29 +55,38 @@ class ReplayResult:
 
 def _topics() -> dict:
     known = navigation_topics()
-    return {t: type_name(known[t][0]) for t in PLAN_TOPICS + FRAME_TOPICS}
+    return {t: type_name(known[t][0]) for t in PLAN_TOPICS + FRAME_TOPICS + RECORD_TOPICS}
 
 
 def schedule(records: list) -> list:
-    """The bag in replay order: ('plan', topic, msg) and ('frame', Frame) items. A frame is the
-    camera image with its /clock; a command belongs to the last frame before it."""
-    items, frames, clocks, tracked = [], {}, {}, set()
-    last = None
+    """The bag in replay order: ('plan', topic, msg) and ('frame', Frame) items, a frame being a
+    camera image the live tracker used (its tracked points are in the bag) with its /clock.
+
+    The controller publishes a status right after each Twist (only a new plan's `waiting`
+    status has none), stamped as the image the Twist answers: the i-th Twist goes with the i-th
+    such status, which gives its frame whatever order the two topics were recorded in."""
+    items, frames, clocks, tracked, commands, statuses = [], {}, {}, set(), [], []
     for topic, _, msg in records:
         if topic == "/clock":
             clocks[from_time(msg.clock)] = msg
         elif topic == "/tracked_points":
             tracked.add(from_time(msg.header.stamp))
-        elif topic == "/camera/image_raw":
-            last = frames.setdefault(from_time(msg.header.stamp), Frame(from_time(msg.header.stamp)))
-            last.image, last.clock = msg, clocks.get(last.stamp)
-            items.append(("frame", last))
         elif topic == "/cmd_vel":
-            if last is not None:
-                last.commands.append(twist_array(msg))
+            commands.append(twist_array(msg))
+        elif topic == "/status":
+            if msg.status[0].values[0].value != "waiting":
+                statuses.append(from_time(msg.header.stamp))
+        elif topic == "/camera/image_raw":
+            frame = frames.setdefault(from_time(msg.header.stamp), Frame(from_time(msg.header.stamp)))
+            frame.image = msg
+            items.append(("frame", frame))
         else:
             items.append(("plan", topic, msg))
+    for command, stamp in zip(commands, statuses):
+        if stamp in frames:
+            frames[stamp].commands.append(command)
     for frame in frames.values():
+        frame.clock = clocks.get(frame.stamp)
         frame.tracked = frame.stamp in tracked and frame.clock is not None
     return [i for i in items if i[0] == "plan" or i[1].tracked]
 
@@ -86,27 +94,24 @@ def schedule(records: list) -> list:
 class _Feeder:
     """The replay's own node: publishes the bag's messages, collects the controller's Twists."""
 
-    def __init__(self, context, memory):
+    def __init__(self, context):
         self.node = rclpy.create_node("qvs_nav_replay", context=context)
-        self.memory = memory
         self.publishers = {t: self.node.create_publisher(c, t, q) for t, (c, q) in navigation_topics().items()
                            if t in PLAN_TOPICS + FRAME_TOPICS}
-        self.commands = []
+        self.commands, self.tracked = [], set()
         self.node.create_subscription(message_class("geometry_msgs/msg/Twist"), "/cmd_vel",
                                       lambda m: self.commands.append(twist_array(m)), COMMAND_QOS)
+        self.node.create_subscription(message_class("sensor_msgs/msg/PointCloud2"), "/tracked_points",
+                                      lambda m: self.tracked.add(from_time(m.header.stamp)), SENSOR_QOS)
 
     def publish(self, topic: str, msg) -> None:
-        if topic == "/memory/summary" and self.memory is not None:
-            summary = json.loads(msg.data)
-            summary["memory"] = str(Path(self.memory).resolve())
-            msg = String(data=json.dumps(summary))
         self.publishers[topic].publish(msg)
 
 
-def replay(bag, memory=None, check: bool = False, tolerance: float = 1e-9, timeout: float = 10.0,
+def replay(bag, check: bool = False, tolerance: float = 1e-9, timeout: float = 10.0,
            progress: bool = True) -> ReplayResult:
-    """Replay `bag` through the tracker and the controller; memory: the memory directory to
-    use instead of the one the recorded summary names (the images of the path's views)."""
+    """Replay `bag` through the tracker and the controller (the bag has all they need: the plan
+    with its images, the frames and their clock)."""
     records, custom = messages(bag, _topics())
     items = schedule(records)
     if not any(i[0] == "frame" for i in items):
@@ -119,7 +124,7 @@ def replay(bag, memory=None, check: bool = False, tolerance: float = 1e-9, timeo
                  ServoController(context=context, parameter_overrides=sim + [
                      Parameter("method", value=custom.get("method", "qualitative")),
                      Parameter("kinematics", value=custom.get("kinematics", "arm6"))])]
-        feeder = _Feeder(context, memory)
+        feeder = _Feeder(context)
         executor = SingleThreadedExecutor(context=context)
         for n in nodes + [feeder.node]:
             executor.add_node(n)
@@ -153,7 +158,7 @@ def _run(items, feeder, executor, check, tolerance, timeout, progress) -> Replay
         feeder.publish("/clock", frame.clock)
         feeder.publish("/camera/image_raw", frame.image)
         expected += len(frame.commands)
-        _spin_until(executor, lambda: len(feeder.commands) >= expected, timeout)
+        _spin_until(executor, lambda: frame.stamp in feeder.tracked and len(feeder.commands) >= expected, timeout)
         replayed = feeder.commands[expected - len(frame.commands):expected]
         difference = _difference(frame.commands, replayed)
         result.max_difference = max(result.max_difference, difference)

@@ -2,8 +2,9 @@
 
 The memory's on-disk format (core/memory/store.py) is the interface: the server validates a
 memory, then publishes, latched, a summary naming its directory and data generation
-(`memory/summary`, std_msgs/String, JSON); the planner and the tracker load that directory
-read-only. Images and descriptors do not travel over DDS. Loading at run time goes through the
+(`memory/summary`, std_msgs/String, JSON); the planner loads that directory
+read-only. The memory's descriptors and images do not travel over DDS (only the few images of a
+plan's views, with the plan). Loading at run time goes through the
 `load_memory` service (nav_msgs/srv/LoadMap, as Nav2's map_server loads maps): `map_url` is the
 memory directory (or file://...), and the result codes say what was wrong. A memory that fails
 to load never replaces the one in use.

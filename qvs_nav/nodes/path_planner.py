@@ -7,8 +7,9 @@ taught pose where one is known, `view/start` and `view/goal` for new views (iden
 localization is qualitative). A failure returns an empty Path and logs why. Each plan is also
 published latched: `path` (nav_msgs/Path), `path/sets` (sensor_msgs/PointCloud2, one point
 per match of each M_i: set, id, x, y in psi_i and x, y in psi_{i+1}, normalized coordinates),
-and the images of psi_0 and psi_N (`path/start_image`, `path/goal_image`), which the tracker
-needs and which a new view does not have in the memory.
+the images of psi_0 and psi_N (`path/start_image`, `path/goal_image`) and those of the
+intermediate views (`path/images`, one message each, frame_id `memory/<id>`): the tracker needs
+them all and so needs no access to the memory's files.
 The memory is the one memory_server announces on `memory/summary` (or the `memory` parameter).
 """
 import json
@@ -25,7 +26,7 @@ from ..core.errors import QvsNavError
 from ..core.memory.planning import plan
 from ..core.memory.store import load_memory
 from ..core.pose import pose_from_vector
-from .common import LATCHED_QOS, SENSOR_QOS, declare, run_node
+from .common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, image_array, image_message, pose_message, sets_message
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
@@ -45,6 +46,7 @@ class PathPlanner(Node):
         self.path_pub = self.create_publisher(Path, "path", LATCHED_QOS)
         self.sets_pub = self.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
         self.end_pubs = [self.create_publisher(Image, f"path/{end}_image", LATCHED_QOS) for end in ("start", "goal")]
+        self.images_pub = self.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
         self.create_subscription(Image, "camera/image_raw", lambda m: self.on_image("start", m), SENSOR_QOS)
         self.create_subscription(Image, "goal_image", lambda m: self.on_image("goal", m), LATCHED_QOS)
         self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
@@ -104,6 +106,8 @@ class PathPlanner(Node):
             response.plan.poses.append(pose_message(np.eye(4) if pose is None else pose_from_vector(pose), stamp, frame))
         for publisher, end in zip(self.end_pubs, ends):
             publisher.publish(image_message(self.memory.image(end) if isinstance(end, int) else end, stamp, "camera"))
+        for node in planned.nodes[1:-1]:
+            self.images_pub.publish(image_message(self.memory.image(node), stamp, f"memory/{node}"))
         self.path_pub.publish(response.plan)
         self.sets_pub.publish(sets_message(planned.path, stamp, "memory"))
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")

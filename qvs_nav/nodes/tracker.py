@@ -1,15 +1,14 @@
 """tracker: KLT tracking and point transfer (eqs. 1-4, 21) on each camera image.
 
 Takes the latched plan of path_planner (`path`, `path/sets`, `path/start_image`,
-`path/goal_image`) and the memory images of the path's intermediate views (the memory that
-memory_server announces), and from then on turns each camera/image_raw frame into the current
+`path/goal_image` and the intermediate views' `path/images`), and from then on turns the latest
+camera/image_raw frame into the current
 positions of every point of every set M_i: tracked where KLT follows it, transferred from the
 tracked ones elsewhere (core/experiments/tracked.py). Publishes them as `tracked_points`
 (sensor_msgs/PointCloud2: set, id, x, y in normalized coordinates, NaN where unknown, tracked
 and visible flags), stamped as the image, and an annotated `debug_image`: tracked points green,
 transferred red, the free area I_free as a rectangle.
 """
-import json
 import sys
 
 import cv2
@@ -17,13 +16,12 @@ import numpy as np
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
-from std_msgs.msg import String
 
+from ..core.camera import Camera
 from ..core.errors import QvsNavError
 from ..core.observation import TrackedObserver
-from ..core.memory.store import load_memory
 from ..core.path import transfer_models
-from .common import LATCHED_QOS, LATEST_QOS, SENSOR_QOS, declare, run_node
+from .common import LATCHED_QOS, LATEST_QOS, PATH_IMAGES_QOS, SENSOR_QOS, declare, run_node
 from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
 
 ROLE = "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
@@ -31,6 +29,7 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "threshold_px": "inlier threshold of the plane + parallax fits, pixels",
     "free_margin_px": "alpha: the margin of I_free drawn on the debug image",
     "debug_image": "publish debug_image",
+    "camera": "fx, fy, cx, cy, width, height of the camera",
 }
 
 
@@ -38,52 +37,53 @@ class Tracker(Node):
     def __init__(self, **kwargs):
         super().__init__("tracker", **kwargs)
         self.p = declare(self, PARAMETERS)
-        self.memory, self.observer, self.path = None, None, None
+        fx, fy, cx, cy, w, h = self.p["camera"]
+        self.camera = Camera(fx, fy, cx, cy, int(w), int(h))
+        self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
+        self.path_images = {}  # {stamp: {frame_id: Image}} of path/images
         self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
         self.debug_pub = self.create_publisher(Image, "debug_image", SENSOR_QOS)
-        self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
         self.create_subscription(Path, "path", lambda m: self.on_plan_part("path", m), LATCHED_QOS)
         self.create_subscription(PointCloud2, "path/sets", lambda m: self.on_plan_part("sets", m), LATCHED_QOS)
         self.create_subscription(Image, "path/start_image", lambda m: self.on_plan_part("start", m), LATCHED_QOS)
         self.create_subscription(Image, "path/goal_image", lambda m: self.on_plan_part("goal", m), LATCHED_QOS)
+        self.create_subscription(Image, "path/images", self.on_path_image, PATH_IMAGES_QOS)
         self.create_subscription(Image, "camera/image_raw", self.on_image, LATEST_QOS)
-
-    def on_summary(self, msg: String) -> None:
-        try:
-            self.memory = load_memory(json.loads(msg.data)["memory"])
-        except (ValueError, KeyError, TypeError, QvsNavError) as err:
-            self.get_logger().error(f"memory not usable: {err}")
-            return
-        self.try_start()  # a plan that came before the memory
 
     def on_plan_part(self, part: str, msg) -> None:
         self.plan[part] = msg
+        self.try_start()
+
+    def on_path_image(self, msg: Image) -> None:
+        self.path_images.setdefault(from_time(msg.header.stamp), {})[msg.header.frame_id] = msg
         self.try_start()
 
     def try_start(self) -> None:
         parts = list(self.plan.values())
         if any(p is None for p in parts) or len({from_time(p.header.stamp) for p in parts}) != 1:
             return  # wait for the four parts of one plan
-        if self.memory is None:
-            return  # and for the memory
+        stamp = from_time(parts[0].header.stamp)
+        images = self.path_images.get(stamp, {})
+        if any(p.header.frame_id not in images for p in self.plan["path"].poses[1:-1]):
+            return  # and for the images of its intermediate views
+        self.path_images = {stamp: images}  # older plans' images are not needed any more
         try:
-            self.start(*parts)
+            self.start(*parts, images)
         except (MessageError, QvsNavError) as err:
             self.get_logger().error(f"plan not usable: {err}")
             self.observer = None
 
-    def start(self, path: Path, sets: PointCloud2, start: Image, goal: Image) -> None:
+    def start(self, path: Path, sets: PointCloud2, start: Image, goal: Image, images: dict) -> None:
         """Set up tracking for a new plan: its sets, their transfer models and the path images."""
         frames = [p.header.frame_id for p in path.poses]
         image_path = path_from_sets(sets)
         if len(frames) != image_path.N + 1:
             raise MessageError(f"path of {len(frames)} images but {image_path.N} sets")
-        images = [image_array(start)] + [self.memory.image(int(f.split("/")[1])) for f in frames[1:-1]] + [image_array(goal)]
-        camera = self.memory.camera
-        models = transfer_models(image_path, camera, self.p["threshold_px"])
-        self.camera, self.path = camera, image_path
-        self.observer = TrackedObserver(image_path, models, camera, images, self.p["threshold_px"])
+        views = [image_array(start)] + [image_array(images[f]) for f in frames[1:-1]] + [image_array(goal)]
+        models = transfer_models(image_path, self.camera, self.p["threshold_px"])
+        self.path = image_path
+        self.observer = TrackedObserver(image_path, models, self.camera, views, self.p["threshold_px"])
         self.get_logger().info(f"tracking a path of {len(frames)} images")
 
     def on_image(self, msg: Image) -> None:
