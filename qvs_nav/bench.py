@@ -183,7 +183,7 @@ def measure(step, repeat: int, warmup: int = 3) -> dict:
 
 
 def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=None, live_seconds=None,
-        cache=Path("out/bench"), replay: bool = False) -> dict:
+        cache=Path("out/bench"), replay: bool = False, live_per_set: int = 60) -> dict:
     """Run the named benchmarks (all by default), print a table, write JSON; returns the results.
 
     memory_cache: also run the memory benchmarks (memory_bench.py), caching their 10k memory there.
@@ -208,7 +208,7 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
     if live_seconds:
         from . import live_bench
 
-        results.update(live_bench.run(Path(cache), live_seconds, echo=echo))
+        results.update(live_bench.run(Path(cache), live_seconds, per_set=live_per_set, echo=echo))
     if replay:
         from . import live_bench
 

@@ -62,7 +62,7 @@ def cmd_bench(args) -> int:
     from . import bench
 
     bench.run(args.only, repeat=args.repeat, json_path=args.json, memory_cache=args.cache if args.memory else None,
-              live_seconds=args.live, cache=args.cache, replay=args.replay)
+              live_seconds=args.live, cache=args.cache, replay=args.replay, live_per_set=args.live_per_set)
     if args.json:
         print(f"wrote {args.json}")
     return 0
@@ -307,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--live", type=float, nargs="?", const=60.0, metavar="SECONDS",
                        help="also the live loop: the five nodes, real time at 30 Hz, image-to-command latency "
                             "(default 60 s)")
+    bench.add_argument("--live-per-set", type=int, default=60, metavar="N",
+                       help="the live loop's matches per set (60: 420 points on exp4's plan; 43: 301)")
     bench.add_argument("--replay", action="store_true",
                        help="also the replay of bags/exp4_nav: how much faster than real time")
     bench.add_argument("--cache", type=Path, default=Path("out/bench"),

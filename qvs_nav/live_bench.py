@@ -8,7 +8,7 @@ minus its wall time at the image: image transport, tracking and transfer, the po
 transport, the law, the Twist and the status published right after it. The robot goes back and
 forth between the exp4 start and goal views (a new goal image and a plan_path call at each end),
 so the loop is measured while it navigates. CPU use per node is read from /proc for each node's
-process group.
+process group. `replay_speed` times the replay of the reference navigation bag.
 """
 import os
 import time
@@ -83,7 +83,9 @@ def _latencies(probe: Probe, legs: list) -> tuple:
     return np.array(latencies), dropped
 
 
-def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, echo=print) -> dict:
+def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, per_set: int = 60, echo=print) -> dict:
+    """The live loop for `seconds`; per_set: matches kept per set M_i by the planner (60, its
+    default, gives the exp4 plan 420 points; 43 gives 301)."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
     scene = load_scene(scene_path(scenario.scene))
     memory = Path(cache) / "live_memory"
@@ -92,7 +94,7 @@ def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, echo=print
     renderer = Renderer(scene)
     ends = [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
     processes = start_nodes(scenario, memory, "qualitative", Path(cache) / "live_logs", {
-        "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate}})
+        "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate}, "path_planner": {"max_per_set": per_set}})
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
@@ -139,7 +141,6 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
         target = TARGETS.get(name)
         echo(f"{name:<34} {value:>10.2f} {'' if target is None else f'{target:.1f}':>10}")
     return results
-
 
 
 def replay_speed(bags: Path = Path("bags"), runs: int = 3, echo=print) -> dict:
