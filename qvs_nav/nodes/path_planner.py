@@ -19,6 +19,7 @@ import numpy as np
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
@@ -26,7 +27,7 @@ from ..core.errors import QvsNavError
 from ..core.memory.planning import plan
 from ..core.memory.store import load_memory
 from ..core.pose import pose_from_vector
-from .common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS, declare, run_node
+from .common import LATCHED_QOS, LATEST_QOS, PATH_IMAGES_QOS, declare, run_node
 from .convert import MessageError, image_array, image_message, pose_message, sets_message
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
@@ -47,8 +48,10 @@ class PathPlanner(Node):
         self.sets_pub = self.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
         self.end_pubs = [self.create_publisher(Image, f"path/{end}_image", LATCHED_QOS) for end in ("start", "goal")]
         self.images_pub = self.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
-        self.create_subscription(Image, "camera/image_raw", lambda m: self.on_image("start", m), SENSOR_QOS)
-        self.create_subscription(Image, "goal_image", lambda m: self.on_image("goal", m), LATCHED_QOS)
+        # kept serialized: a frame is deserialized only when a plan needs it, not 30 times a second
+        self.create_subscription(Image, "camera/image_raw", lambda raw: self.on_image("start", raw), LATEST_QOS,
+                                 raw=True)
+        self.create_subscription(Image, "goal_image", lambda raw: self.on_image("goal", raw), LATCHED_QOS, raw=True)
         self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
         self.create_service(GetPlan, "plan_path", self.on_plan)
         if self.p["memory"]:
@@ -70,8 +73,8 @@ class PathPlanner(Node):
         if not self.p["memory"]:
             self.use_memory(root)
 
-    def on_image(self, end: str, msg: Image) -> None:
-        self.latest[end] = msg  # converted only when a plan needs it, not at every frame
+    def on_image(self, end: str, raw: bytes) -> None:
+        self.latest[end] = raw
 
     def _end(self, end: str, pose_stamped):
         frame = pose_stamped.header.frame_id
@@ -86,8 +89,8 @@ class PathPlanner(Node):
         if self.latest[end] is None:
             raise QvsNavError(f"{end}: no image received on {source} yet")
         try:
-            return image_array(self.latest[end])
-        except MessageError as err:
+            return image_array(deserialize_message(self.latest[end], Image))
+        except (MessageError, RuntimeError) as err:
             raise QvsNavError(f"{end}: the latest image on {source} is not usable: {err}") from None
 
     def on_plan(self, request, response):
