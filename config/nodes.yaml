@@ -11,6 +11,16 @@ sim_camera_robot:
     command_timeout: 0.2
     gain: 1.0
     noise_sigma: 0.0
+    gain_range: [1.0, 1.0]
+    gain_period: 4.0
+    blur_px: 0.0
+    occluder_share: 0.0
+    occluder_start: 0.0
+    occluder_duration: 1.0e+9
+    drop_share: 0.0
+    freeze_start: 1.0e+9
+    freeze_duration: 0.0
+    fault_seed: 2
     camera_frame: camera
     scene_frame: scene
 memory_server:

@@ -110,3 +110,13 @@ def test_a_silent_controller_stops_the_robot_after_the_command_timeout(context):
     moved = np.diff(x) > 1e-12
     assert 1 <= moved.sum() <= 5 and not moved[-4:].any()
     sim.destroy_node()
+
+
+def test_dropped_frames_publish_the_clock_and_the_true_pose_but_no_image(context):
+    driver = Driver(context, lambda k: twist_message([0.1, 0, 0, 0, 0, 0]))
+    sim = _sim(context, drop_share=1.0, lockstep_timeout=0.05)
+    assert _spin(context, [sim, driver.node], lambda: len(driver.clock) >= 5 and len(driver.poses) >= 5)
+    assert driver.frames == [] and driver.infos == []  # every frame lost: no command, the robot stays
+    for pose in driver.poses.values():
+        np.testing.assert_allclose(pose, pose_from_vector(START), atol=1e-9)
+    sim.destroy_node()

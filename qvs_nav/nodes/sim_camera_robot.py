@@ -3,8 +3,9 @@
 Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_msgs/PoseStamped,
 scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
 sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
-with the simulated time k / frame_rate. Real time: one frame per 1 / frame_rate wall seconds.
-Lockstep: the next frame is rendered as soon as a command arrives for the current one, or after
+with the simulated time k / frame_rate; camera faults (core/sim/faults.py) when configured: a
+dropped frame publishes only /clock and the true pose. Real time: one frame per 1 / frame_rate
+wall seconds. Lockstep: the next frame is rendered as soon as a command arrives for the current one, or after
 lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
 """
 import sys
@@ -18,6 +19,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from ..core.errors import QvsNavError
 from ..core.pose import pose_from_vector
+from ..core.sim.faults import Faults
 from ..core.sim.scene import load_scene
 from ..core.sim.simulator import Simulator
 from ..resources import scene_path
@@ -36,6 +38,16 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "command_timeout": "seconds of simulated time after which the last command counts as zero",
     "gain": "illumination gain of the rendered images",
     "noise_sigma": "Gaussian pixel noise, grey levels",
+    "gain_range": "faults: illumination gain varying between these two values (1, 1: constant)",
+    "gain_period": "faults: seconds of one period of the gain's variation",
+    "blur_px": "faults: motion blur length, pixels (0: none)",
+    "occluder_share": "faults: share of the image width a moving dark band covers (0: none)",
+    "occluder_start": "faults: simulated second the occluder appears",
+    "occluder_duration": "faults: seconds the occluder stays",
+    "drop_share": "faults: probability that a frame is lost (not published)",
+    "freeze_start": "faults: simulated second the camera starts repeating its last image",
+    "freeze_duration": "faults: seconds the camera stays frozen",
+    "fault_seed": "faults: seed of the dropped frames",
     "camera_frame": "frame_id of the images and camera_info",
     "scene_frame": "frame_id of ground_truth/pose",
 }
@@ -47,9 +59,12 @@ class SimCameraRobot(Node):
         self.p = declare(self, PARAMETERS)
         scene = load_scene(scene_path(self.p["scene"]))
         self.camera = scene.camera
-        self.sim = Simulator(scene, self.p["kinematics"], pose_from_vector(self.p["start_pose"]),
-                             1.0 / self.p["frame_rate"], self.p["command_timeout"], self.p["gain"],
-                             self.p["noise_sigma"])
+        p = self.p
+        faults = Faults(tuple(p["gain_range"]), p["gain_period"], p["blur_px"], p["occluder_share"], p["occluder_start"],
+                        p["occluder_duration"], drop_share=p["drop_share"], freeze_start=p["freeze_start"],
+                        freeze_duration=p["freeze_duration"], seed=p["fault_seed"])
+        self.sim = Simulator(scene, p["kinematics"], pose_from_vector(p["start_pose"]), 1.0 / p["frame_rate"],
+                             p["command_timeout"], p["gain"], p["noise_sigma"], faults=faults)
         self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
         self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", SENSOR_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "ground_truth/pose", COMMAND_QOS)
@@ -97,8 +112,9 @@ class SimCameraRobot(Node):
     def publish(self, frame) -> None:
         stamp = to_time(frame.stamp)
         self.clock_pub.publish(ClockMsg(clock=stamp))
-        self.info_pub.publish(camera_info_message(self.camera, frame.stamp, self.p["camera_frame"]))
-        self.image_pub.publish(image_message(frame.image, frame.stamp, self.p["camera_frame"]))
+        if not frame.dropped:
+            self.info_pub.publish(camera_info_message(self.camera, frame.stamp, self.p["camera_frame"]))
+            self.image_pub.publish(image_message(frame.image, frame.stamp, self.p["camera_frame"]))
         self.pose_pub.publish(pose_message(frame.pose, frame.stamp, self.p["scene_frame"]))
         self.commanded = False
         self.last_frame_wall = time.monotonic()

@@ -2,13 +2,15 @@
 
 Time is the simulator's own: frame k is taken at t = k dt. A command holds until the next one;
 a command older than `command_timeout` seconds of simulated time counts as zero (a robot whose
-controller went silent stops instead of keeping its last velocity).
+controller went silent stops instead of keeping its last velocity). Camera faults (faults.py)
+are applied to the frames when configured.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import DegenerateInputError
+from .faults import Faults, motion_blur, occlude
 from .renderer import Renderer
 from .robot import integrate
 from .scene import Scene
@@ -20,11 +22,12 @@ class Frame:
     stamp: float          # seconds of simulated time
     image: np.ndarray
     pose: np.ndarray      # 4x4 scene_T_camera, the ground truth
+    dropped: bool = False  # lost by the camera (faults.drop_share): not published
 
 
 class Simulator:
     def __init__(self, scene: Scene, kinematics: str, start: np.ndarray, dt: float, command_timeout: float = 0.2,
-                 gain: float = 1.0, noise_sigma: float = 0.0, seed: int = 1):
+                 gain: float = 1.0, noise_sigma: float = 0.0, seed: int = 1, faults: Faults = Faults()):
         if not dt > 0:
             raise DegenerateInputError(f"the frame period must be positive, got {dt}")
         integrate(np.eye(4), np.zeros(6), dt, kinematics)  # rejects an unknown kinematics now
@@ -32,6 +35,7 @@ class Simulator:
         self.kinematics, self.dt, self.command_timeout = kinematics, dt, command_timeout
         self.gain, self.noise_sigma = gain, noise_sigma
         self.rng = np.random.default_rng(seed)
+        self.faults, self.fault_rng, self.last_image = faults, np.random.default_rng(faults.seed), None
         self.pose = np.array(start, dtype=float)
         self.index = 0
         self.twist = np.zeros(6)
@@ -53,8 +57,17 @@ class Simulator:
         return self.twist if self.stamp - self.twist_stamp <= self.command_timeout + 1e-9 else np.zeros(6)
 
     def frame(self) -> Frame:
-        image = self.renderer.render(self.pose, self.gain, self.noise_sigma, self.rng)
-        return Frame(self.index, self.stamp, image, self.pose.copy())
+        f, t = self.faults, self.stamp
+        if f.frozen(t) and self.last_image is not None:
+            image = self.last_image
+        else:
+            image = self.renderer.render(self.pose, self.gain * f.gain(t), self.noise_sigma, self.rng)
+            v = self.active_twist()  # the scene centre's image motion at 1 m: (-vx - wy, -vy + wx)
+            image = occlude(motion_blur(image, f.blur_px, (-v[0] - v[4], -v[1] + v[3])),
+                            f.occluder(t, image.shape[1]))
+        self.last_image = image
+        dropped = bool(self.fault_rng.random() < f.drop_share)
+        return Frame(self.index, self.stamp, image, self.pose.copy(), dropped)
 
     def step(self) -> Frame:
         """Move for one period with the active twist and take the next frame."""
