@@ -20,6 +20,7 @@ sim_camera_robot:
     drop_share: 0.0
     freeze_start: 1.0e+9
     freeze_duration: 0.0
+    bad_share: 0.0
     fault_seed: 2
     camera_frame: camera
     scene_frame: scene

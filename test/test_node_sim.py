@@ -11,7 +11,7 @@ from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.robot import integrate
 from qvs_nav.nodes.common import COMMAND_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import from_time, image_array, pose_array, twist_message
+from qvs_nav.nodes.convert import MessageError, from_time, image_array, pose_array, twist_message
 from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
 from ros_harness import parameters
 
@@ -120,3 +120,25 @@ def test_dropped_frames_publish_the_clock_and_the_true_pose_but_no_image(context
     for pose in driver.poses.values():
         np.testing.assert_allclose(pose, pose_from_vector(START), atol=1e-9)
     sim.destroy_node()
+
+
+def test_malformed_frames_go_out_broken_in_turn_each_rejected_with_its_reason(context):
+    """bad_share 1: every frame broken, alternately with an unsupported encoding and truncated
+    data; image_array (what the tracker and the planner use) rejects each with its reason."""
+    seen = []
+
+    def on_image(msg):
+        try:
+            image_array(msg)
+            seen.append("usable")
+        except MessageError as err:
+            seen.append(str(err))
+
+    node = rclpy.create_node("watcher", context=context)
+    node.create_subscription(Image, "camera/image_raw", on_image, SENSOR_QOS)
+    sim = _sim(context, bad_share=1.0, lockstep_timeout=0.05)
+    assert _spin(context, [sim, node], lambda: len(seen) >= 6)
+    assert "usable" not in seen
+    assert {"16UC1" in s for s in seen} == {True, False} and any("bytes" in s for s in seen)
+    sim.destroy_node()
+    node.destroy_node()

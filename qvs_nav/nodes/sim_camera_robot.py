@@ -4,8 +4,9 @@ Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_ms
 scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
 sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
 with the simulated time k / frame_rate; camera faults (core/sim/faults.py) when configured: a
-dropped frame publishes only /clock and the true pose. Real time: one frame per 1 / frame_rate
-wall seconds. Lockstep: the next frame is rendered as soon as a command arrives for the current one, or after
+dropped frame publishes only /clock and the true pose, a malformed one goes out broken. Real
+time: one frame per 1 / frame_rate wall seconds. Lockstep: the next frame is rendered as soon
+as a command arrives for the current one, or after
 lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
 """
 import sys
@@ -47,7 +48,8 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "drop_share": "faults: probability that a frame is lost (not published)",
     "freeze_start": "faults: simulated second the camera starts repeating its last image",
     "freeze_duration": "faults: seconds the camera stays frozen",
-    "fault_seed": "faults: seed of the dropped frames",
+    "bad_share": "faults: probability that a frame is published malformed (bad encoding, truncated data)",
+    "fault_seed": "faults: seed of the dropped and malformed frames",
     "camera_frame": "frame_id of the images and camera_info",
     "scene_frame": "frame_id of ground_truth/pose",
 }
@@ -62,7 +64,7 @@ class SimCameraRobot(Node):
         p = self.p
         faults = Faults(tuple(p["gain_range"]), p["gain_period"], p["blur_px"], p["occluder_share"], p["occluder_start"],
                         p["occluder_duration"], drop_share=p["drop_share"], freeze_start=p["freeze_start"],
-                        freeze_duration=p["freeze_duration"], seed=p["fault_seed"])
+                        freeze_duration=p["freeze_duration"], bad_share=p["bad_share"], seed=p["fault_seed"])
         self.sim = Simulator(scene, p["kinematics"], pose_from_vector(p["start_pose"]), 1.0 / p["frame_rate"],
                              p["command_timeout"], p["gain"], p["noise_sigma"], faults=faults)
         self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
@@ -114,10 +116,20 @@ class SimCameraRobot(Node):
         self.clock_pub.publish(ClockMsg(clock=stamp))
         if not frame.dropped:
             self.info_pub.publish(camera_info_message(self.camera, frame.stamp, self.p["camera_frame"]))
-            self.image_pub.publish(image_message(frame.image, frame.stamp, self.p["camera_frame"]))
+            image = image_message(frame.image, frame.stamp, self.p["camera_frame"])
+            self.image_pub.publish(_break(image, frame.malformed))
         self.pose_pub.publish(pose_message(frame.pose, frame.stamp, self.p["scene_frame"]))
         self.commanded = False
         self.last_frame_wall = time.monotonic()
+
+
+def _break(msg: Image, how: str) -> Image:
+    """The fault campaign's malformed frames: an unsupported encoding, or half the data."""
+    if how == "encoding":
+        msg.encoding = "16UC1"
+    elif how == "truncated":
+        msg.data = bytes(msg.data)[: len(msg.data) // 2]
+    return msg
 
 
 def main(argv=None) -> int:

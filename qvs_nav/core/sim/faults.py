@@ -5,7 +5,9 @@
 - a moving occluder: a dark vertical band over `occluder_share` of the image width, sweeping
   across at `occluder_speed_px` per second from `occluder_start` for `occluder_duration`;
 - dropped frames: each frame lost with probability `drop_share` (the camera's own RNG, `seed`);
-- a freeze: from `freeze_start` for `freeze_duration` the camera repeats its last image.
+- a freeze: from `freeze_start` for `freeze_duration` the camera repeats its last image;
+- malformed messages: with probability `bad_share` a frame goes out broken, in turn with an
+  unsupported encoding and with truncated data (the node builds the message; see `malformed`).
 Pixel noise stays the renderer's (`noise_sigma`).
 """
 from dataclasses import dataclass
@@ -28,6 +30,7 @@ class Faults:
     drop_share: float = 0.0
     freeze_start: float = float("inf")
     freeze_duration: float = 0.0
+    bad_share: float = 0.0
     seed: int = 2
 
     def gain(self, t: float) -> float:

@@ -23,6 +23,7 @@ class Frame:
     image: np.ndarray
     pose: np.ndarray      # 4x4 scene_T_camera, the ground truth
     dropped: bool = False  # lost by the camera (faults.drop_share): not published
+    malformed: str = ""    # "encoding" or "truncated": published broken (faults.bad_share)
 
 
 class Simulator:
@@ -36,6 +37,7 @@ class Simulator:
         self.gain, self.noise_sigma = gain, noise_sigma
         self.rng = np.random.default_rng(seed)
         self.faults, self.fault_rng, self.last_image = faults, np.random.default_rng(faults.seed), None
+        self.broken = 0
         self.pose = np.array(start, dtype=float)
         self.index = 0
         self.twist = np.zeros(6)
@@ -67,7 +69,10 @@ class Simulator:
                             f.occluder(t, image.shape[1]))
         self.last_image = image
         dropped = bool(self.fault_rng.random() < f.drop_share)
-        return Frame(self.index, self.stamp, image, self.pose.copy(), dropped)
+        malformed = ""
+        if f.bad_share > 0 and self.fault_rng.random() < f.bad_share:
+            malformed, self.broken = ("encoding", "truncated")[self.broken % 2], self.broken + 1
+        return Frame(self.index, self.stamp, image, self.pose.copy(), dropped, malformed)
 
     def step(self) -> Frame:
         """Move for one period with the active twist and take the next frame."""
