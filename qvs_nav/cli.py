@@ -222,11 +222,8 @@ def cmd_replay(args) -> int:
         return 0
     print(f"first divergence at {result.divergence}")
     if args.check:
-        print(f"if the change of behaviour is intended, re-record the reference: {_RERECORD}")
+        print("if the change of behaviour is intended, re-record the reference: make bags (bags/README.md)")
     return 1 if args.check else 0
-
-
-_RERECORD = "make bags (bags/README.md)"
 
 
 def _memory_build_args(parser) -> None:

@@ -104,11 +104,14 @@ class Observer:
         self.truth, self.status = [], []
         self.node.create_subscription(PoseStamped, "ground_truth/pose", lambda m: self.truth.append(pose_array(m.pose)),
                                       COMMAND_QOS)
-        self.node.create_subscription(DiagnosticArray, "status", lambda m: self.status.append(m.status[0]), COMMAND_QOS)
+        self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.node.create_client(GetPlan, "plan_path")
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
+
+    def on_status(self, msg: DiagnosticArray) -> None:
+        self.status.append(msg.status[0])
 
     def spin_until(self, condition, timeout: float, tick=None) -> bool:
         end = time.monotonic() + timeout

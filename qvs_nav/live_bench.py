@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Image, PointCloud2
 from tqdm import tqdm
 
@@ -27,7 +26,7 @@ from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
 from .demo import NODES, Observer, _plan, start_nodes, stop_nodes
 from .memory_commands import teach
-from .nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from .nodes.common import LATCHED_QOS, SENSOR_QOS
 from .nodes.convert import from_time, image_message
 from .resources import config_dir, scene_path
 
@@ -57,7 +56,6 @@ class Probe(Observer):
         super().__init__(context)
         self.image_wall, self.commands, self.plan_points = {}, [], []
         self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
-        self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
         self.node.create_subscription(PointCloud2, "path/sets", lambda m: self.plan_points.append(m.width * m.height),
                                       LATCHED_QOS)
 
@@ -65,6 +63,7 @@ class Probe(Observer):
         self.image_wall[from_time(msg.header.stamp)] = time.perf_counter()
 
     def on_status(self, msg) -> None:
+        super().on_status(msg)
         if msg.status[0].values[0].value not in ("waiting", "replanning"):
             self.commands.append((from_time(msg.header.stamp), time.perf_counter()))
 

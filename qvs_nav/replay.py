@@ -145,8 +145,7 @@ def _spin_until(executor, condition, timeout: float) -> bool:
 
 def _run(items, feeder, executor, check, tolerance, timeout, progress) -> ReplayResult:
     frames = [i[1] for i in items if i[0] == "frame"]
-    _spin_until(executor, lambda: all(p.get_subscription_count() for t, p in feeder.publishers.items()
-                                      if t in PLAN_TOPICS + ("/clock", "/camera/image_raw")), timeout)
+    _spin_until(executor, lambda: all(p.get_subscription_count() for p in feeder.publishers.values()), timeout)
     started, expected = time.monotonic(), 0
     result = ReplayResult(len(frames), sum(len(f.commands) for f in frames), 0.0)
     for item in tqdm(items, desc="replay", unit="msg", disable=not progress, leave=False):
@@ -162,7 +161,7 @@ def _run(items, feeder, executor, check, tolerance, timeout, progress) -> Replay
         replayed = feeder.commands[expected - len(frame.commands):expected]
         difference = _difference(frame.commands, replayed)
         result.max_difference = max(result.max_difference, difference)
-        if result.first_divergence is None and (len(replayed) != len(frame.commands) or difference > tolerance):
+        if result.first_divergence is None and difference > tolerance:  # inf when the counts differ
             result.first_divergence = frame.stamp
             result.divergence = (f"frame {frame.stamp:.3f} s: recorded {np.round(frame.commands, 12).tolist()}, "
                                  f"replayed {np.round(replayed, 12).tolist()}")

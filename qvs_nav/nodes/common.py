@@ -13,6 +13,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from ..core.camera import Camera
 from ..resources import config_dir
 
 SENSOR_QOS = qos_profile_sensor_data
@@ -45,6 +46,12 @@ def declare(node, parameters: dict) -> dict:
         node.declare_parameter(name, defaults[name], ParameterDescriptor(description=description))
         values[name] = node.get_parameter(name).value
     return values
+
+
+def camera_parameter(value) -> Camera:
+    """The Camera of a `camera` parameter [fx, fy, cx, cy, width, height]."""
+    fx, fy, cx, cy, w, h = value
+    return Camera(fx, fy, cx, cy, int(w), int(h))
 
 
 def run_node(name: str, role: str, factory, argv=None) -> int:

@@ -20,11 +20,10 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from ..core.camera import Camera
 from ..core.control.navigator import ControlParams, Navigator
 from ..core.errors import QvsNavError
 from ..core.sim.robot import dof_mask
-from .common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, declare, run_node
+from .common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, camera_parameter, declare, run_node
 from .convert import MessageError, PlanMismatchError, from_time, observation_from_message, path_from_sets, twist_message
 
 ROLE = "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the tracked points"
@@ -44,8 +43,7 @@ class ServoController(Node):
     def __init__(self, **kwargs):
         super().__init__("servo_controller", **kwargs)
         self.p = declare(self, PARAMETERS)
-        fx, fy, cx, cy, w, h = self.p["camera"]
-        self.camera = Camera(fx, fy, cx, cy, int(w), int(h))
+        self.camera = camera_parameter(self.p["camera"])
         self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.last_points = None, None

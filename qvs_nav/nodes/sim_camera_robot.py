@@ -62,9 +62,10 @@ class SimCameraRobot(Node):
         scene = load_scene(scene_path(self.p["scene"]))
         self.camera = scene.camera
         p = self.p
-        faults = Faults(tuple(p["gain_range"]), p["gain_period"], p["blur_px"], p["occluder_share"], p["occluder_start"],
-                        p["occluder_duration"], drop_share=p["drop_share"], freeze_start=p["freeze_start"],
-                        freeze_duration=p["freeze_duration"], bad_share=p["bad_share"], seed=p["fault_seed"])
+        faults = Faults(gain_range=tuple(p["gain_range"]), seed=p["fault_seed"],
+                        **{k: p[k] for k in ("gain_period", "blur_px", "occluder_share", "occluder_start",
+                                             "occluder_duration", "drop_share", "freeze_start", "freeze_duration",
+                                             "bad_share")})
         self.sim = Simulator(scene, p["kinematics"], pose_from_vector(p["start_pose"]), 1.0 / p["frame_rate"],
                              p["command_timeout"], p["gain"], p["noise_sigma"], faults=faults)
         self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)

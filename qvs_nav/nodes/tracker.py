@@ -17,11 +17,10 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
-from ..core.camera import Camera
 from ..core.errors import QvsNavError
 from ..core.observation import TrackedObserver
 from ..core.path import transfer_models
-from .common import LATCHED_QOS, LATEST_QOS, PATH_IMAGES_QOS, SENSOR_QOS, declare, run_node
+from .common import LATCHED_QOS, LATEST_QOS, PATH_IMAGES_QOS, SENSOR_QOS, camera_parameter, declare, run_node
 from .convert import MessageError, from_time, image_array, image_message, observation_message, path_from_sets
 
 ROLE = "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
@@ -37,8 +36,7 @@ class Tracker(Node):
     def __init__(self, **kwargs):
         super().__init__("tracker", **kwargs)
         self.p = declare(self, PARAMETERS)
-        fx, fy, cx, cy, w, h = self.p["camera"]
-        self.camera = Camera(fx, fy, cx, cy, int(w), int(h))
+        self.camera = camera_parameter(self.p["camera"])
         self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
         self.path_images = {}  # {stamp: {frame_id: Image}} of path/images

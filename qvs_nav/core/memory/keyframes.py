@@ -40,12 +40,15 @@ def by_distance(poses, spacing: float, rotation_scale: float = 1.0) -> list:
 
 def by_appearance(images, shift_px: float, corners: int = 200) -> list:
     """Indices of the frames kept when the image has moved by `shift_px` since the last kept."""
+    def reference_of(image):
+        return features.corners(image, maxCorners=corners, qualityLevel=0.01, minDistance=8)
+
     kept = [0] if len(images) else []
-    reference = features.corners(images[0], maxCorners=corners, qualityLevel=0.01, minDistance=8) if kept else None
+    reference = reference_of(images[0]) if kept else None
     for i in range(1, len(images)):
         moved, found = track_klt(images[kept[-1]], images[i], reference)
         shift = np.median(np.linalg.norm(moved[found] - reference[found], axis=1)) if found.any() else np.inf
         if shift >= shift_px:
             kept.append(i)
-            reference = features.corners(images[i], maxCorners=corners, qualityLevel=0.01, minDistance=8)
+            reference = reference_of(images[i])
     return kept
