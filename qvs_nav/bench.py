@@ -111,32 +111,23 @@ def _control_law_200():
 
 
 def _exp4_iteration(features: str):
-    """One closed-loop iteration of exp4: observation (ideal, or rendering, tracking and transfer),
-    geometry, law and integration; the loop restarts from psi_0 when the run ends."""
-    from .core.control.navigator import ControlParams, Navigator
-    from .core.experiments.runner import RunSettings, observer
+    """One closed-loop iteration of exp4: rendering, observation (ideal, or tracking and
+    transfer), geometry, law and the robot's motion; the run restarts from psi_0 when it ends."""
+    from .core.control.navigator import ControlParams
+    from .core.experiments.runner import Episode
     from .core.experiments.scenarios import load_scenarios
-    from .core.sim.robot import dof_mask, integrate
     from .resources import config_dir
 
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
     scene = load_scene(scene_path(scenario.scene))
-    state = {}
-
-    def restart():
-        _, path, observe = observer(scenario, scene, RunSettings(), features)
-        state.update(observe=observe, pose=scenario.start.copy(), t=0.0,
-                     navigator=Navigator(path, scene.camera, dof_mask("arm6"), ControlParams()))
+    start = lambda: Episode(scenario, scene, ControlParams(), features=features)  # noqa: E731
+    state = {"episode": start()}
 
     def step():
-        command = state["navigator"].step(state["observe"](state["pose"]), state["t"])
-        if command.state in ("done", "lost"):
-            restart()
-            return
-        state["pose"] = integrate(state["pose"], command.velocity, 0.05, "arm6")
-        state["t"] += 0.05
+        if state["episode"].ended:
+            state["episode"] = start()
+        state["episode"].tick()
 
-    restart()
     return step
 
 

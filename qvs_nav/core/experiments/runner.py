@@ -5,8 +5,12 @@ simulations: M_i holds the points visible in both psi_i and psi_{i+1}, and at ea
 point counts as visible when it projects inside the image, in front of the camera and is not
 occluded. `tracked` features come from rendered pixels: detection and matching on the path
 images, KLT tracking and transfer in the loop (tracked.py).
+
+The robot and its camera are the simulator's (core/sim), so a run can meet the camera's faults,
+delayed frames and commands (`Conditions`); when tracking is lost the run re-plans from the
+current view, as the servo_controller node does, up to `max_replans` times.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -16,15 +20,18 @@ from ..path import ImagePath, MatchedSet
 from ..errors import QvsNavError
 from ..memory.planning import plan
 from ..memory.visual_memory import VisualMemory
-from ..pose import pose_from_vector, pose_to_vector, relative_motion
+from ..pose import pose_from_vector, pose_to_vector
 from ..rotation import angle_between_rotations_deg
 from ..sim import truth
-from ..sim.robot import dof_mask, integrate
+from .. import features as feature_detection
+from ..sim.faults import Faults
+from ..sim.robot import dof_mask
 from ..sim.renderer import Renderer
 from ..sim.scene import Scene
+from ..sim.simulator import Frame, Simulator
 from .scenarios import Scenario
 from ..observation import TrackedObserver
-from .tracked import rendered_path
+from .tracked import MIN_MATCHES, rendered_path
 
 
 @dataclass
@@ -35,6 +42,31 @@ class RunSettings:
     max_per_set: int = 60           # points kept in each M_i (ideal or tracked)
     margin_px: float = 10.0         # a point of M_i is inside both path images by this much
     seed: int = 1
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """What a run meets besides its scenario: camera faults, pixel noise, delays, re-plans.
+
+    A latency is (mean, jitter) in seconds, drawn uniformly in [mean - jitter, mean + jitter]
+    for each frame: frame_latency from the capture to the controller, command_latency from the
+    controller to the robot (the controller itself takes no simulated time). Frames the camera
+    drops or sends malformed (faults) reach no controller: the last command holds, and the
+    simulator stops the robot once it is `command_timeout` old.
+    """
+
+    faults: Faults = Faults()
+    noise_sigma: float = 0.0
+    frame_latency: tuple = (0.0, 0.0)
+    command_latency: tuple = (0.0, 0.0)
+    command_timeout: float = 0.2
+    max_replans: int = 0
+    seed: int = 1
+
+    def delay(self, rng) -> float:
+        """Seconds from an image's capture to the arrival of the command computed from it."""
+        return sum(max(0.0, mean + jitter * rng.uniform(-1.0, 1.0)) if jitter else mean
+                   for mean, jitter in (self.frame_latency, self.command_latency))
 
 
 @dataclass
@@ -51,6 +83,11 @@ class RunResult:
     scenario: str
     features: str
     end_state: str
+    failure: str = ""             # "" on success, else lost tracking | left the view | stall | timeout
+    reason: str = ""              # what the controller reported when the run ended
+    replans: int = 0
+    frames_lost: int = 0          # dropped or malformed frames, which gave no command
+    final_speed: float = 0.0      # norm of the twist the robot holds at the end (0: stopped)
     trajectory: list = field(default_factory=list)
     path_poses: list = field(default_factory=list)
 
@@ -85,11 +122,14 @@ def ideal_observation(scene: Scene, camera: Camera, pose: np.ndarray, path: Imag
     return Observation(positions, visible)
 
 
-def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, settings: RunSettings) -> tuple:
-    """(poses, PlannedPath, images): the path the memory plans from the scenario's start view to
-    its goal view (psi_N of the scenario), instead of the scenario's own path images."""
+
+def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, settings: RunSettings,
+                  start_image: np.ndarray = None) -> tuple:
+    """(poses, PlannedPath, images): the path the memory plans from the scenario's start view (or
+    `start_image`) to its goal view (psi_N of the scenario), instead of the scenario's own path."""
     goal = scenario.path[-1]
-    start_image, goal_image = renderer.render(scenario.start), renderer.render(goal)
+    start_image = renderer.render(scenario.start) if start_image is None else start_image
+    goal_image = renderer.render(goal)
     planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set, seed=settings.seed)
     taught = planned.path.poses[1:-1]
     if any(p is None for p in taught):
@@ -100,60 +140,203 @@ def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, 
     return poses, planned, images
 
 
-def observer(scenario: Scenario, scene: Scene, settings: RunSettings, features: str, memory: VisualMemory = None) -> tuple:
-    """(poses, ImagePath, observe(pose) -> Observation) for the chosen feature mode; the path is
-    the scenario's, or the one planned in `memory`."""
-    if features not in ("ideal", "tracked"):
-        raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
-    camera = scene.camera
-    renderer = Renderer(scene)
-    if memory is not None:
-        poses, planned, images = planned_route(scenario, memory, renderer, settings)
-    else:
-        poses = [scenario.start] + list(scenario.path)
-    if features == "ideal":
-        path, X = ideal_path(scene, camera, poses, settings)
-        return poses, path, lambda pose: ideal_observation(scene, camera, pose, path, X)
-    if memory is not None:
-        path, models = planned.path, planned.models
-    else:
-        images = [renderer.render(p) for p in poses]
-        path, models = rendered_path(images, camera, scenario.verification, max_per_set=settings.max_per_set,
-                                     seed=settings.seed)
-        path.poses = poses
-    tracked = TrackedObserver(path, models, camera, images)
-    return poses, path, lambda pose: tracked.observe(renderer.render(pose))
+class Route:
+    """The image path being followed and how a frame becomes an Observation (ideal or tracked).
+
+    The path is the scenario's (psi_0 the start view), or the one `memory` plans. `replan`
+    restarts it from the current view, as the path_planner node does after tracking is lost:
+    in a memory, a new plan from the current image to the goal image; on the scenario's path,
+    the current view followed by the furthest path image psi_j it shares at least MIN_MATCHES
+    verified matches with (ideal features: common points in view), then psi_{j+1}..psi_N.
+    """
+
+    def __init__(self, scenario: Scenario, scene: Scene, settings: RunSettings, features: str,
+                 memory: VisualMemory = None):
+        if features not in ("ideal", "tracked"):
+            raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
+        self.scenario, self.scene, self.settings, self.features, self.memory = scenario, scene, settings, features, memory
+        self.renderer = Renderer(scene)
+        if memory is not None:
+            poses, planned, images = planned_route(scenario, memory, self.renderer, settings)
+            self._use(poses, images, planned.path, planned.models)
+        else:
+            poses = [scenario.start] + list(scenario.path)
+            self._use(poses, [self.renderer.render(p) for p in poses] if features == "tracked" else None)
+        self.taught = list(self.poses)
+
+    def _use(self, poses, images, path: ImagePath = None, models=None):
+        """Follow psi_0..psi_N at `poses` (their images for tracked features; path and models
+        when already matched)."""
+        self.poses, self.images = poses, images
+        if self.features == "ideal":
+            self.path, self.X = ideal_path(self.scene, self.scene.camera, poses, self.settings)
+            return
+        if path is None:
+            path, models = rendered_path(images, self.scene.camera, self.scenario.verification,
+                                         max_per_set=self.settings.max_per_set, seed=self.settings.seed)
+            path.poses = poses
+        self.path = path
+        self.tracked = TrackedObserver(path, models, self.scene.camera, images)
+
+    def observe(self, frame: Frame) -> Observation:
+        if self.features == "ideal":
+            return ideal_observation(self.scene, self.scene.camera, frame.pose, self.path, self.X)
+        return self.tracked.observe(frame.image)
+
+    def replan(self, frame: Frame) -> str:
+        """Restart the path from this frame's view; '' when done, else why it failed."""
+        try:
+            if self.memory is not None:
+                here = replace(self.scenario, start=frame.pose)
+                poses, planned, images = planned_route(here, self.memory, self.renderer, self.settings, frame.image)
+                self._use(poses, images, planned.path, planned.models)
+                return ""
+            j = self._relocalize(frame)
+            if j is None:
+                return "the current view shares too few points with every path image"
+            self._use([frame.pose] + self.poses[j:], None if self.images is None else [frame.image] + self.images[j:])
+            return ""
+        except QvsNavError as error:
+            return str(error)
+
+    def _relocalize(self, frame: Frame):
+        """The index in self.poses of the furthest path image the current view shares enough with."""
+        camera = self.scene.camera
+        if self.features == "ideal":
+            X = self.X
+            here = truth.visible(self.scene, camera, frame.pose, X, margin=self.settings.margin_px)
+            shares = lambda j: int((here & truth.visible(self.scene, camera, self.poses[j], X,  # noqa: E731
+                                                         margin=self.settings.margin_px)).sum())
+        else:
+            found = feature_detection.detect(frame.image)
+            shares = lambda j: len(feature_detection.match_and_verify(  # noqa: E731
+                found, feature_detection.detect(self.images[j]), self.scenario.verification)[0])
+        return next((j for j in range(len(self.poses) - 1, 0, -1) if shares(j) >= MIN_MATCHES), None)
+
+
+def _failure(state: str, command, observation: Observation, navigator: Navigator) -> tuple:
+    """(class, reason) of a run that ended in `state` without reaching the goal."""
+    if state == "lost":
+        positions = observation.positions[command.interest]
+        predicted = int(np.all(np.isfinite(positions), axis=1).sum())
+        if predicted >= 3:
+            return "left the view", (f"M_{command.interest}: {predicted} points predicted, "
+                                     f"{command.visible} of them in the image")
+        return "lost tracking", f"M_{command.interest}: {predicted} points tracked or transferred"
+    if navigator.stalls:
+        return "stall", f"out of iterations after {len(navigator.stalls)} stalls on M_{navigator.interest}"
+    return "timeout", f"out of iterations on M_{navigator.interest}"
+
+
+class Episode:
+    """One run, iteration by iteration: frame -> observation -> command -> (delayed) robot."""
+
+    def __init__(self, scenario: Scenario, scene: Scene, params: ControlParams, settings: RunSettings = None,
+                 features: str = "ideal", memory: VisualMemory = None, conditions: Conditions = None):
+        self.settings, self.conditions = settings or RunSettings(), conditions or Conditions()
+        self.scenario, self.params, self.features = scenario, params, features
+        c = self.conditions
+        self.route = Route(scenario, scene, self.settings, features, memory)
+        self.mask = dof_mask(scenario.kinematics)
+        self.navigator = Navigator(self.route.path, scene.camera, self.mask, params)
+        self.sim = Simulator(scene, scenario.kinematics, scenario.start, self.settings.dt, c.command_timeout,
+                             noise_sigma=c.noise_sigma, seed=c.seed, faults=c.faults)
+        self.rng = np.random.default_rng(c.seed)
+        self.frame = self.sim.frame()
+        self.pending, self.trajectory, self.length = [], [], 0.0
+        self.state, self.failure, self.reason = "running", "", ""
+        self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = [], [], 0, 0, None
+
+    @property
+    def ended(self) -> bool:
+        return self.state != "running"
+
+    def tick(self) -> object:
+        """One frame period: the controller's command for the current frame (None when the frame
+        was lost), then the robot moves with the commands that arrive meanwhile."""
+        frame = self.frame
+        self.trajectory.append([frame.stamp, *pose_to_vector(frame.pose)])
+        command = None
+        if frame.dropped or frame.malformed:
+            self.frames_lost += 1
+        else:
+            observation = self.route.observe(frame)
+            command = self.navigator.step(observation, frame.stamp)
+            self.min_visible = command.visible if self.min_visible is None else min(self.min_visible, command.visible)
+            self.pending.append((frame.stamp + self.conditions.delay(self.rng), command.velocity))
+            if command.state == "done":
+                self.state = "done"
+            elif command.state == "lost":
+                self._lost(frame, command, observation)
+        if self.ended:
+            return command
+        if len(self.trajectory) >= self.settings.max_iterations:
+            self._end(*_failure("running", command, None, self.navigator))
+            return command
+        self._move()
+        return command
+
+    def _lost(self, frame, command, observation):
+        why = _failure("lost", command, observation, self.navigator)
+        if self.replans >= self.conditions.max_replans:
+            self._end(*why)
+            return
+        self.replans += 1
+        error = self.route.replan(frame)
+        if error:
+            self._end(why[0], f"{why[1]}; re-planning failed: {error}")
+            return
+        self._keep_history()
+        self.navigator = Navigator(self.route.path, self.route.scene.camera, self.mask, self.params)
+
+    def _keep_history(self):
+        self.switches += [round(s / self.settings.dt) for s in self.navigator.switches]
+        self.stalls += self.navigator.stalls
+
+    def _end(self, failure: str, reason: str):
+        """A failed run: the robot is sent a zero twist, as the controller node does."""
+        self.state, self.failure, self.reason = "failed", failure, reason
+        self.pending.append((self.frame.stamp + self.conditions.delay(self.rng), np.zeros(6)))
+
+    def _move(self):
+        end = self.frame.stamp + self.settings.dt
+        due = [c for c in self.pending if c[0] <= end + 1e-12]
+        self.pending = [c for c in self.pending if c[0] > end + 1e-12]
+        before = self.frame.pose[:3, 3]
+        self.frame = self.sim.step(due)
+        self.length += float(np.linalg.norm(self.frame.pose[:3, 3] - before))
+
+    def settle(self) -> None:
+        """After the end, let the commands still in flight reach the robot."""
+        while self.pending:
+            self._move()
+
+    def result(self) -> RunResult:
+        self.settle()
+        self._keep_history()
+        pose, goal = self.frame.pose, self.route.taught[-1]
+        return RunResult(
+            success=self.state == "done", iterations=len(self.trajectory), path_length=self.length,
+            final_translation_error=float(np.linalg.norm(pose[:3, 3] - goal[:3, 3])),
+            final_rotation_error_deg=angle_between_rotations_deg(pose[:3, :3], goal[:3, :3]),
+            min_visible_points=int(self.min_visible or 0), interest_set_switches=self.switches,
+            stalls=self.stalls, method=self.params.method, scenario=self.scenario.name, features=self.features,
+            end_state="done" if self.state == "done" else self.failure, failure=self.failure, reason=self.reason,
+            replans=self.replans, frames_lost=self.frames_lost,
+            final_speed=float(np.linalg.norm(self.sim.active_twist())),
+            trajectory=self.trajectory, path_poses=[pose_to_vector(p).tolist() for p in self.route.taught],
+        )
 
 
 def run(scenario: Scenario, scene: Scene, params: ControlParams, settings: RunSettings = None,
-        progress=None, features: str = "ideal", memory: VisualMemory = None) -> RunResult:
+        progress=None, features: str = "ideal", memory: VisualMemory = None, conditions: Conditions = None) -> RunResult:
     """Drive the robot from psi_0 along the scenario's path (or the path planned in `memory`)
-    until done, lost or out of iterations."""
-    settings = settings or RunSettings()
-    camera = scene.camera
-    poses, path, observe = observer(scenario, scene, settings, features, memory)
-    navigator = Navigator(path, camera, dof_mask(scenario.kinematics), params)
-    pose = scenario.start.copy()
-    trajectory, length, min_visible, state = [], 0.0, None, "running"
-    for iteration in range(settings.max_iterations):
-        t = iteration * settings.dt
-        trajectory.append([t, *pose_to_vector(pose)])
-        command = navigator.step(observe(pose), t)
-        state = command.state
-        min_visible = command.visible if min_visible is None else min(min_visible, command.visible)
-        if progress:
+    until done, failed or out of iterations."""
+    episode = Episode(scenario, scene, params, settings, features, memory, conditions)
+    iteration = 0
+    while not episode.ended:
+        command = episode.tick()
+        if progress and command is not None:
             progress(iteration, command)
-        if state in ("done", "lost"):
-            break
-        new_pose = integrate(pose, command.velocity, settings.dt, scenario.kinematics)
-        length += float(np.linalg.norm(new_pose[:3, 3] - pose[:3, 3]))
-        pose = new_pose
-    R, t = relative_motion(pose, poses[-1])
-    return RunResult(
-        success=state == "done", iterations=len(trajectory), path_length=length,
-        final_translation_error=float(np.linalg.norm(pose[:3, 3] - poses[-1][:3, 3])),
-        final_rotation_error_deg=angle_between_rotations_deg(pose[:3, :3], poses[-1][:3, :3]),
-        min_visible_points=int(min_visible or 0), interest_set_switches=[round(s / settings.dt) for s in navigator.switches],
-        stalls=navigator.stalls, method=params.method, scenario=scenario.name, features=features, end_state=state,
-        trajectory=trajectory, path_poses=[pose_to_vector(p).tolist() for p in poses],
-    )
+        iteration += 1
+    return episode.result()

@@ -2,8 +2,9 @@
 
 Time is the simulator's own: frame k is taken at t = k dt. A command holds until the next one;
 a command older than `command_timeout` seconds of simulated time counts as zero (a robot whose
-controller went silent stops instead of keeping its last velocity). Camera faults (faults.py)
-are applied to the frames when configured.
+controller went silent stops instead of keeping its last velocity). A command may reach the
+robot during a period (a delayed command): it takes effect from its arrival time. Camera faults
+(faults.py) are applied to the frames when configured.
 """
 from dataclasses import dataclass
 
@@ -47,16 +48,19 @@ class Simulator:
     def stamp(self) -> float:
         return self.index * self.dt
 
-    def command(self, twist) -> None:
-        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on."""
+    def command(self, twist, at: float = None) -> None:
+        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
+        or from time `at` when given (within the coming period: see step)."""
         twist = np.asarray(twist, dtype=float).reshape(6)
         if not np.all(np.isfinite(twist)):
             raise DegenerateInputError(f"a velocity command must be 6 finite numbers, got {twist.tolist()}")
-        self.twist, self.twist_stamp = twist, self.stamp
+        self.twist, self.twist_stamp = twist, self.stamp if at is None else at
 
-    def active_twist(self) -> np.ndarray:
-        """The twist applied over the next step: the last command, or zero once it is too old."""
-        return self.twist if self.stamp - self.twist_stamp <= self.command_timeout + 1e-9 else np.zeros(6)
+    def active_twist(self, at: float = None) -> np.ndarray:
+        """The twist applied from time `at` (default: the current frame's): the last command, or
+        zero once it is older than command_timeout."""
+        at = self.stamp if at is None else at
+        return self.twist if at - self.twist_stamp <= self.command_timeout + 1e-9 else np.zeros(6)
 
     def frame(self) -> Frame:
         f, t = self.faults, self.stamp
@@ -74,8 +78,18 @@ class Simulator:
             malformed, self.broken = ("encoding", "truncated")[self.broken % 2], self.broken + 1
         return Frame(self.index, self.stamp, image, self.pose.copy(), dropped, malformed)
 
-    def step(self) -> Frame:
-        """Move for one period with the active twist and take the next frame."""
-        self.pose = integrate(self.pose, self.active_twist(), self.dt, self.kinematics)
+    def step(self, arrivals=()) -> Frame:
+        """Move for one period and take the next frame.
+
+        arrivals: (time, twist) commands that reach the robot during the period; each holds from
+        its time on (clamped into the period), so the motion is integrated piecewise.
+        """
+        t, end = self.stamp, self.stamp + self.dt
+        for when, twist in sorted(arrivals, key=lambda a: a[0]):
+            when = min(max(when, t), end)
+            self.pose = integrate(self.pose, self.active_twist(t), when - t, self.kinematics)
+            self.command(twist, at=when)
+            t = when
+        self.pose = integrate(self.pose, self.active_twist(t), end - t, self.kinematics)
         self.index += 1
         return self.frame()
