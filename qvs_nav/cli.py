@@ -94,6 +94,26 @@ def cmd_experiment(args) -> int:
     return 0 if all(r.success for r in runs) else 1
 
 
+def cmd_campaign(args) -> int:
+    from .campaign import print_table, run_campaign
+    from .core.experiments.campaign import StartSpread, parse_conditions
+
+    try:
+        conditions = parse_conditions(args.faults, args.max_replans)
+    except ValueError as error:
+        raise QvsNavError(str(error)) from None
+    spread = StartSpread(args.position_spread, args.rotation_spread)
+    campaigns = [run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
+                              jobs=args.jobs, progress=not args.quiet)
+                 for name in args.scenarios for method in args.methods]
+    for c in campaigns:
+        c["faults"] = args.faults
+    print_table(campaigns)
+    if args.json:
+        _write_json(args.json, campaigns[0] if len(campaigns) == 1 else {"campaigns": campaigns})
+    return 0
+
+
 def _write_json(path: Path, payload) -> None:
     import json
 
@@ -336,6 +356,30 @@ def build_parser() -> argparse.ArgumentParser:
                             "start view to its goal view")
     experiment.set_defaults(run=cmd_experiment)
     _memory_parsers(sub)
+
+    campaign = sub.add_parser("campaign", help="many runs from randomized starts under faults: success rates")
+    campaign.add_argument("--scenario", dest="scenarios", nargs="+", default=["exp4"],
+                          help="exp1 exp2 exp3 exp4 exp4-rotated: one campaign each (and each method)")
+    campaign.add_argument("--method", dest="methods", nargs="+", default=["qualitative"], choices=METHODS)
+    campaign.add_argument("--runs", type=int, default=100)
+    campaign.add_argument("--seed", type=int, default=1, help="run k uses seeds derived from (seed, k)")
+    campaign.add_argument("--faults", default="none",
+                          help="'none', 'combined' (noise 3, 20%% dropped, 30%% occluded for 1 s, gain 0.7-1.3, "
+                               "50+-20 ms) or key=value,... : noise=SIGMA gain=LO:HI[:PERIOD] blur=PX "
+                               "occluder=SHARE[:DURATION[:START]] drop=SHARE freeze=START:DURATION bad=SHARE "
+                               "latency=MEAN:JITTER frame_latency=MEAN:JITTER")
+    campaign.add_argument("--features", choices=["ideal", "tracked"], default="tracked",
+                          help="tracked (rendered pixels, where the faults act) or ideal (exact projections: "
+                               "only dropped frames and delays act)")
+    campaign.add_argument("--position-spread", type=float, default=0.03, metavar="M",
+                          help="start position uniform in a ball of this radius around psi_0")
+    campaign.add_argument("--rotation-spread", type=float, default=3.0, metavar="DEG",
+                          help="start rotation about a random axis, by up to this angle")
+    campaign.add_argument("--max-replans", type=int, default=3, help="re-plans from the current view after a loss")
+    campaign.add_argument("--jobs", type=int, default=2, help="runs in parallel (worker processes)")
+    campaign.add_argument("--json", type=Path, help="summary and per-run rows (several campaigns: {campaigns: [...]})")
+    campaign.add_argument("--quiet", action="store_true", help="no progress bar")
+    campaign.set_defaults(run=cmd_campaign)
 
     demo = sub.add_parser("demo", help="teach, then navigate with the five nodes as separate processes")
     demo.add_argument("--scene", choices=["planar", "object", "corridor"], default="planar",

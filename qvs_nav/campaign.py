@@ -1,0 +1,87 @@
+"""`qvs-nav campaign`: closed-loop runs from randomized starts under faults, in parallel, with
+a progress bar, one table row per scenario and method, and the JSON of every run."""
+import multiprocessing
+from functools import lru_cache
+
+from tqdm import tqdm
+
+from .core.control.navigator import ControlParams
+from .core.errors import QvsNavError
+from .core.experiments import campaign
+from .core.experiments.runner import RunSettings, run
+from .core.experiments.scenarios import load_scenarios
+from .core.sim.scene import load_scene
+from .resources import config_dir, scene_path
+
+
+@lru_cache(maxsize=None)
+def _scenarios() -> dict:
+    return load_scenarios(config_dir() / "experiments.yaml")
+
+
+@lru_cache(maxsize=None)
+def _scene(name: str):
+    return load_scene(scene_path(name))
+
+
+def one_run(job: tuple) -> dict:
+    """Run `index` of a campaign (in a worker process): its start, its seeds, its row."""
+    name, method, features, conditions, spread, seed, index, settings = job
+    import cv2
+
+    cv2.setNumThreads(1)  # the campaign's parallelism is the workers'
+    scenario = campaign.run_scenario(_scenarios()[name], spread, seed, index)
+    result = run(scenario, _scene(scenario.scene), ControlParams(method=method), settings, features=features,
+                 conditions=campaign.run_conditions(conditions, seed, index))
+    return campaign.run_row(index, result, scenario.start)
+
+
+def run_campaign(name: str, method: str, runs: int, seed: int, conditions, spread, features: str = "tracked",
+                 settings: RunSettings = None, jobs: int = 1, progress: bool = True) -> dict:
+    """{scenario, method, features, faults..., runs, success_rate, failures, ..., rows}."""
+    if name not in _scenarios():
+        raise QvsNavError(f"unknown scenario {name!r}; known: {', '.join(_scenarios())}")
+    settings = settings or RunSettings()
+    work = [(name, method, features, conditions, spread, seed, i, settings) for i in range(runs)]
+    rows = []
+    bar = tqdm(total=runs, desc=f"{name} {method}", disable=not progress, leave=False)
+    if jobs > 1:
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            for row in pool.imap_unordered(one_run, work):
+                rows.append(row)
+                _update(bar, rows)
+    else:
+        for job in work:
+            rows.append(one_run(job))
+            _update(bar, rows)
+    bar.close()
+    rows.sort(key=lambda r: r["run"])
+    return {"scenario": name, "method": method, "features": features, "seed": seed,
+            **campaign.summarize(rows), "rows": rows}
+
+
+def _update(bar, rows):
+    bar.set_postfix_str(f"{sum(r['success'] for r in rows)}/{len(rows)} reached", refresh=False)
+    bar.update(1)
+
+
+HEADER = ("scenario", "method", "runs", "success", *campaign.FAILURES, "safe stops", "re-plans",
+          "path m (median)", "path m (p95)", "error mm (median)", "error deg (median)")
+
+
+def table_row(c: dict) -> list:
+    f = c["failures"]
+    med = lambda key, scale=1.0: (f"{c[key]['median'] * scale:.1f}" if c[key] else "-")  # noqa: E731
+    return [c["scenario"], c["method"], c["runs"], f"{100 * c['success_rate']:.0f} %", *(f[k] for k in campaign.FAILURES),
+            c["safe_stops"], c["replans"],
+            f"{c['path_length']['median']:.3f}" if c["path_length"] else "-",
+            f"{c['path_length']['p95']:.3f}" if c["path_length"] else "-",
+            med("final_translation_error", 1000.0), med("final_rotation_error_deg")]
+
+
+def print_table(campaigns: list) -> None:
+    """A Markdown table, ready for README.md."""
+    print("| " + " | ".join(HEADER) + " |")
+    print("|" + "---|" * len(HEADER))
+    for c in campaigns:
+        print("| " + " | ".join(str(v) for v in table_row(c)) + " |")
