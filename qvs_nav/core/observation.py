@@ -17,6 +17,16 @@ from .tracking import PointTracker, track_klt
 from .transfer import chain_homographies, transfer, view_geometry
 
 
+def match_grey_levels(image: np.ndarray, reference: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """`image` with the affine change of grey levels that gives it `reference`'s mean and standard
+    deviation over the pixels `where` (a global gain and offset, as a camera's exposure makes)."""
+    if where.sum() < 100:
+        return image
+    a, b = image[where].astype(np.float32), reference[where].astype(np.float32)
+    scale = b.std() / max(float(a.std()), 1e-3)
+    return np.clip((image.astype(np.float32) - a.mean()) * scale + b.mean(), 0, 255).astype(np.uint8)
+
+
 class TrackedObserver:
     """Turns camera frames into Observations: tracked positions, and transferred ones elsewhere.
 
@@ -84,13 +94,17 @@ class TrackedObserver:
 
     def _register(self, index: int, H31: np.ndarray, image: np.ndarray, predicted_px: np.ndarray) -> tuple:
         """Entering points located in the current image: psi_index warped into the current view by
-        its homography, then KLT from the warped image, so a transfer error of a few pixels is
-        corrected before the point is tracked. Returns (positions, found mask)."""
+        its homography, its grey levels matched to the current image's (mean and standard deviation
+        over the area they share: the camera's gain may have changed since psi_index was taken),
+        then KLT from the warped image, so a transfer error of a few pixels is corrected before the
+        point is tracked. Returns (positions, found mask)."""
         K = self.camera.K
         H_px = K @ H31 @ np.linalg.inv(K)
         h, w = image.shape[:2]
         warped = cv2.warpPerspective(self.images[index], H_px, (w, h), flags=cv2.INTER_LINEAR)
-        return track_klt(warped, image, predicted_px, fb_threshold=1.0)
+        covered = cv2.warpPerspective(np.full(self.images[index].shape[:2], 255, np.uint8), H_px, (w, h),
+                                      flags=cv2.INTER_NEAREST) > 0
+        return track_klt(match_grey_levels(warped, image, covered), image, predicted_px, fb_threshold=1.0)
 
     def observe(self, image: np.ndarray) -> Observation:
         ids, pixels = self.tracker.track(image)

@@ -2,8 +2,9 @@
 
 Each run starts at psi_0 moved by a random translation (uniform in a ball of radius
 `position_spread`, metres) and a random rotation (uniform axis, angle uniform up to
-`rotation_spread_deg`), both restricted to the robot's degrees of freedom and expressed in the
-camera frame of psi_0, so a planar robot stays on its plane. Run k has its own seed for the
+`rotation_spread_deg`), both expressed in the camera frame of psi_0 and restricted to the poses
+the robot can take: its rotations, and its translations (for the planar robot, which drives
+along z only, its whole plane x-z), so a planar robot stays on its plane. Run k has its own seed for the
 start, the pixel noise, the faults and the delays, so any run can be repeated alone.
 The faults are described by a short text (`parse_conditions`).
 """
@@ -45,8 +46,9 @@ def _in_ball(rng, allowed: np.ndarray, radius: float) -> np.ndarray:
 def perturbed_start(start: np.ndarray, kinematics: str, spread: StartSpread, rng) -> np.ndarray:
     """psi_0 moved by a random translation and rotation within the robot's degrees of freedom."""
     mask = dof_mask(kinematics)
+    moving = mask[:3] | (np.array([True, False, True]) if kinematics == "planar" else False)
     pose = np.array(start, float)
-    offset = _in_ball(rng, mask[:3], spread.position)
+    offset = _in_ball(rng, moving, spread.position)
     thetau = _in_ball(rng, mask[3:], 1.0)
     if np.linalg.norm(thetau) > 0:  # a uniform angle, not a uniform point of the ball
         thetau *= np.radians(spread.rotation_deg) * rng.uniform() / np.linalg.norm(thetau)

@@ -1,0 +1,118 @@
+"""Runs under faults and campaigns: the start perturbation, the fault text, delayed commands,
+lost frames, safe stops, re-planning, and a reduced campaign with the issue's targets."""
+import numpy as np
+import pytest
+
+from qvs_nav.campaign import run_campaign
+from qvs_nav.core.control.navigator import ControlParams
+from qvs_nav.core.experiments.campaign import StartSpread, parse_conditions, perturbed_start
+from qvs_nav.core.experiments.runner import Conditions, Episode, RunSettings, run
+from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.pose import pose_from_vector, relative_motion
+from qvs_nav.core.rotation import thetau_from_rotation
+from qvs_nav.core.sim.faults import Faults
+from qvs_nav.core.sim.simulator import Simulator
+from qvs_nav.resources import config_dir
+
+SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
+
+
+@pytest.mark.parametrize("kinematics, moving, turning", [("planar", [0, 2], [1]), ("camera5", [0, 1, 2], [0, 1]),
+                                                         ("arm6", [0, 1, 2], [0, 1, 2])])
+def test_perturbed_starts_stay_within_the_spread_and_the_robot_s_degrees_of_freedom(kinematics, moving, turning):
+    start = pose_from_vector([0.1, -0.2, -0.8, 0.1, 0.2, 0.3])
+    spread = StartSpread(position=0.05, rotation_deg=4.0)
+    rng = np.random.default_rng(3)
+    offsets, angles = [], []
+    for _ in range(300):
+        R, t = relative_motion(start, perturbed_start(start, kinematics, spread, rng))
+        # relative_motion gives the start's coordinates in the new frame; the offset in psi_0's frame:
+        offset, thetau = -R.T @ t, thetau_from_rotation(R.T)
+        frozen_t = [a for a in range(3) if a not in moving]
+        frozen_r = [a for a in range(3) if a not in turning]
+        assert np.abs(offset[frozen_t]).max(initial=0) < 1e-12
+        assert np.abs(thetau[frozen_r]).max(initial=0) < 1e-12
+        offsets.append(np.linalg.norm(offset))
+        angles.append(np.degrees(np.linalg.norm(thetau)))
+    assert max(offsets) <= 0.05 + 1e-12 and max(angles) <= 4.0 + 1e-9
+    # uniform in the ball: the median radius is 0.5^(1/d) of it; uniform angle: median half of it
+    assert np.median(offsets) == pytest.approx(0.05 * 0.5 ** (1 / len(moving)), rel=0.15)
+    assert np.median(angles) == pytest.approx(2.0, rel=0.15)
+
+
+def test_the_combined_faults_are_the_issue_s():
+    c = parse_conditions("combined")
+    assert c.noise_sigma == 3.0 and c.faults.drop_share == 0.2
+    assert (c.faults.occluder_share, c.faults.occluder_duration) == (0.3, 1.0)
+    assert c.faults.gain_range == (0.7, 1.3) and c.command_latency == (0.05, 0.02)
+    delays = [c.delay(np.random.default_rng(s)) for s in range(200)]
+    assert 0.03 <= min(delays) < 0.035 and 0.065 < max(delays) <= 0.07
+
+
+@pytest.mark.parametrize("text, message", [("noise=3,fog=1", "unknown fault 'fog'"), ("drop=x", "drop=x: expected numbers"),
+                                           ("gain=0.7", "expected 2 to 3 numbers")])
+def test_a_bad_fault_text_names_the_fault(text, message):
+    with pytest.raises(ValueError, match=message):
+        parse_conditions(text)
+
+
+def test_a_command_arriving_within_a_period_moves_the_robot_from_its_arrival(scenes):
+    sim = Simulator(scenes["planar"], "arm6", np.eye(4), 0.05)
+    sim.step([(0.02, [0.1, 0, 0, 0, 0, 0])])
+    assert sim.pose[0, 3] == pytest.approx(0.1 * 0.03, abs=1e-15)
+    sim.step([(0.06, [0, 0.2, 0, 0, 0, 0])])  # the first holds until 0.06, the second after it
+    assert sim.pose[0, 3] == pytest.approx(0.1 * 0.04, abs=1e-15)
+    assert sim.pose[1, 3] == pytest.approx(0.2 * 0.04, abs=1e-15)
+
+
+def test_a_delayed_command_moves_the_robot_only_after_its_latency(scenes):
+    conditions = Conditions(command_latency=(0.1, 0.0))
+    episode = Episode(SCENARIOS["exp4"], scenes["planar"], ControlParams(), RunSettings(max_iterations=5),
+                      conditions=conditions)
+    while not episode.ended:
+        episode.tick()
+    positions = np.array([row[1:4] for row in episode.trajectory])
+    # frames at 0, 0.05, 0.1 s see the start pose; the first command arrives at 0.1 s
+    np.testing.assert_array_equal(positions[1], positions[0])
+    np.testing.assert_array_equal(positions[2], positions[0])
+    assert np.linalg.norm(positions[3] - positions[0]) > 1e-4
+
+
+def test_when_no_frame_arrives_the_run_times_out_with_the_robot_stopped(scenes):
+    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), RunSettings(max_iterations=40),
+                 conditions=Conditions(faults=Faults(drop_share=1.0)))
+    assert not result.success and result.failure == "timeout"
+    assert result.frames_lost == 40 and result.path_length == 0.0
+    assert result.final_speed == 0.0 and "out of iterations" in result.reason
+
+
+def test_dropped_frames_give_no_command_and_the_last_one_holds(scenes):
+    settings = RunSettings(max_iterations=200)
+    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), settings,
+                 conditions=Conditions(faults=Faults(drop_share=0.3, seed=5)))
+    assert 0.2 * 200 < result.frames_lost < 0.4 * 200  # 30 % of 200 frames, binomial sd 6.5
+    steps = np.linalg.norm(np.diff(np.array(result.trajectory)[:, 1:4], axis=0), axis=1)
+    assert np.count_nonzero(steps < 1e-12) < 5  # the robot keeps moving through the lost frames
+
+
+def test_a_lost_run_re_plans_from_the_current_view_and_reaches_the_goal(scenes):
+    """After a freeze of 2.5 s (the robot moving blind on its last command), the view jumps,
+    tracking is lost; the run relocalizes in the path images and resumes from where it is."""
+    conditions = Conditions(faults=Faults(freeze_start=4.0, freeze_duration=2.5), max_replans=3)
+    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), features="tracked", conditions=conditions)
+    assert result.replans >= 1
+    assert result.success, result.reason
+    assert result.final_translation_error < 0.02 and result.final_rotation_error_deg < 2.0
+
+
+def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_faults():
+    """The campaign's targets on 2 randomized starts each, tracked features: every run without
+    faults and every run under the combined faults reaches the goal (the targets are 100 % and
+    95 %; on 2 runs anything under 100 % is a failure of the 95 % too, at 2 of 2 needed)."""
+    for faults in ("none", "combined"):
+        c = run_campaign("exp4", "qualitative", 2, 1, parse_conditions(faults), StartSpread(), jobs=2, progress=False)
+        assert c["runs"] == 2 and c["success_rate"] == 1.0, (faults, [r["reason"] for r in c["rows"]])
+        assert all(r["final_translation_error"] < 0.02 and r["final_speed"] == 0.0 for r in c["rows"])
+        assert c["failures"] == {"lost tracking": 0, "left the view": 0, "stall": 0, "timeout": 0}
+        if faults == "combined":
+            assert all(0.1 < r["frames_lost"] / r["iterations"] < 0.3 for r in c["rows"])  # 20 % dropped
