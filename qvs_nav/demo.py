@@ -39,7 +39,7 @@ from .resources import config_dir, scene_path
 
 SCENARIO_OF_SCENE = {"planar": "exp4", "object": "exp1", "corridor": "exp3"}
 NODES = ("sim_camera_robot", "memory_server", "path_planner", "tracker", "servo_controller")
-ENDED = ("done", "lost", "stopped")
+ENDED = ("done", "stalled", "lost", "stopped")
 
 
 def node_command(node: str) -> list:

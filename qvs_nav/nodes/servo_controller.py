@@ -35,7 +35,8 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "watchdog_timeout": "seconds of the node's clock without tracked points before the robot is stopped",
     "camera": "fx, fy, cx, cy, width, height of the camera",
 }
-LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stopped": DiagnosticStatus.WARN,
+LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stalled": DiagnosticStatus.ERROR,
+          "stopped": DiagnosticStatus.WARN,
           "replanning": DiagnosticStatus.WARN}
 
 

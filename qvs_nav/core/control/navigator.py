@@ -49,6 +49,10 @@ class ControlParams:
     switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
     ibvs_matrix: str = "mean"         # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
     goal_tolerance: float = 0.002     # RMS error (normalized, 1 px at f = 500) on psi_N that ends the task
+    final_progress: float = 0.01      # the IBVS on psi_N has converged when its RMS error falls by less than
+                                      # this share over stall_time; then done if under plateau_tolerance ...
+    plateau_tolerance: float = 0.01   # ... (5 px at f = 500: a planar robot cannot remove a lateral offset),
+                                      # else `stalled` (stopped)
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
     recovery: str = "tighten"         # on a stall: "tighten" I_free by tighten_px, or "advance" to M_{i+1}
@@ -84,7 +88,7 @@ class Observation:
 @dataclass
 class Command:
     velocity: np.ndarray
-    state: str                  # qualitative | final | ibvs | done | lost
+    state: str                  # qualitative | final | ibvs | done | stalled | lost
     interest: int               # index i of the interest set M_i (or of the set servoed on)
     visible: int                # points of that set in view
     objectives: dict = field(default_factory=dict)
@@ -105,6 +109,7 @@ class Navigator:
         self.switches = []
         self.stalls = []
         self._recent = deque()
+        self._final = deque()
         self._normal = np.array([0.0, 0.0, 1.0])
 
     @property
@@ -153,8 +158,8 @@ class Navigator:
     def step(self, obs: Observation, t: float) -> Command:
         """The velocity for this frame (zero once done or when nothing usable is in view)."""
         counts = [int(v.sum()) for v in obs.visible]
-        if self.state == "done":
-            return Command(np.zeros(6), "done", self.interest, counts[self.interest])
+        if self.state in ("done", "stalled"):
+            return Command(np.zeros(6), self.state, self.interest, counts[self.interest])
         if self.params.method == "qualitative":
             command = self._qualitative(obs, counts, t)
         else:
@@ -182,7 +187,7 @@ class Navigator:
         self._select_interest(counts, t)
         i = self.interest
         if self.state == "final":
-            return self._ibvs(obs, last, "final", goal=True)
+            return self._ibvs(obs, last, "final", True, t)
         S = self.path.sets[i]
         positions, visible = obs.positions[i], obs.visible[i]
         use = visible if p.points_in_vs == "visible" else np.all(np.isfinite(positions), axis=1)
@@ -207,7 +212,7 @@ class Navigator:
             objectives["V_thetau"] = tu.value
         if i == last and counts[last] >= p.final_share * len(S) and (in_intervals or not p.final_in_intervals):
             self.state = "final"
-            return self._ibvs(obs, last, "final", goal=True)
+            return self._ibvs(obs, last, "final", True, t)
         v = solve(terms, p.gain, self.dof_mask)
         self._watch_stall(v, t, i)
         return Command(v, self.state, i, counts[i], objectives)
@@ -248,13 +253,13 @@ class Navigator:
         if p.method == "ibvs-skip" and j < N and counts[j] >= p.skip_share * len(self.path.sets[j]):
             self.target = j = j + 1
             self.switches.append(t)
-        command = self._ibvs(obs, j - 1, "ibvs", goal=(j == N))
+        command = self._ibvs(obs, j - 1, "ibvs", j == N, t)
         if p.method == "ibvs-each" and j < N and command.objectives.get("rms", np.inf) < p.switch_tolerance:
             self.target += 1
             self.switches.append(t)
         return command
 
-    def _ibvs(self, obs, index, state, goal: bool) -> Command:
+    def _ibvs(self, obs, index, state, goal: bool, t: float) -> Command:
         """IBVS (eq. 6) of the points of M_index in view towards their positions in psi_{index+1}."""
         p = self.params
         S = self.path.sets[index]
@@ -265,10 +270,29 @@ class Navigator:
         desired = S.in_next[visible]
         term = ibvs_term(positions[visible], desired, 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
         rms = float(np.sqrt(np.mean((positions[visible] - desired) ** 2)))
-        if goal and rms < p.goal_tolerance and visible.sum() >= p.final_share * len(S):
-            self.state = "done"
-            return Command(np.zeros(6), "done", index, int(visible.sum()), {"rms": rms})
+        if goal and visible.sum() >= p.final_share * len(S):
+            ended = "done" if rms < p.goal_tolerance else self._watch_plateau(rms, t)
+            if ended:
+                self.state = ended
+                return Command(np.zeros(6), ended, index, int(visible.sum()), {"rms": rms})
         return Command(solve([term], p.gain, self.dof_mask), state, index, int(visible.sum()), {"rms": rms})
+
+    def _watch_plateau(self, rms: float, t: float):
+        """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.
+
+        A deviation from the paper's end condition (the error under a tolerance), which a robot
+        that cannot move sideways, or a local minimum of IBVS, never meets: when the RMS error has
+        fallen by less than final_progress of itself over stall_time, the motion has converged;
+        it ends as done when the error is under plateau_tolerance, else as stalled, stopped.
+        """
+        p = self.params
+        self._final.append((t, rms))
+        while self._final[0][0] < t - p.stall_time:
+            self._final.popleft()
+        first_t, first_rms = self._final[0]
+        if t - first_t < 0.95 * p.stall_time or first_rms - rms > p.final_progress * first_rms:
+            return None
+        return "done" if rms < p.plateau_tolerance else "stalled"
 
     def _stop(self, state, index, counts) -> Command:
         return Command(np.zeros(6), state, index, counts[index] if index < len(counts) else 0)

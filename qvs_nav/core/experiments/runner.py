@@ -266,6 +266,8 @@ class Episode:
             self.pending.append((frame.stamp + self.conditions.delay(self.rng), command.velocity))
             if command.state == "done":
                 self.state = "done"
+            elif command.state == "stalled":
+                self._end("stall", f"the IBVS on psi_N stopped converging, RMS error {command.objectives['rms']:.4f}")
             elif command.state == "lost":
                 self._lost(frame, command, observation)
         if self.ended:
