@@ -22,6 +22,7 @@ sim_camera_robot:
     freeze_duration: 0.0
     bad_share: 0.0
     fault_seed: 2
+    command_latency: [0.0, 0.0]
     camera_frame: camera
     scene_frame: scene
 memory_server:

@@ -1,6 +1,7 @@
 """sim_camera_robot over real DDS, on the simulated time it publishes: lockstep frames, exact
 kinematics and images, bad commands."""
 import numpy as np
+import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
@@ -83,6 +84,21 @@ def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
     # with use_sim_time the simulator's own clock is the /clock it publishes
     assert _spin(context, [sim, driver.node], lambda: from_time(sim.get_clock().now().to_msg()) == max(driver.clock), 5)
     assert driver.infos[-1].k[0] == scenes["planar"].camera.fx and driver.infos[-1].width == 640
+    sim.destroy_node()
+
+
+def test_a_delayed_command_takes_effect_its_latency_after_it_came(context):
+    """command_latency 0.07 s in lockstep: the command answering frame k (t_k) acts from
+    t_k + 0.07, i.e. 0.03 s into the period after the next frame; before that the robot holds."""
+    driver = Driver(context, lambda k: twist_message([0.1, 0, 0, 0, 0, 0]) if k == 0 else twist_message([0.0] * 6))
+    sim = _sim(context, command_latency=[0.07, 0.0], lockstep_timeout=0.1)
+    _spin(context, [sim, driver.node], lambda: driver.complete(6))
+    x = [driver.poses[s][0, 3] - START[0] for s in sorted(driver.poses)]
+    assert x[0] == 0.0 and abs(x[1]) < 1e-12  # frames at 0 and 0.05 s: nothing arrived yet
+    # 0.07-0.10 s the first command; the zero answering frame 1 arrives at 0.12 s
+    assert x[2] == pytest.approx(0.1 * 0.03, abs=1e-9)
+    assert x[3] == pytest.approx(0.1 * 0.05, abs=1e-9)
+    assert x[-1] == pytest.approx(0.1 * 0.05, abs=1e-9)
     sim.destroy_node()
 
 

@@ -4,7 +4,9 @@ Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_ms
 scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
 sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
 with the simulated time k / frame_rate; camera faults (core/sim/faults.py) when configured: a
-dropped frame publishes only /clock and the true pose, a malformed one goes out broken. Real
+dropped frame publishes only /clock and the true pose, a malformed one goes out broken; a
+command may be delayed (`command_latency`: mean and jitter, seconds of simulated time, uniform):
+it then takes effect that long after it came, within a frame period if it falls there. Real
 time: one frame per 1 / frame_rate wall seconds. Lockstep: the next frame is rendered as soon
 as a command arrives for the current one, or after
 lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
@@ -12,6 +14,7 @@ lockstep_timeout wall seconds without one (deterministic, and as fast as the loo
 import sys
 import time
 
+import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -20,9 +23,9 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from ..core.errors import QvsNavError
 from ..core.pose import pose_from_vector
-from ..core.sim.faults import Faults
+from ..core.sim.faults import Faults, draw_delay
 from ..core.sim.scene import load_scene
-from ..core.sim.simulator import Simulator
+from ..core.sim.simulator import Simulator, checked_twist
 from ..resources import scene_path
 from .common import COMMAND_QOS, SENSOR_QOS, declare, run_node
 from .convert import (MessageError, camera_info_message, image_message, pose_array, pose_message, to_time,
@@ -49,7 +52,8 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "freeze_start": "faults: simulated second the camera starts repeating its last image",
     "freeze_duration": "faults: seconds the camera stays frozen",
     "bad_share": "faults: probability that a frame is published malformed (bad encoding, truncated data)",
-    "fault_seed": "faults: seed of the dropped and malformed frames",
+    "fault_seed": "faults: seed of the dropped and malformed frames and of the command delays",
+    "command_latency": "faults: [mean, jitter] seconds between a command's arrival and its effect (0, 0: none)",
     "camera_frame": "frame_id of the images and camera_info",
     "scene_frame": "frame_id of ground_truth/pose",
 }
@@ -77,6 +81,8 @@ class SimCameraRobot(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.commanded = False
         self.last_frame_wall = time.monotonic()
+        self.latency = tuple(p["command_latency"])
+        self.latency_rng, self.pending = np.random.default_rng(p["fault_seed"]), []
         if self.p["lockstep"]:
             self.create_timer(min(0.05, self.p["lockstep_timeout"] / 4), self.on_lockstep_timer, clock=wall)
         else:
@@ -87,13 +93,26 @@ class SimCameraRobot(Node):
 
     def on_command(self, msg: Twist) -> None:
         try:
-            self.sim.command(twist_array(msg))
+            twist = twist_array(msg)
+            if not any(self.latency):
+                self.sim.command(twist)
+            else:  # in flight: simulated time now (within the period, in real time) plus the delay
+                now = self.sim.stamp + (0.0 if self.p["lockstep"] else min(time.monotonic() - self.last_frame_wall,
+                                                                            self.sim.dt))
+                self.pending.append((now + draw_delay(self.latency, self.latency_rng), checked_twist(twist)))
         except (MessageError, QvsNavError) as err:
             self.get_logger().warning(f"cmd_vel dropped: {err}", throttle_duration_sec=1.0)
             return
         if self.p["lockstep"] and not self.commanded:
             self.commanded = True
-            self.publish(self.sim.step())
+            self.step()
+
+    def step(self) -> None:
+        """The next frame, with the delayed commands that arrive during the period."""
+        end = self.sim.stamp + self.sim.dt
+        due = [c for c in self.pending if c[0] <= end]
+        self.pending = [c for c in self.pending if c[0] > end]
+        self.publish(self.sim.step(due))
 
     def on_set_pose(self, msg: PoseStamped) -> None:
         """Move the robot at once (a kidnapping, for tests and fault campaigns); scene frame."""
@@ -106,11 +125,11 @@ class SimCameraRobot(Node):
                                f"{msg.pose.position.z:.3f}")
 
     def on_frame_timer(self) -> None:
-        self.publish(self.sim.step())
+        self.step()
 
     def on_lockstep_timer(self) -> None:
         if time.monotonic() - self.last_frame_wall >= self.p["lockstep_timeout"]:
-            self.publish(self.sim.step())
+            self.step()
 
     def publish(self, frame) -> None:
         stamp = to_time(frame.stamp)

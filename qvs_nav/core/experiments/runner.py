@@ -24,7 +24,7 @@ from ..pose import pose_from_vector, pose_to_vector
 from ..rotation import angle_between_rotations_deg
 from ..sim import truth
 from .. import features as feature_detection
-from ..sim.faults import Faults
+from ..sim.faults import Faults, draw_delay
 from ..sim.robot import dof_mask
 from ..sim.renderer import Renderer
 from ..sim.scene import Scene
@@ -65,8 +65,7 @@ class Conditions:
 
     def delay(self, rng) -> float:
         """Seconds from an image's capture to the arrival of the command computed from it."""
-        return sum(max(0.0, mean + jitter * rng.uniform(-1.0, 1.0)) if jitter else mean
-                   for mean, jitter in (self.frame_latency, self.command_latency))
+        return draw_delay(self.frame_latency, rng) + draw_delay(self.command_latency, rng)
 
 
 @dataclass

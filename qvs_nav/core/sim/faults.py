@@ -8,7 +8,8 @@
 - a freeze: from `freeze_start` for `freeze_duration` the camera repeats its last image;
 - malformed messages: with probability `bad_share` a frame goes out broken, in turn with an
   unsupported encoding and with truncated data (the node builds the message; see `malformed`).
-Pixel noise stays the renderer's (`noise_sigma`).
+Pixel noise stays the renderer's (`noise_sigma`). Delays of frames and commands are drawn by
+`draw_delay`: they belong to whoever carries the messages (runner.Conditions, the node).
 """
 from dataclasses import dataclass
 
@@ -50,6 +51,13 @@ class Faults:
         x = (self.occluder_speed_px * (t - self.occluder_start)) % (2 * travel) if travel > 0 else 0.0
         x0 = int(x if x <= travel else 2 * travel - x)  # back and forth across the image
         return x0, x0 + band
+
+
+def draw_delay(latency: tuple, rng) -> float:
+    """A delay for latency (mean, jitter) in seconds: uniform in [mean - jitter, mean + jitter],
+    never negative."""
+    mean, jitter = latency
+    return max(0.0, mean + jitter * rng.uniform(-1.0, 1.0)) if jitter else float(mean)
 
 
 def motion_blur(image: np.ndarray, length_px: float, direction) -> np.ndarray:

@@ -27,6 +27,14 @@ class Frame:
     malformed: str = ""    # "encoding" or "truncated": published broken (faults.bad_share)
 
 
+def checked_twist(twist) -> np.ndarray:
+    """The twist as 6 floats; DegenerateInputError unless it is 6 finite numbers."""
+    twist = np.asarray(twist, dtype=float).reshape(6)
+    if not np.all(np.isfinite(twist)):
+        raise DegenerateInputError(f"a velocity command must be 6 finite numbers, got {twist.tolist()}")
+    return twist
+
+
 class Simulator:
     def __init__(self, scene: Scene, kinematics: str, start: np.ndarray, dt: float, command_timeout: float = 0.2,
                  gain: float = 1.0, noise_sigma: float = 0.0, seed: int = 1, faults: Faults = Faults()):
@@ -51,10 +59,7 @@ class Simulator:
     def command(self, twist, at: float = None) -> None:
         """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
         or from time `at` when given (within the coming period: see step)."""
-        twist = np.asarray(twist, dtype=float).reshape(6)
-        if not np.all(np.isfinite(twist)):
-            raise DegenerateInputError(f"a velocity command must be 6 finite numbers, got {twist.tolist()}")
-        self.twist, self.twist_stamp = twist, self.stamp if at is None else at
+        self.twist, self.twist_stamp = checked_twist(twist), self.stamp if at is None else at
 
     def active_twist(self, at: float = None) -> np.ndarray:
         """The twist applied from time `at` (default: the current frame's): the last command, or
