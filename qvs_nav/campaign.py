@@ -30,6 +30,7 @@ def one_run(job: tuple) -> dict:
     import cv2
 
     cv2.setNumThreads(1)  # the campaign's parallelism is the workers'
+    cv2.setRNGSeed(seed * 100003 + index)  # OpenCV's RANSAC: the same draws whichever worker runs it
     scenario = campaign.run_scenario(_scenarios()[name], spread, seed, index)
     result = run(scenario, _scene(scenario.scene), ControlParams(method=method), settings, features=features,
                  conditions=campaign.run_conditions(conditions, seed, index))

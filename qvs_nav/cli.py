@@ -114,6 +114,21 @@ def cmd_campaign(args) -> int:
     return 0
 
 
+def cmd_soak(args) -> int:
+    from . import soak
+    from .core.experiments.campaign import parse_conditions
+
+    try:
+        conditions = parse_conditions(args.faults)
+    except ValueError as error:
+        raise QvsNavError(str(error)) from None
+    figures = soak.run(args.cache, args.minutes, conditions, args.seed)
+    figures["faults"] = args.faults
+    if args.json:
+        _write_json(args.json, figures)
+    return 0 if soak.soak_ok(figures) else 1
+
+
 def _write_json(path: Path, payload) -> None:
     import json
 
@@ -380,6 +395,14 @@ def build_parser() -> argparse.ArgumentParser:
     campaign.add_argument("--json", type=Path, help="summary and per-run rows (several campaigns: {campaigns: [...]})")
     campaign.add_argument("--quiet", action="store_true", help="no progress bar")
     campaign.set_defaults(run=cmd_campaign)
+
+    soak = sub.add_parser("soak", help="the five nodes in real time for a long time, back and forth, faults on")
+    soak.add_argument("--minutes", type=float, default=30.0)
+    soak.add_argument("--faults", default="combined", help="as for campaign (the occluder and freeze come once)")
+    soak.add_argument("--seed", type=int, default=2, help="the simulator's fault seed")
+    soak.add_argument("--cache", type=Path, default=Path("out/bench"), help="where the memory and the logs are kept")
+    soak.add_argument("--json", type=Path, help="the figures and every leg as JSON")
+    soak.set_defaults(run=cmd_soak)
 
     demo = sub.add_parser("demo", help="teach, then navigate with the five nodes as separate processes")
     demo.add_argument("--scene", choices=["planar", "object", "corridor"], default="planar",

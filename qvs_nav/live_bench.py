@@ -33,17 +33,26 @@ from .resources import config_dir, scene_path
 TARGETS = {"live_latency_median_ms": 10.0, "live_latency_p99_ms": 25.0, "live_frames_dropped": 0}
 
 
+def _stat_fields(pid: str) -> list:
+    """/proc/<pid>/stat after the command name (fields[0] is field 3, state), or [] if it ended."""
+    try:
+        return (Path("/proc") / pid / "stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return []
+
+
+def group_pids(pgid: int) -> list:
+    """The live processes of process group `pgid` (pgrp is field 5 of /proc/<pid>/stat)."""
+    return [e.name for e in Path("/proc").iterdir()
+            if e.name.isdigit() and (f := _stat_fields(e.name)) and int(f[2]) == pgid]
+
+
 def _cpu_seconds(pgid: int) -> float:
     """User + system CPU seconds of the live processes of process group `pgid`."""
     total = 0
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue  # the process ended meanwhile
-        if int(fields[2]) == pgid:  # fields[0] is field 3 (state); pgrp is field 5
+    for pid in group_pids(pgid):
+        fields = _stat_fields(pid)
+        if fields:
             total += int(fields[11]) + int(fields[12])  # utime, stime: fields 14 and 15
     return total / os.sysconf("SC_CLK_TCK")
 

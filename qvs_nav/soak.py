@@ -1,0 +1,171 @@
+"""`qvs-nav soak`: the five nodes in real time for a long time, navigating back and forth
+between exp4's start and goal views with camera faults on.
+
+Each leg publishes the other end's view as the goal image and calls plan_path from wherever
+the robot is. A leg ends done, or failed (lost, stalled, stopped); a failed leg is a safe stop
+when the last Twist the controller published is zero, and the next leg starts from there.
+Every `sample_s` seconds the resident memory of each node's process group is read from /proc;
+the image-to-command latency (the live benchmark's probe) is kept per minute. The figures:
+legs done and failed, unsafe stops, crashes (a node process that exited), resident memory
+after the first minute and at the end, latency medians of the second and the last minute.
+"""
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Twist
+from tqdm import tqdm
+
+from .core.errors import QvsNavError
+from .core.experiments.runner import Conditions
+from .core.experiments.scenarios import load_scenarios
+from .core.memory.build import BuildParams
+from .core.sim.renderer import Renderer
+from .core.sim.scene import load_scene
+from .demo import NODES, _plan, start_nodes, stop_nodes
+from .live_bench import Probe, group_pids
+from .memory_commands import teach
+from .nodes.common import COMMAND_QOS
+from .nodes.convert import image_message, twist_array
+from .resources import config_dir, scene_path
+
+FAILED = ("lost", "stalled", "stopped")
+
+
+def rss_mb(pgid: int) -> float:
+    """Resident memory (VmRSS) of the processes of group `pgid`, MB."""
+    total = 0
+    for pid in group_pids(pgid):
+        try:
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1])
+        except OSError:
+            continue
+    return total / 1024.0
+
+
+def sim_parameters(conditions: Conditions, seed: int) -> dict:
+    """The simulator node's fault parameters for these conditions."""
+    f = conditions.faults
+    values = {k: getattr(f, k) for k in ("gain_period", "blur_px", "occluder_share", "occluder_start", "drop_share",
+                                          "freeze_duration", "bad_share")}
+    values.update(gain_range=list(f.gain_range), noise_sigma=conditions.noise_sigma, fault_seed=seed,
+                  command_latency=[float(v) for v in np.add(conditions.command_latency, conditions.frame_latency)],
+                  occluder_duration=min(f.occluder_duration, 1.0e9), freeze_start=min(f.freeze_start, 1.0e9))
+    return values
+
+
+class SoakProbe(Probe):
+    """The live probe, plus the last Twist on cmd_vel."""
+
+    def __init__(self, context):
+        super().__init__(context)
+        self.last_twist = np.zeros(6)
+        self.node.create_subscription(Twist, "cmd_vel", lambda m: setattr(self, "last_twist", twist_array(m)),
+                                      COMMAND_QOS)
+
+
+def run(cache: Path, minutes: float, conditions: Conditions, seed: int = 1, frame_rate: float = 30.0,
+        sample_s: float = 10.0, echo=print) -> dict:
+    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
+    scene = load_scene(scene_path(scenario.scene))
+    memory = Path(cache) / "live_memory"
+    if not (memory / "memory.json").is_file():
+        teach(scenario.scene, None, memory, BuildParams(), progress=True)
+    renderer = Renderer(scene)
+    ends = [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
+    log_dir = Path(cache) / "soak_logs"
+    processes = start_nodes(scenario, memory, "qualitative", log_dir, {
+        "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate, **sim_parameters(conditions, seed)}})
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        return _soak(SoakProbe(context), processes, ends, minutes * 60.0, sample_s, log_dir, echo)
+    finally:
+        stop_nodes(processes)
+        rclpy.shutdown(context=context)
+
+
+def _soak(probe: SoakProbe, processes: dict, ends: list, seconds: float, sample_s: float, log_dir: Path, echo) -> dict:
+    legs, memory_samples = [], []
+    probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
+    _plan(probe, processes, log_dir)
+    start = time.perf_counter()
+    next_sample = start
+    bar = tqdm(total=int(seconds), desc="soak", unit="s", leave=False)
+    while time.perf_counter() - start < seconds:
+        probe.executor.spin_once(timeout_sec=0.05)
+        now = time.perf_counter()
+        bar.update(int(now - start) - bar.n)
+        if any(p.poll() is not None for p in processes.values()):
+            break
+        if now >= next_sample:
+            memory_samples.append((now - start, {n: rss_mb(p.pid) for n, p in processes.items()}))
+            next_sample += sample_s
+        if probe.state() in ("done", *FAILED):
+            legs.append(_end_leg(probe, now - start))
+            bar.set_postfix_str(f"{sum(leg['done'] for leg in legs)}/{len(legs)} legs done", refresh=False)
+            ends.reverse()
+            probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
+            try:
+                _plan(probe, processes, log_dir)
+            except QvsNavError as error:
+                legs.append({"t": time.perf_counter() - start, "done": False, "state": "no plan",
+                             "message": str(error), "safe": not np.any(probe.last_twist)})
+                continue
+            probe.spin_until(lambda: probe.state() not in ("done", *FAILED), 10.0)
+    bar.close()
+    return _figures(probe, processes, legs, memory_samples, time.perf_counter() - start, echo)
+
+
+def _end_leg(probe: SoakProbe, t: float) -> dict:
+    """The leg that just ended; for a failure, wait briefly for the controller's last Twist."""
+    state, message = probe.state(), probe.status[-1].message
+    if state != "done":
+        probe.spin_until(lambda: False, 0.5)
+    return {"t": t, "done": state == "done", "state": state, "message": message, "safe": not np.any(probe.last_twist)}
+
+
+def _latency_by_minute(probe: SoakProbe, start_wall: float) -> dict:
+    by_minute = {}
+    for stamp, wall in probe.commands:
+        if stamp in probe.image_wall:
+            by_minute.setdefault(int((wall - start_wall) // 60), []).append((wall - probe.image_wall[stamp]) * 1e3)
+    return {m: float(np.median(v)) for m, v in sorted(by_minute.items())}
+
+
+def _figures(probe, processes, legs, memory_samples, wall, echo) -> dict:
+    crashed = [n for n, p in processes.items() if p.poll() is not None]
+    start_wall = min(probe.image_wall.values()) if probe.image_wall else 0.0
+    latency = _latency_by_minute(probe, start_wall)
+    after_first = next((m for t, m in memory_samples if t >= 60.0), memory_samples[0][1] if memory_samples else {})
+    final = memory_samples[-1][1] if memory_samples else {}
+    failed = [leg for leg in legs if not leg["done"]]
+    out = {
+        "soak_seconds": wall, "legs": len(legs), "legs_done": len(legs) - len(failed),
+        "legs_failed": len(failed), "unsafe_stops": sum(not leg["safe"] for leg in failed), "crashed": crashed,
+        "rss_mb_after_first_minute": after_first, "rss_mb_end": final,
+        "rss_growth_percent": {n: 100.0 * (final[n] / after_first[n] - 1.0) for n in NODES if after_first.get(n)},
+        "latency_median_ms_by_minute": latency, "leg_log": legs,
+    }
+    minutes = list(latency)
+    if len(minutes) >= 2:
+        out["latency_growth_ms"] = latency[minutes[-1]] - latency[minutes[min(1, len(minutes) - 1)]]
+    echo(f"soak {wall / 60:.1f} min: {out['legs_done']} legs done, {out['legs_failed']} failed "
+         f"({out['unsafe_stops']} not stopped), crashed: {', '.join(crashed) or 'none'}")
+    for n in NODES:
+        if n in out["rss_growth_percent"]:
+            echo(f"  {n:<18} RSS {after_first[n]:7.1f} MB after 1 min -> {final[n]:7.1f} MB "
+                 f"({out['rss_growth_percent'][n]:+.1f} %)")
+    if minutes:
+        echo("  latency median by minute (ms): " + ", ".join(f"{latency[m]:.0f}" for m in minutes))
+    return out
+
+
+def soak_ok(figures: dict) -> bool:
+    """The soak's criteria: no crash, every failed leg stopped, resident memory within 5 %."""
+    return (not figures["crashed"] and figures["unsafe_stops"] == 0
+            and all(g <= 5.0 for g in figures["rss_growth_percent"].values()))
+
