@@ -63,6 +63,37 @@ def test_navigator_reports_done_and_then_commands_zero():
     assert nav.step(at_goal, 0.05).state == "done"
 
 
+def _final_ibvs(observed_offset: float, steps: int, **params):
+    """Method 1 on a one-set path (IBVS on psi_N from the start), the camera held still: the same
+    observation, every point `observed_offset` (normalized) right of its goal position."""
+    path = one_set_path()
+    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0, **params))
+    obs = Observation([path.sets[0].in_next + [observed_offset, 0.0]], [np.ones(20, bool)])
+    return [nav.step(obs, k * 0.05) for k in range(steps)]
+
+
+def test_a_converged_final_ibvs_under_the_plateau_tolerance_ends_done():
+    """RMS error 0.004 (2 px, over goal_tolerance, under plateau_tolerance) that does not fall, at a
+    speed of lambda * 0.004 / Z ~ 0.002 < stall_speed: done after stall_time (1 s), stopped."""
+    commands = _final_ibvs(0.004, 30)
+    states = [c.state for c in commands]
+    assert states[:19] == ["ibvs"] * 19  # the first second of the window
+    assert states[20] == "done" and np.all(commands[-1].velocity == 0.0)
+    assert commands[0].objectives["rms"] == pytest.approx(0.004 / np.sqrt(2), rel=1e-9)
+
+
+def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():
+    """RMS 0.05 (offset 0.07) that does not fall: the commanded speed stays over stall_speed, so only the long
+    window (5 stall_time = 5 s) decides: stalled, zero velocity from then on."""
+    commands = _final_ibvs(0.07, 120)
+    states = [c.state for c in commands]
+    assert set(states[:95]) == {"ibvs"} and np.linalg.norm(commands[50].velocity) > 0.01
+    assert "stalled" in states[95:101] and states[-1] == "stalled"
+    assert np.all(commands[-1].velocity == 0.0)
+    # a slow plateau over plateau_tolerance is stalled as well, after the short window
+    assert _final_ibvs(0.004, 30, plateau_tolerance=0.001)[20].state == "stalled"
+
+
 def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     """Two sets; the robot is where M_0 is satisfied and M_1 is out of view: the law gives ~0."""
     rng = np.random.default_rng(2)
