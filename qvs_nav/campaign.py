@@ -1,15 +1,19 @@
 """`qvs-nav campaign`: closed-loop runs from randomized starts under faults, in parallel, with
-a progress bar, one table row per scenario and method, and the JSON of every run."""
+a progress bar, one table row per scenario and method, and the JSON of every run; offline, or
+through the five node processes (`--ros`, one run after the other, lockstep)."""
 import multiprocessing
 from functools import lru_cache
+from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from .core.control.navigator import ControlParams
 from .core.errors import QvsNavError
 from .core.experiments import campaign
-from .core.experiments.runner import RunSettings, run
+from .core.experiments.runner import Conditions, RunSettings, run
 from .core.experiments.scenarios import load_scenarios
+from .core.pose import pose_to_vector
 from .core.sim.scene import load_scene
 from .resources import config_dir, scene_path
 
@@ -58,6 +62,55 @@ def run_campaign(name: str, method: str, runs: int, seed: int, conditions, sprea
     bar.close()
     rows.sort(key=lambda r: r["run"])
     return {"scenario": name, "method": method, "features": features, "seed": seed,
+            **campaign.summarize(rows), "rows": rows}
+
+
+def sim_parameters(conditions: Conditions, seed: int) -> dict:
+    """The simulator node's fault parameters for these conditions."""
+    f = conditions.faults
+    values = {k: getattr(f, k) for k in ("gain_period", "blur_px", "occluder_share", "occluder_start", "drop_share",
+                                          "freeze_duration", "bad_share")}
+    values.update(gain_range=list(f.gain_range), noise_sigma=conditions.noise_sigma, fault_seed=seed,
+                  command_latency=[float(v) for v in np.add(conditions.command_latency, conditions.frame_latency)],
+                  occluder_duration=min(f.occluder_duration, 1.0e9), freeze_start=min(f.freeze_start, 1.0e9))
+    return values
+
+
+ROS_FAILURES = {"lost": "lost tracking", "stopped": "lost tracking", "stalled": "stall"}
+
+
+def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, spread, out: Path,
+                     timeout: float = 300.0, progress: bool = True) -> dict:
+    """The campaign through the nodes: a memory taught once, then per run the five processes with
+    the run's start pose and faults, the plan, the navigation (demo.navigate) and its row. A run
+    still going after `timeout` seconds is a timeout; its final speed is the last Twist before
+    the nodes are stopped."""
+    from .core.memory.build import BuildParams
+    from .demo import navigate
+    from .memory_commands import teach
+
+    scenario0 = _scenarios()[name]
+    memory = out / "memory"
+    if not (memory / "memory.json").is_file():
+        teach(scenario0.scene, None, memory, BuildParams(), progress)
+    rows = []
+    bar = tqdm(total=runs, desc=f"{name} {method} (ros)", disable=not progress, leave=False)
+    for index in range(runs):
+        scenario = campaign.run_scenario(scenario0, spread, seed, index)
+        run_seed = campaign.run_conditions(conditions, seed, index)
+        overrides = {"sim_camera_robot": {"start_pose": pose_to_vector(scenario.start).tolist(),
+                                          **sim_parameters(run_seed, run_seed.seed)},
+                     "servo_controller": {"max_replans": conditions.max_replans}}
+        outcome = navigate(scenario, memory, method, out / f"run_{index}", timeout, False, overrides=overrides)
+        failure = "" if outcome["success"] else ROS_FAILURES.get(outcome["end_state"], "timeout")
+        rows.append({"run": index, "success": outcome["success"], "failure": failure,
+                     "reason": "" if outcome["success"] else outcome["status"],
+                     **{k: outcome[k] for k in ("iterations", "path_length", "final_translation_error",
+                                                "final_rotation_error_deg", "final_speed", "replans")},
+                     "start": pose_to_vector(scenario.start).tolist()})
+        _update(bar, rows)
+    bar.close()
+    return {"scenario": name, "method": method, "features": "tracked (ros)", "seed": seed,
             **campaign.summarize(rows), "rows": rows}
 
 

@@ -103,9 +103,16 @@ def cmd_campaign(args) -> int:
     except ValueError as error:
         raise QvsNavError(str(error)) from None
     spread = StartSpread(args.position_spread, args.rotation_spread)
-    campaigns = [run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
-                              jobs=args.jobs, progress=not args.quiet)
-                 for name in args.scenarios for method in args.methods]
+    if args.ros:
+        from .campaign import run_ros_campaign
+
+        campaigns = [run_ros_campaign(name, method, args.runs, args.seed, conditions, spread, args.out,
+                                      progress=not args.quiet)
+                     for name in args.scenarios for method in args.methods]
+    else:
+        campaigns = [run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
+                                  jobs=args.jobs, progress=not args.quiet)
+                     for name in args.scenarios for method in args.methods]
     for c in campaigns:
         c["faults"] = args.faults
     print_table(campaigns)
@@ -392,6 +399,10 @@ def build_parser() -> argparse.ArgumentParser:
                           help="start rotation about a random axis, by up to this angle")
     campaign.add_argument("--max-replans", type=int, default=3, help="re-plans from the current view after a loss")
     campaign.add_argument("--jobs", type=int, default=2, help="runs in parallel (worker processes)")
+    campaign.add_argument("--ros", action="store_true",
+                          help="each run through the five node processes (lockstep), one after the other")
+    campaign.add_argument("--out", type=Path, default=Path("out/campaign_ros"),
+                          help="--ros: the memory taught for the scene and each run's node logs")
     campaign.add_argument("--json", type=Path, help="summary and per-run rows (several campaigns: {campaigns: [...]})")
     campaign.add_argument("--quiet", action="store_true", help="no progress bar")
     campaign.set_defaults(run=cmd_campaign)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
@@ -34,7 +34,7 @@ from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
 from .memory_commands import teach
 from .nodes.common import COMMAND_QOS, LATCHED_QOS
-from .nodes.convert import image_message, pose_array
+from .nodes.convert import image_message, pose_array, twist_array
 from .resources import config_dir, scene_path
 
 SCENARIO_OF_SCENE = {"planar": "exp4", "object": "exp1", "corridor": "exp3"}
@@ -101,8 +101,10 @@ class Observer:
 
     def __init__(self, context):
         self.node = rclpy.create_node("qvs_nav_demo", context=context)
-        self.truth, self.status = [], []
+        self.truth, self.status, self.last_twist = [], [], np.zeros(6)
         self.node.create_subscription(PoseStamped, "ground_truth/pose", lambda m: self.truth.append(pose_array(m.pose)),
+                                      COMMAND_QOS)
+        self.node.create_subscription(Twist, "cmd_vel", lambda m: setattr(self, "last_twist", twist_array(m)),
                                       COMMAND_QOS)
         self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
@@ -155,11 +157,19 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
     """Teach, start the five nodes, plan, navigate, and record the run into out/bag (the first
     `record_frames` camera frames and what came with them, or all of it with 0); the outcome."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")[SCENARIO_OF_SCENE[scene_name]]
-    scene = load_scene(scene_path(scenario.scene))
     teach(scenario.scene, None, out / "memory", BuildParams(), progress)
     if (out / "bag").exists():
         shutil.rmtree(out / "bag")  # the previous demo's recording
-    processes = start_nodes(scenario, out / "memory", method, out / "logs")
+    return navigate(scenario, out / "memory", method, out, timeout, progress, record, record_frames,
+                    made_by=f"qvs-nav demo --scene {scene_name} --method {method}")
+
+
+def navigate(scenario, memory: Path, method: str, out: Path, timeout: float = 600.0, progress: bool = True,
+             record: bool = False, record_frames: int = 0, overrides: dict = None, made_by: str = "") -> dict:
+    """One navigation through the five node processes (lockstep) from the scenario's start to
+    its psi_N, on `memory`; overrides: node parameters (start_pose, faults); the outcome."""
+    scene = load_scene(scene_path(scenario.scene))
+    processes = start_nodes(scenario, memory, method, out / "logs", overrides)
     context = rclpy.Context()
     rclpy.init(context=context)
     started = time.monotonic()
@@ -167,7 +177,7 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
         observer = Observer(context)
         recorder = BagRecorder(observer.node, out / "bag", navigation_topics(), custom={
             "scenario": scenario.name, "method": method, "kinematics": scenario.kinematics,
-            "made_by": f"qvs-nav demo --scene {scene_name} --method {method}"}) if record else None
+            "made_by": made_by}) if record else None
         goal = scenario.path[-1]
         observer.goal_pub.publish(image_message(Renderer(scene).render(goal), 0.0, "camera"))
         if recorder and not observer.spin_until(lambda: recorder.counts["/camera/image_raw"] and recorder.counts["/clock"], 60,
@@ -188,21 +198,28 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
         observer.spin_until(lambda: False, 0.5)
         if recorder:
             recorder.close()
-        final = observer.truth[-1] if observer.truth else scenario.start
-        lengths = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(observer.truth[:-1], observer.truth[1:])]
-        outcome = {
-            "success": observer.state() == "done", "end_state": observer.state(),
-            "status": observer.status[-1].message if observer.status else "", "scenario": scenario.name,
-            "method": method, "path": frames, "iterations": len(observer.status),
-            "path_length": float(np.sum(lengths)),
-            "final_translation_error": float(np.linalg.norm(final[:3, 3] - goal[:3, 3])),
-            "final_rotation_error_deg": angle_between_rotations_deg(final[:3, :3], goal[:3, :3]),
-            "wall_seconds": time.monotonic() - started, "logs": str(out / "logs"),
-            "bag": str(out / "bag") if record else None,
-        }
+        outcome = _outcome(observer, scenario, method, frames, goal)
+        outcome.update(wall_seconds=time.monotonic() - started, logs=str(out / "logs"),
+                       bag=str(out / "bag") if record else None)
         observer.node.destroy_node()
     finally:
         codes = stop_nodes(processes)
         rclpy.shutdown(context=context)
     outcome["exit_codes"] = codes
     return outcome
+
+
+def _outcome(observer: Observer, scenario, method: str, frames: list, goal: np.ndarray) -> dict:
+    final = observer.truth[-1] if observer.truth else scenario.start
+    lengths = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(observer.truth[:-1], observer.truth[1:])]
+    return {
+        "success": observer.state() == "done", "end_state": observer.state(),
+        "status": observer.status[-1].message if observer.status else "", "scenario": scenario.name,
+        "method": method, "path": frames, "iterations": len(observer.status),
+        "path_length": float(np.sum(lengths)),
+        "final_translation_error": float(np.linalg.norm(final[:3, 3] - goal[:3, 3])),
+        "final_rotation_error_deg": angle_between_rotations_deg(final[:3, :3], goal[:3, :3]),
+        "final_speed": float(np.linalg.norm(observer.last_twist)),
+        "replans": sum(a.values[0].value != "replanning" and b.values[0].value == "replanning"
+                       for a, b in zip(observer.status[:-1], observer.status[1:])),
+    }

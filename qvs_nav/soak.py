@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Twist
 from tqdm import tqdm
 
 from .core.errors import QvsNavError
@@ -24,10 +23,10 @@ from .core.memory.build import BuildParams
 from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
 from .demo import NODES, _plan, start_nodes, stop_nodes
+from .campaign import sim_parameters
 from .live_bench import Probe, group_pids
 from .memory_commands import teach
-from .nodes.common import COMMAND_QOS
-from .nodes.convert import image_message, twist_array
+from .nodes.convert import image_message
 from .resources import config_dir, scene_path
 
 FAILED = ("lost", "stalled", "stopped")
@@ -46,27 +45,6 @@ def rss_mb(pgid: int) -> float:
     return total / 1024.0
 
 
-def sim_parameters(conditions: Conditions, seed: int) -> dict:
-    """The simulator node's fault parameters for these conditions."""
-    f = conditions.faults
-    values = {k: getattr(f, k) for k in ("gain_period", "blur_px", "occluder_share", "occluder_start", "drop_share",
-                                          "freeze_duration", "bad_share")}
-    values.update(gain_range=list(f.gain_range), noise_sigma=conditions.noise_sigma, fault_seed=seed,
-                  command_latency=[float(v) for v in np.add(conditions.command_latency, conditions.frame_latency)],
-                  occluder_duration=min(f.occluder_duration, 1.0e9), freeze_start=min(f.freeze_start, 1.0e9))
-    return values
-
-
-class SoakProbe(Probe):
-    """The live probe, plus the last Twist on cmd_vel."""
-
-    def __init__(self, context):
-        super().__init__(context)
-        self.last_twist = np.zeros(6)
-        self.node.create_subscription(Twist, "cmd_vel", lambda m: setattr(self, "last_twist", twist_array(m)),
-                                      COMMAND_QOS)
-
-
 def run(cache: Path, minutes: float, conditions: Conditions, seed: int = 1, frame_rate: float = 30.0,
         sample_s: float = 10.0, echo=print) -> dict:
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
@@ -82,13 +60,13 @@ def run(cache: Path, minutes: float, conditions: Conditions, seed: int = 1, fram
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        return _soak(SoakProbe(context), processes, ends, minutes * 60.0, sample_s, log_dir, echo)
+        return _soak(Probe(context), processes, ends, minutes * 60.0, sample_s, log_dir, echo)
     finally:
         stop_nodes(processes)
         rclpy.shutdown(context=context)
 
 
-def _soak(probe: SoakProbe, processes: dict, ends: list, seconds: float, sample_s: float, log_dir: Path, echo) -> dict:
+def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: float, log_dir: Path, echo) -> dict:
     legs, memory_samples = [], []
     probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
     _plan(probe, processes, log_dir)
@@ -120,7 +98,7 @@ def _soak(probe: SoakProbe, processes: dict, ends: list, seconds: float, sample_
     return _figures(probe, processes, legs, memory_samples, time.perf_counter() - start, echo)
 
 
-def _end_leg(probe: SoakProbe, t: float) -> dict:
+def _end_leg(probe: Probe, t: float) -> dict:
     """The leg that just ended; for a failure, wait briefly for the controller's last Twist."""
     state, message = probe.state(), probe.status[-1].message
     if state != "done":
@@ -128,7 +106,7 @@ def _end_leg(probe: SoakProbe, t: float) -> dict:
     return {"t": t, "done": state == "done", "state": state, "message": message, "safe": not np.any(probe.last_twist)}
 
 
-def _latency_by_minute(probe: SoakProbe, start_wall: float) -> dict:
+def _latency_by_minute(probe: Probe, start_wall: float) -> dict:
     by_minute = {}
     for stamp, wall in probe.commands:
         if stamp in probe.image_wall:
