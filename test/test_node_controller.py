@@ -83,6 +83,33 @@ def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4
     h.close()
 
 
+def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, scenes, exp4_path):
+    """Tracking lost with no re-plan left (max_replans 0): zero Twist, state lost. A new path
+    (the next request) is served from its first cloud: the law moves the robot again."""
+    path, X, poses = exp4_path
+    controller = ServoController(context=context, parameter_overrides=parameters(max_replans=0))
+    h = Harness(context, [controller], start=10.0)
+    commands, states = [], []
+    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
+    h.client.create_subscription(DiagnosticArray, "status", lambda m: states.append(m.status[0].values[0].value),
+                                 COMMAND_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    assert h.on_clock(controller)
+    unknown = Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+    good = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
+    for observation in (unknown, good):  # the first path fails, the second is served
+        sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
+        assert h.spin_until(lambda: states and states[-1] == "waiting")
+        for _ in range(3):
+            points_pub.publish(observation_message(observation, path, to_time(h.now), "camera"))
+            h.advance(0.05)
+        if observation is unknown:
+            assert states[-1] == "lost" and commands and not np.any(commands[-1])
+    assert states[-1] == "qualitative" and np.linalg.norm(commands[-1]) > 1e-3
+    controller.destroy_node()
+
+
 def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
     from qvs_nav.nodes.convert import observation_from_message, path_from_sets
 

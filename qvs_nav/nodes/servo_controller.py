@@ -64,6 +64,8 @@ class ServoController(Node):
             self.get_logger().error(f"path/sets dropped: {err}")
             return
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
+        if not self.replanning:
+            self.replans = 0  # a new request, not this node's own re-plan: its re-plans are all there
         self.replanning = False
         self.get_logger().info(f"new path of {path.N} sets, method {self.params.method}")
         self.status("waiting", "new path: waiting for tracked points")
