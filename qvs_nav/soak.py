@@ -2,7 +2,8 @@
 between exp4's start and goal views with camera faults on.
 
 Each leg publishes the other end's view as the goal image and calls plan_path from wherever
-the robot is. A leg ends done, or failed (lost, stalled, stopped); a failed leg is a safe stop
+the robot is. A leg ends done, or failed (lost, stalled, or stopped for STOPPED_FOR seconds: the
+watchdog's stop while a new plan reaches the tracker is transient); a failed leg is a safe stop
 when the last Twist the controller published is zero, and the next leg starts from there.
 Every `sample_s` seconds the resident memory of each node's process group is read from /proc;
 the image-to-command latency (the live benchmark's probe) is kept per minute. The figures:
@@ -29,7 +30,8 @@ from .memory_commands import teach
 from .nodes.convert import image_message
 from .resources import config_dir, scene_path
 
-FAILED = ("lost", "stalled", "stopped")
+FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) ends
+STOPPED_FOR = 10.0              # a leg only when it lasts this long: around a re-plan it is transient
 
 
 def rss_mb(pgid: int) -> float:
@@ -71,8 +73,8 @@ def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: f
     probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
     _plan(probe, processes, log_dir)
     start = time.perf_counter()
-    next_sample = start
-    bar = tqdm(total=int(seconds), desc="soak", unit="s", leave=False)
+    next_sample, stopped_since = start, None
+    bar = tqdm(total=int(seconds), desc="soak", unit="s", leave=False, mininterval=5.0)
     while time.perf_counter() - start < seconds:
         probe.executor.spin_once(timeout_sec=0.05)
         now = time.perf_counter()
@@ -82,7 +84,9 @@ def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: f
         if now >= next_sample:
             memory_samples.append((now - start, {n: rss_mb(p.pid) for n, p in processes.items()}))
             next_sample += sample_s
-        if probe.state() in ("done", *FAILED):
+        stopped_since = (stopped_since or now) if probe.state() == "stopped" else None
+        if probe.state() in ("done", *FAILED) or (stopped_since and now - stopped_since > STOPPED_FOR):
+            stopped_since = None
             legs.append(_end_leg(probe, now - start))
             bar.set_postfix_str(f"{sum(leg['done'] for leg in legs)}/{len(legs)} legs done", refresh=False)
             ends.reverse()
@@ -93,7 +97,7 @@ def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: f
                 legs.append({"t": time.perf_counter() - start, "done": False, "state": "no plan",
                              "message": str(error), "safe": not np.any(probe.last_twist)})
                 continue
-            probe.spin_until(lambda: probe.state() not in ("done", *FAILED), 10.0)
+            probe.spin_until(lambda: probe.state() not in ("done", "stopped", *FAILED), 10.0)
     bar.close()
     return _figures(probe, processes, legs, memory_samples, time.perf_counter() - start, echo)
 
