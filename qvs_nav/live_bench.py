@@ -91,16 +91,20 @@ def _latencies(probe: Probe, legs: list) -> tuple:
     return np.array(latencies), dropped
 
 
-def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, per_set: int = 60, echo=print) -> dict:
-    """The live loop for `seconds`; per_set: matches kept per set M_i by the planner (60, its
-    default, gives the exp4 plan 420 points; 43 gives 301)."""
+def exp4_ends(cache: Path) -> tuple:
+    """(exp4 scenario, its memory taught once into cache/live_memory, [goal view, start view])."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
-    scene = load_scene(scene_path(scenario.scene))
     memory = Path(cache) / "live_memory"
     if not (memory / "memory.json").is_file():
         teach(scenario.scene, None, memory, BuildParams(), progress=True)
-    renderer = Renderer(scene)
-    ends = [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
+    renderer = Renderer(load_scene(scene_path(scenario.scene)))
+    return scenario, memory, [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
+
+
+def run(cache: Path, seconds: float = 60.0, frame_rate: float = 30.0, per_set: int = 60, echo=print) -> dict:
+    """The live loop for `seconds`; per_set: matches kept per set M_i by the planner (60, its
+    default, gives the exp4 plan 420 points; 43 gives 301)."""
+    scenario, memory, ends = exp4_ends(cache)
     processes = start_nodes(scenario, memory, "qualitative", Path(cache) / "live_logs", {
         "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate}, "path_planner": {"max_per_set": per_set}})
     context = rclpy.Context()

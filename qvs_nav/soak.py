@@ -19,16 +19,10 @@ from tqdm import tqdm
 
 from .core.errors import QvsNavError
 from .core.experiments.runner import Conditions
-from .core.experiments.scenarios import load_scenarios
-from .core.memory.build import BuildParams
-from .core.sim.renderer import Renderer
-from .core.sim.scene import load_scene
 from .demo import NODES, _plan, start_nodes, stop_nodes
 from .campaign import sim_parameters
-from .live_bench import Probe, group_pids
-from .memory_commands import teach
+from .live_bench import Probe, exp4_ends, group_pids
 from .nodes.convert import image_message
-from .resources import config_dir, scene_path
 
 FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) ends
 STOPPED_FOR = 10.0              # a leg only when it lasts this long: around a re-plan it is transient
@@ -49,13 +43,7 @@ def rss_mb(pgid: int) -> float:
 
 def run(cache: Path, minutes: float, conditions: Conditions, seed: int = 1, frame_rate: float = 30.0,
         sample_s: float = 10.0, echo=print) -> dict:
-    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
-    scene = load_scene(scene_path(scenario.scene))
-    memory = Path(cache) / "live_memory"
-    if not (memory / "memory.json").is_file():
-        teach(scenario.scene, None, memory, BuildParams(), progress=True)
-    renderer = Renderer(scene)
-    ends = [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
+    scenario, memory, ends = exp4_ends(cache)
     log_dir = Path(cache) / "soak_logs"
     processes = start_nodes(scenario, memory, "qualitative", log_dir, {
         "sim_camera_robot": {"lockstep": False, "frame_rate": frame_rate, **sim_parameters(conditions, seed)}})
