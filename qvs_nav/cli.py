@@ -1,5 +1,6 @@
 """The qvs-nav command (also `python -m qvs_nav`)."""
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -434,8 +435,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _exit_on_sigterm(signum, frame):
+    """SIGTERM as SystemExit, so that the commands that start node processes (demo, bench --live,
+    soak, campaign --ros) stop them on their way out instead of leaving them running."""
+    sys.exit(128 + signum)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         return args.run(args)
     except (QvsNavError, KeyError, FileNotFoundError) as err:

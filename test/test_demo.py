@@ -25,3 +25,38 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
     # every command of the run is in the bag, and at least as many camera frames
     assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
     assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]
+
+
+def _processes_mentioning(text: str) -> list:
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and text.encode() in (entry / "cmdline").read_bytes():
+                found.append(entry.name)
+        except OSError:
+            continue
+    return found
+
+
+def test_sigterm_to_a_command_running_nodes_stops_its_nodes(tmp_path, planar_memory):
+    """`kill` (SIGTERM) of `qvs-nav soak` stops the five node process groups it started, as
+    Ctrl-C does, instead of leaving them running (they are in sessions of their own)."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    shutil.copytree(planar_memory[0], tmp_path / "live_memory")
+    soak = subprocess.Popen([sys.executable, "-m", "qvs_nav", "soak", "--minutes", "5", "--faults", "none",
+                             "--cache", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    marker = str(tmp_path / "live_memory")  # the memory_server's parameter; the others: by their log dir
+    end = time.monotonic() + 60
+    while not _processes_mentioning(marker) and time.monotonic() < end:
+        time.sleep(0.5)
+    nodes = _processes_mentioning(marker)
+    assert nodes, "the nodes never started"
+    time.sleep(2.0)
+    soak.send_signal(signal.SIGTERM)
+    assert soak.wait(timeout=60) == 128 + signal.SIGTERM
+    assert not any(Path(f"/proc/{pid}").exists() for pid in nodes)
