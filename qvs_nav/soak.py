@@ -4,7 +4,9 @@ between exp4's start and goal views with camera faults on.
 Each leg publishes the other end's view as the goal image and calls plan_path from wherever
 the robot is. A leg ends done, or failed (lost, stalled, or stopped for STOPPED_FOR seconds: the
 watchdog's stop while a new plan reaches the tracker is transient); a failed leg is a safe stop
-when the last Twist the controller published is zero, and the next leg starts from there.
+when the last Twist the controller published is zero, and the next leg starts from there. When
+no path can be planned from where the robot stopped (its view cannot be localized), the soak
+carries it to the next leg's start view (`set_pose`, as an operator would) and counts a rescue.
 Every `sample_s` seconds the resident memory of each node's process group is read from /proc;
 the image-to-command latency (the live benchmark's probe) is kept per minute. The figures:
 legs done and failed, unsafe stops, crashes (a node process that exited), resident memory
@@ -15,14 +17,16 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from tqdm import tqdm
 
 from .core.errors import QvsNavError
 from .core.experiments.runner import Conditions
-from .demo import NODES, _plan, start_nodes, stop_nodes
 from .campaign import sim_parameters
+from .demo import NODES, _plan, start_nodes, stop_nodes
 from .live_bench import Probe, exp4_ends, group_pids
-from .nodes.convert import image_message
+from .nodes.common import COMMAND_QOS
+from .nodes.convert import image_message, pose_message
 
 FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) ends
 STOPPED_FOR = 10.0              # a leg only when it lasts this long: around a re-plan it is transient
@@ -50,14 +54,17 @@ def run(cache: Path, minutes: float, conditions: Conditions, seed: int = 1, fram
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        return _soak(Probe(context), processes, ends, minutes * 60.0, sample_s, log_dir, echo)
+        poses = [scenario.path[-1], scenario.start]  # of the views in `ends`
+        return _soak(Probe(context), processes, ends, poses, minutes * 60.0, sample_s, log_dir, echo)
     finally:
         stop_nodes(processes)
         rclpy.shutdown(context=context)
 
 
-def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: float, log_dir: Path, echo) -> dict:
-    legs, memory_samples = [], []
+def _soak(probe: Probe, processes: dict, ends: list, poses: list, seconds: float, sample_s: float, log_dir: Path,
+          echo) -> dict:
+    legs, memory_samples, rescues = [], [], 0
+    set_pose = probe.node.create_publisher(PoseStamped, "set_pose", COMMAND_QOS)
     probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
     _plan(probe, processes, log_dir)
     start = time.perf_counter()
@@ -78,16 +85,21 @@ def _soak(probe: Probe, processes: dict, ends: list, seconds: float, sample_s: f
             legs.append(_end_leg(probe, now - start))
             bar.set_postfix_str(f"{sum(leg['done'] for leg in legs)}/{len(legs)} legs done", refresh=False)
             ends.reverse()
+            poses.reverse()
             probe.goal_pub.publish(image_message(ends[0], 0.0, "camera"))
             try:
                 _plan(probe, processes, log_dir)
-            except QvsNavError as error:
-                legs.append({"t": time.perf_counter() - start, "done": False, "state": "no plan",
-                             "message": str(error), "safe": not np.any(probe.last_twist)})
-                continue
+            except QvsNavError:
+                rescues += 1
+                set_pose.publish(pose_message(poses[1], 0.0, "scene"))
+                probe.spin_until(lambda: False, 1.0)
+                _plan(probe, processes, log_dir)
             probe.spin_until(lambda: probe.state() not in ("done", "stopped", *FAILED), 10.0)
     bar.close()
-    return _figures(probe, processes, legs, memory_samples, time.perf_counter() - start, echo)
+    figures = _figures(probe, processes, legs, memory_samples, time.perf_counter() - start, echo)
+    figures["rescues"] = rescues
+    echo(f"  rescues (robot carried to a leg's start after no path could be planned): {rescues}")
+    return figures
 
 
 def _end_leg(probe: Probe, t: float) -> dict:
