@@ -158,3 +158,17 @@ def test_malformed_frames_go_out_broken_in_turn_each_rejected_with_its_reason(co
     assert {"16UC1" in s for s in seen} == {True, False} and any("bytes" in s for s in seen)
     sim.destroy_node()
     node.destroy_node()
+
+
+def test_the_campaign_s_faults_reach_the_simulator_node_as_its_parameters(context):
+    """What `campaign --ros` and `soak` give the node for --faults combined is what it simulates."""
+    from qvs_nav.campaign import sim_parameters
+    from qvs_nav.core.experiments.campaign import parse_conditions
+
+    conditions = parse_conditions("combined")
+    sim = _sim(context, **sim_parameters(conditions, 7))
+    f = sim.sim.faults
+    assert (f.drop_share, f.occluder_share, f.occluder_duration, f.occluder_start) == (0.2, 0.3, 1.0, 2.0)
+    assert f.gain_range == (0.7, 1.3) and f.seed == 7 and sim.sim.noise_sigma == 3.0
+    assert sim.latency == (0.05, 0.02)
+    sim.destroy_node()
