@@ -131,6 +131,7 @@ def _figures(probe, processes, legs, memory_samples, wall, echo) -> dict:
         "rss_mb_after_first_minute": after_first, "rss_mb_end": final,
         "rss_growth_percent": {n: 100.0 * (final[n] / after_first[n] - 1.0) for n in NODES if after_first.get(n)},
         "latency_median_ms_by_minute": latency, "leg_log": legs,
+        "rss_mb_samples": [[t, m] for t, m in memory_samples],
     }
     minutes = list(latency)
     if len(minutes) >= 2:
