@@ -160,7 +160,10 @@ def run_demo(scene_name: str = "planar", method: str = "qualitative", out: Path 
     teach(scenario.scene, None, out / "memory", BuildParams(), progress)
     if (out / "bag").exists():
         shutil.rmtree(out / "bag")  # the previous demo's recording
+    # no frame is meant to go without a command: a long lockstep timeout keeps the run (and its
+    # recording) the same on a loaded machine, where 0.3 s would step frames the loop had no time for
     return navigate(scenario, out / "memory", method, out, timeout, progress, record, record_frames,
+                    overrides={"sim_camera_robot": {"lockstep_timeout": 2.0}},
                     made_by=f"qvs-nav demo --scene {scene_name} --method {method}")
 
 
