@@ -51,7 +51,8 @@ def run_campaign(name: str, method: str, runs: int, seed: int, conditions, sprea
     rows = []
     bar = tqdm(total=runs, desc=f"{name} {method}", disable=not progress, leave=False)
     if jobs > 1:
-        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+        # spawn: a fork of a process with ROS or OpenCV threads can deadlock in the child
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
             for row in pool.imap_unordered(one_run, work):
                 rows.append(row)
                 _update(bar, rows)
