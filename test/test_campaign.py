@@ -58,9 +58,11 @@ def test_a_bad_fault_text_names_the_fault(text, message):
 
 def test_a_command_arriving_within_a_period_moves_the_robot_from_its_arrival(scenes):
     sim = Simulator(scenes["planar"], "arm6", np.eye(4), 0.05)
-    sim.step([(0.02, [0.1, 0, 0, 0, 0, 0])])
+    sim.send([0.1, 0, 0, 0, 0, 0], 0.02)
+    sim.step()
     assert sim.pose[0, 3] == pytest.approx(0.1 * 0.03, abs=1e-15)
-    sim.step([(0.06, [0, 0.2, 0, 0, 0, 0])])  # the first holds until 0.06, the second after it
+    sim.send([0, 0.2, 0, 0, 0, 0], 0.06)  # the first holds until 0.06, the second after it
+    sim.step()
     assert sim.pose[0, 3] == pytest.approx(0.1 * 0.04, abs=1e-15)
     assert sim.pose[1, 3] == pytest.approx(0.2 * 0.04, abs=1e-15)
 

@@ -25,7 +25,7 @@ from ..core.errors import QvsNavError
 from ..core.pose import pose_from_vector
 from ..core.sim.faults import Faults, draw_delay
 from ..core.sim.scene import load_scene
-from ..core.sim.simulator import Simulator, checked_twist
+from ..core.sim.simulator import Simulator
 from ..resources import scene_path
 from .common import COMMAND_QOS, SENSOR_QOS, declare, run_node
 from .convert import (MessageError, camera_info_message, image_message, pose_array, pose_message, to_time,
@@ -82,7 +82,7 @@ class SimCameraRobot(Node):
         self.commanded = False
         self.last_frame_wall = time.monotonic()
         self.latency = tuple(p["command_latency"])
-        self.latency_rng, self.pending = np.random.default_rng(p["fault_seed"]), []
+        self.latency_rng = np.random.default_rng(p["fault_seed"])
         if self.p["lockstep"]:
             self.create_timer(min(0.05, self.p["lockstep_timeout"] / 4), self.on_lockstep_timer, clock=wall)
         else:
@@ -99,20 +99,13 @@ class SimCameraRobot(Node):
             else:  # in flight: simulated time now (within the period, in real time) plus the delay
                 now = self.sim.stamp + (0.0 if self.p["lockstep"] else min(time.monotonic() - self.last_frame_wall,
                                                                             self.sim.dt))
-                self.pending.append((now + draw_delay(self.latency, self.latency_rng), checked_twist(twist)))
+                self.sim.send(twist, now + draw_delay(self.latency, self.latency_rng))
         except (MessageError, QvsNavError) as err:
             self.get_logger().warning(f"cmd_vel dropped: {err}", throttle_duration_sec=1.0)
             return
         if self.p["lockstep"] and not self.commanded:
             self.commanded = True
-            self.step()
-
-    def step(self) -> None:
-        """The next frame, with the delayed commands that arrive during the period."""
-        end = self.sim.stamp + self.sim.dt
-        due = [c for c in self.pending if c[0] <= end]
-        self.pending = [c for c in self.pending if c[0] > end]
-        self.publish(self.sim.step(due))
+            self.publish(self.sim.step())
 
     def on_set_pose(self, msg: PoseStamped) -> None:
         """Move the robot at once (a kidnapping, for tests and fault campaigns); scene frame."""
@@ -125,11 +118,11 @@ class SimCameraRobot(Node):
                                f"{msg.pose.position.z:.3f}")
 
     def on_frame_timer(self) -> None:
-        self.step()
+        self.publish(self.sim.step())
 
     def on_lockstep_timer(self) -> None:
         if time.monotonic() - self.last_frame_wall >= self.p["lockstep_timeout"]:
-            self.step()
+            self.publish(self.sim.step())
 
     def publish(self, frame) -> None:
         stamp = to_time(frame.stamp)

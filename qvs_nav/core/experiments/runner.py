@@ -121,7 +121,6 @@ def ideal_observation(scene: Scene, camera: Camera, pose: np.ndarray, path: Imag
     return Observation(positions, visible)
 
 
-
 def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, settings: RunSettings,
                   start_image: np.ndarray = None) -> tuple:
     """(poses, PlannedPath, images): the path the memory plans from the scenario's start view (or
@@ -150,11 +149,11 @@ class Route:
     """
 
     def __init__(self, scenario: Scenario, scene: Scene, settings: RunSettings, features: str,
-                 memory: VisualMemory = None):
+                 memory: VisualMemory = None, renderer: Renderer = None):
         if features not in ("ideal", "tracked"):
             raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
         self.scenario, self.scene, self.settings, self.features, self.memory = scenario, scene, settings, features, memory
-        self.renderer = Renderer(scene)
+        self.renderer = renderer or Renderer(scene)
         if memory is not None:
             poses, planned, images = planned_route(scenario, memory, self.renderer, settings)
             self._use(poses, images, planned.path, planned.models)
@@ -235,14 +234,14 @@ class Episode:
         self.settings, self.conditions = settings or RunSettings(), conditions or Conditions()
         self.scenario, self.params, self.features = scenario, params, features
         c = self.conditions
-        self.route = Route(scenario, scene, self.settings, features, memory)
-        self.mask = dof_mask(scenario.kinematics)
-        self.navigator = Navigator(self.route.path, scene.camera, self.mask, params)
         self.sim = Simulator(scene, scenario.kinematics, scenario.start, self.settings.dt, c.command_timeout,
                              noise_sigma=c.noise_sigma, seed=c.seed, faults=c.faults)
+        self.route = Route(scenario, scene, self.settings, features, memory, self.sim.renderer)  # one renderer
+        self.mask = dof_mask(scenario.kinematics)
+        self.navigator = Navigator(self.route.path, scene.camera, self.mask, params)
         self.rng = np.random.default_rng(c.seed)
         self.frame = self.sim.frame()
-        self.pending, self.trajectory, self.length = [], [], 0.0
+        self.trajectory, self.length = [], 0.0
         self.state, self.failure, self.reason = "running", "", ""
         self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = [], [], 0, 0, None
 
@@ -262,7 +261,7 @@ class Episode:
             observation = self.route.observe(frame)
             command = self.navigator.step(observation, frame.stamp)
             self.min_visible = command.visible if self.min_visible is None else min(self.min_visible, command.visible)
-            self.pending.append((frame.stamp + self.conditions.delay(self.rng), command.velocity))
+            self.sim.send(command.velocity, frame.stamp + self.conditions.delay(self.rng))
             if command.state == "done":
                 self.state = "done"
             elif command.state == "stalled":
@@ -297,19 +296,16 @@ class Episode:
     def _end(self, failure: str, reason: str):
         """A failed run: the robot is sent a zero twist, as the controller node does."""
         self.state, self.failure, self.reason = "failed", failure, reason
-        self.pending.append((self.frame.stamp + self.conditions.delay(self.rng), np.zeros(6)))
+        self.sim.send(np.zeros(6), self.frame.stamp + self.conditions.delay(self.rng))
 
     def _move(self):
-        end = self.frame.stamp + self.settings.dt
-        due = [c for c in self.pending if c[0] <= end + 1e-12]
-        self.pending = [c for c in self.pending if c[0] > end + 1e-12]
         before = self.frame.pose[:3, 3]
-        self.frame = self.sim.step(due)
+        self.frame = self.sim.step()
         self.length += float(np.linalg.norm(self.frame.pose[:3, 3] - before))
 
     def settle(self) -> None:
         """After the end, let the commands still in flight reach the robot."""
-        while self.pending:
+        while self.sim.in_flight:
             self._move()
 
     def result(self) -> RunResult:

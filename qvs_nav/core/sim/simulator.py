@@ -51,6 +51,7 @@ class Simulator:
         self.index = 0
         self.twist = np.zeros(6)
         self.twist_stamp = -np.inf
+        self.in_flight = []  # (arrival time, twist) of delayed commands not yet applied
 
     @property
     def stamp(self) -> float:
@@ -60,6 +61,10 @@ class Simulator:
         """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
         or from time `at` when given (within the coming period: see step)."""
         self.twist, self.twist_stamp = checked_twist(twist), self.stamp if at is None else at
+
+    def send(self, twist, arrival: float) -> None:
+        """A delayed command: the twist reaches the robot at time `arrival` and holds from then on."""
+        self.in_flight.append((arrival, checked_twist(twist)))
 
     def active_twist(self, at: float = None) -> np.ndarray:
         """The twist applied from time `at` (default: the current frame's): the last command, or
@@ -83,13 +88,15 @@ class Simulator:
             malformed, self.broken = ("encoding", "truncated")[self.broken % 2], self.broken + 1
         return Frame(self.index, self.stamp, image, self.pose.copy(), dropped, malformed)
 
-    def step(self, arrivals=()) -> Frame:
+    def step(self) -> Frame:
         """Move for one period and take the next frame.
 
-        arrivals: (time, twist) commands that reach the robot during the period; each holds from
-        its time on (clamped into the period), so the motion is integrated piecewise.
+        The commands in flight that arrive during the period hold each from its arrival time on
+        (clamped into the period), so the motion is integrated piecewise.
         """
         t, end = self.stamp, self.stamp + self.dt
+        arrivals = [c for c in self.in_flight if c[0] <= end + 1e-12]
+        self.in_flight = [c for c in self.in_flight if c[0] > end + 1e-12]
         for when, twist in sorted(arrivals, key=lambda a: a[0]):
             when = min(max(when, t), end)
             self.pose = integrate(self.pose, self.active_twist(t), when - t, self.kinematics)
