@@ -99,21 +99,19 @@ def cmd_campaign(args) -> int:
     from .campaign import print_table, run_campaign
     from .core.experiments.campaign import StartSpread, parse_conditions
 
-    try:
-        conditions = parse_conditions(args.faults, args.max_replans)
-    except ValueError as error:
-        raise QvsNavError(str(error)) from None
+    conditions = parse_conditions(args.faults, args.max_replans)
     spread = StartSpread(args.position_spread, args.rotation_spread)
     if args.ros:
         from .campaign import run_ros_campaign
 
-        campaigns = [run_ros_campaign(name, method, args.runs, args.seed, conditions, spread, args.out,
-                                      progress=not args.quiet)
-                     for name in args.scenarios for method in args.methods]
+        def one(name, method):
+            return run_ros_campaign(name, method, args.runs, args.seed, conditions, spread, args.out,
+                                    progress=not args.quiet)
     else:
-        campaigns = [run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
-                                  jobs=args.jobs, progress=not args.quiet)
-                     for name in args.scenarios for method in args.methods]
+        def one(name, method):
+            return run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
+                                jobs=args.jobs, progress=not args.quiet)
+    campaigns = [one(name, method) for name in args.scenarios for method in args.methods]
     for c in campaigns:
         c["faults"] = args.faults
     print_table(campaigns)
@@ -126,11 +124,7 @@ def cmd_soak(args) -> int:
     from . import soak
     from .core.experiments.campaign import parse_conditions
 
-    try:
-        conditions = parse_conditions(args.faults)
-    except ValueError as error:
-        raise QvsNavError(str(error)) from None
-    figures = soak.run(args.cache, args.minutes, conditions, args.seed)
+    figures = soak.run(args.cache, args.minutes, parse_conditions(args.faults), args.seed)
     figures["faults"] = args.faults
     if args.json:
         _write_json(args.json, figures)

@@ -22,6 +22,10 @@ class DecompositionError(QvsNavError, ValueError):
     """A homography that does not decompose into a physically valid (R, t/d, n)."""
 
 
+class FaultSpecError(QvsNavError, ValueError):
+    """A fault description (`--faults`) that cannot be read; the message names the fault."""
+
+
 class SceneFileError(QvsNavError, ValueError):
     """An invalid scene file; the message names the file and the field."""
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import FaultSpecError
 from ..pose import pose_to_vector
 from ..rotation import rotation_from_thetau
 from ..sim.faults import Faults
@@ -62,9 +63,9 @@ def _numbers(key: str, text: str, count: tuple) -> list:
     try:
         values = [float(v) for v in text.split(":")]
     except ValueError:
-        raise ValueError(f"faults: {key}={text}: expected numbers separated by ':'") from None
+        raise FaultSpecError(f"faults: {key}={text}: expected numbers separated by ':'") from None
     if not count[0] <= len(values) <= count[1]:
-        raise ValueError(f"faults: {key}={text}: expected {count[0]} to {count[1]} numbers")
+        raise FaultSpecError(f"faults: {key}={text}: expected {count[0]} to {count[1]} numbers")
     return values
 
 
@@ -99,7 +100,7 @@ def parse_conditions(text: str, max_replans: int = 3) -> Conditions:
         elif key in ("latency", "frame_latency"):
             conditions["command_latency" if key == "latency" else key] = tuple(_numbers(key, value, (2, 2)))
         else:
-            raise ValueError(f"faults: unknown fault {key!r}; known: noise, gain, blur, occluder, drop, freeze, "
+            raise FaultSpecError(f"faults: unknown fault {key!r}; known: noise, gain, blur, occluder, drop, freeze, "
                              "bad, latency, frame_latency")
     return Conditions(faults=Faults(**faults), **conditions)
 
