@@ -3,7 +3,10 @@
 In each frame the path's points in view are tracked (KLT with template refinement), and the
 points of each M_i that are not tracked are transferred into the current view from the tracked
 ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are
-registered against the path image warped into the view, then tracked.
+registered against the path image warped into the view, then tracked. A tracked point that its
+set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
+transferred position. Every search_every frames the sets ahead that transfer cannot place yet
+are searched for by their descriptors (recognition.py).
 """
 import cv2
 import numpy as np
@@ -13,8 +16,9 @@ from .control.navigator import Observation
 from .errors import QvsNavError
 from .homography import estimate_homography
 from .path import ImagePath
+from .recognition import SetRecognizer
 from .tracking import PointTracker, track_klt
-from .transfer import chain_homographies, transfer, view_geometry
+from .transfer import chain_homographies, epipole_in_view, plane_in_view, transfer
 
 
 def match_grey_levels(image: np.ndarray, reference: np.ndarray, where: np.ndarray) -> np.ndarray:
@@ -33,16 +37,21 @@ class TrackedObserver:
     A set whose matches are all planar is transferred with the homography tH_i of its first
     image psi_i: fitted to its tracked points when enough are tracked, otherwise chained from
     the neighbouring image's, tH_i = tH_{i-1} (i-1)H_i (eq. 21). A non-planar set is transferred
-    by plane + parallax from its own tracked points (eqs. 1-4).
+    by plane + parallax from its own tracked points (eqs. 1-4), at least min_fit of them.
     """
 
     def __init__(self, path: ImagePath, models: list, camera: Camera, images: list,
-                 threshold_px: float = 2.0, entry_margin_px: float = 8.0, min_fit: int = 10):
+                 threshold_px: float = 2.0, entry_margin_px: float = 8.0, min_fit: int = 10,
+                 reject_px: float = 6.0, search_every: int = 5, search_ahead: int = 2, located_share: float = 0.5):
         self.path, self.models, self.camera, self.images = path, models, camera, images
         first_image = images[0]
         self.threshold = threshold_px / camera.fx
         self.entry_margin = entry_margin_px
         self.min_fit = min_fit
+        self.reject = reject_px / camera.fx
+        self.search_every, self.search_ahead, self.located_share = search_every, search_ahead, located_share
+        self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit)
+        self.frames = 0
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
         self.tracker = PointTracker()
@@ -73,38 +82,66 @@ class TrackedObserver:
         return H
 
     def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
-        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index."""
+        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index.
+
+        A non-planar set whose tracked points show no parallax (all on the reference plane, or
+        the view too close to psi_index for it) gives no epipole: then only its points on the
+        reference plane are transferred, by 3H1 alone (beta'_j = 0), the others stay unknown."""
         S, model = self.path.sets[index], self.models[index]
         idx = np.flatnonzero(known)
         unknown = (np.full((len(S), 2), np.nan), None)
+        transferable = np.ones(len(S), bool)
         if model.planar:
             if H_image is None:
                 return unknown
             H31, c3 = H_image, None
         else:
+            if len(idx) < self.min_fit:
+                return unknown
             try:
-                H31, c3 = view_geometry(model, S.in_first[idx], positions[idx], idx, self.threshold)
+                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold)
             except QvsNavError:
                 return unknown
+            try:
+                c3 = epipole_in_view(model, H31, S.in_first[idx], positions[idx], idx, self.threshold)
+            except QvsNavError:  # no parallax among the tracked points: only the plane's points transfer
+                c3, transferable = None, model.on_plane & ~model.outliers
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)
+        predicted[~transferable] = np.nan
         # a point on the other side of the camera than the tracked ones is behind it: not in view
         reference = np.median(depth_sign[idx]) if len(idx) else 1.0
         predicted[depth_sign * reference <= 0] = np.nan
         return predicted, H31
 
-    def _register(self, index: int, H31: np.ndarray, image: np.ndarray, predicted_px: np.ndarray) -> tuple:
+    def _register(self, index: int, H31: np.ndarray, image: np.ndarray, new: list, predicted: np.ndarray) -> tuple:
         """Entering points located in the current image: psi_index warped into the current view by
-        its homography, its grey levels matched to the current image's (mean and standard deviation
-        over the area they share: the camera's gain may have changed since psi_index was taken),
-        then KLT from the warped image, so a transfer error of a few pixels is corrected before the
-        point is tracked. Returns (positions, found mask)."""
+        the homography of its reference plane, its grey levels matched to the current image's (mean
+        and standard deviation over the area they share: the camera's gain may have changed since
+        psi_index was taken), then KLT from the warped image, so a transfer error of a few pixels is
+        corrected before the point is tracked. A point off the plane sits at 3H1 1x_j in the warped
+        image and is searched from its transferred position (the parallax beta'_j c3 of eq. 4 apart).
+        Returns (positions, found mask)."""
         K = self.camera.K
         H_px = K @ H31 @ np.linalg.inv(K)
         h, w = image.shape[:2]
         warped = cv2.warpPerspective(self.images[index], H_px, (w, h), flags=cv2.INTER_LINEAR)
         covered = cv2.warpPerspective(np.full(self.images[index].shape[:2], 255, np.uint8), H_px, (w, h),
                                       flags=cv2.INTER_NEAREST) > 0
-        return track_klt(match_grey_levels(warped, image, covered), image, predicted_px, fb_threshold=1.0)
+        on_plane = self.camera.to_pixels(transfer(H31, None, self.path.sets[index].in_first[new], None))
+        return track_klt(match_grey_levels(warped, image, covered), image, on_plane, fb_threshold=1.0,
+                         guess=self.camera.to_pixels(predicted))
+
+    def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list) -> dict:
+        """Points recognized in the image (recognition.py) of the sets that need them: the
+        search_ahead sets after the furthest one located (at least located_share of its points
+        with a position), and the sets in view of whose points in the image fewer than
+        located_share are tracked (the others only transferred)."""
+        located = [np.all(np.isfinite(p), axis=1).mean() >= self.located_share for p in positions]
+        furthest = max((i for i, ok in enumerate(located) if ok), default=-1)
+        wanted = set(range(furthest + 1, min(furthest + 1 + self.search_ahead, self.path.N)))
+        wanted.update(i for i, (k, v) in enumerate(zip(known, visible))
+                      if v.sum() >= self.min_fit and (k & v).sum() < self.located_share * v.sum())
+        return self.recognizer.find(image, sorted(wanted)) if wanted else {}
 
     def observe(self, image: np.ndarray) -> Observation:
         ids, pixels = self.tracker.track(image)
@@ -118,12 +155,15 @@ class TrackedObserver:
             known.append(k)
             positions.append(current)
         H_images = self._image_homographies(known, positions)
-        visible, entering = [], {}
+        visible, entering, inconsistent = [], {}, set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
             H31 = None
             if not k.all():
                 predicted, H31 = self._predict(index, k, current, H_images[index])
+                wrong = k & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
+                inconsistent.update(S.ids[wrong].tolist())
+                k &= ~wrong
                 current[~k] = predicted[~k]
             finite = np.all(np.isfinite(current), axis=1)
             inside = np.zeros(len(S), bool)
@@ -133,11 +173,18 @@ class TrackedObserver:
             new = np.flatnonzero(entry & ~k)
             new = [j for j in new if int(S.ids[j]) not in entering]
             if new and H31 is not None:
-                located, found = self._register(index, H31, image, self.camera.to_pixels(current[new]))
+                located, found = self._register(index, H31, image, new, current[new])
                 for j, position, ok in zip(new, located, found):
                     if ok:
                         entering[int(S.ids[j])] = position
             visible.append(inside)
+        if inconsistent:
+            self.tracker.drop(list(inconsistent))
+        self.frames += 1
+        if self.frames % self.search_every == 0:
+            for point, position in self._recognize(image, positions, known, visible).items():
+                if point not in tracked:
+                    entering.setdefault(point, position)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
         return Observation(positions, visible, known)

@@ -38,6 +38,33 @@ def subsample(i1: np.ndarray, i2: np.ndarray, max_count: int, rng) -> tuple:
     return i1[keep], i2[keep]
 
 
+def subsample_chained(matches: list, max_count: int, rng, chained_share: float = 0.5) -> list:
+    """At most max_count matches per consecutive pair of images, keeping chains of points alive.
+
+    matches[i] = (i1, i2) are feature indices in psi_i and psi_{i+1}. M_i first keeps the
+    matches that continue a point M_{i-1} kept, then those that continue into M_{i+1} (together
+    up to chained_share of max_count, a random choice in each group), the rest at random: the
+    points the robot tracks near psi_i are then also points of M_i, and a non-planar set's
+    transfer into the current view (eq. 4) needs some of its own points tracked.
+    """
+    kept = []
+    for i, (i1, i2) in enumerate(matches):
+        if len(i1) <= max_count:
+            kept.append((i1, i2))
+            continue
+        backward = np.isin(i1, kept[-1][1]) if kept else np.zeros(len(i1), bool)
+        forward = np.isin(i2, matches[i + 1][0]) & ~backward if i + 1 < len(matches) else np.zeros(len(i1), bool)
+        chosen = []
+        budget = int(chained_share * max_count)
+        for group in (np.flatnonzero(backward), np.flatnonzero(forward)):
+            take = rng.choice(group, min(len(group), budget - len(chosen)), replace=False)
+            chosen.extend(take.tolist())
+        rest = np.setdiff1d(np.arange(len(i1)), chosen)
+        chosen = np.sort(np.concatenate([chosen, rng.choice(rest, max_count - len(chosen), replace=False)])).astype(int)
+        kept.append((i1[chosen], i2[chosen]))
+    return kept
+
+
 def _union_find(pairs, nodes):
     parent = {n: n for n in nodes}
 

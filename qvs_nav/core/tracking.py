@@ -24,14 +24,24 @@ LK_PARAMS = dict(winSize=(11, 11), maxLevel=3,
 
 
 def track_klt(previous: np.ndarray, current: np.ndarray, points: np.ndarray, fb_threshold: float = 1.0,
-              border: float = 4.0, **lk_params) -> tuple:
-    """Pyramidal LK of (n, 2) pixel points with a forward-backward check: (positions, kept mask)."""
+              border: float = 4.0, guess: np.ndarray = None, **lk_params) -> tuple:
+    """Pyramidal LK of (n, 2) pixel points with a forward-backward check: (positions, kept mask).
+
+    guess: where each point is expected in `current` (LK starts there instead of at `points`).
+    """
     lk = {**LK_PARAMS, **lk_params}
     p0 = np.asarray(points, np.float32).reshape(-1, 1, 2)
     if len(p0) == 0:
         return np.zeros((0, 2), np.float32), np.zeros(0, bool)
-    forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, None, **lk)
-    backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, None, **lk)
+    if guess is None:
+        forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, None, **lk)
+        backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, None, **lk)
+    else:  # each way starts from where the point is expected
+        start = np.asarray(guess, np.float32).reshape(-1, 1, 2).copy()
+        forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, start,
+                                                        flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+        backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, p0.copy(),
+                                                         flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
     forward, backward = forward.reshape(-1, 2), backward.reshape(-1, 2)
     h, w = current.shape[:2]
     kept = (
@@ -233,6 +243,10 @@ class PointTracker:
             kept &= self.refiner.residual(image, self._templates, rigid)[0] < self.max_residual
         self._keep(kept, affine)
         return self.ids.copy(), self.points.copy()
+
+    def drop(self, ids) -> None:
+        """Stop tracking the points with these ids."""
+        self._keep(~np.isin(self.ids, np.asarray(ids, int)), self._affine)
 
     def _plausible_deformation(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
         """The patch's affine shape changed little since the last frame and stays well-conditioned."""

@@ -134,24 +134,39 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     """3H'1 and c3 of a third view psi_3 from model points (indices) tracked there (eq. 4).
 
     3H1 is the homography of the same reference plane, fitted to the tracked points that lie on
-    it; c3 is the common point of the parallax lines (3H1 1x_j) x 3x_j of the tracked points off
-    it, as for c2. The Shashua-Navab scaling then makes eq. 4 hold with the invariant beta'_j:
-    the view-3 parallaxes beta_3j of eq. 3 must equal k beta'_j, and c3 is scaled by k. With the
-    reference point tracked alone, k = beta_30 exactly as in the paper; with more points k is
-    their least-squares ratio, which averages the noise. Returns (3H1, k c3), c3 None if planar.
+    it (plane_in_view); c3 is the common point of the parallax lines (3H1 1x_j) x 3x_j of the
+    tracked points off it (epipole_in_view). Returns (3H1, k c3), c3 None if planar.
     """
     indices = np.asarray(indices)
     m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 4, "transfer to a new view")
-    usable = ~model.outliers[indices]
-    plane = model.on_plane[indices] & usable
-    if plane.sum() < 4:
-        raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
-    H31, _ = estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)
+    H31 = plane_in_view(model, m1_tracked, m3_tracked, indices, threshold)
     if model.planar:
         return H31, None
+    return H31, epipole_in_view(model, H31, m1_tracked, m3_tracked, indices, threshold, rng)
+
+
+def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> np.ndarray:
+    """3H1, the homography of the model's reference plane into psi_3, from the tracked points on it.
+
+    It alone transfers the points on the plane (beta'_j = 0 in eq. 4)."""
+    plane = model.on_plane[indices] & ~model.outliers[indices]
+    if plane.sum() < 4:
+        raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
+    return estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)[0]
+
+
+def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, threshold: float, rng=None):
+    """k c3 of eq. 4: the epipole in psi_3, scaled so that the invariant beta'_j transfer.
+
+    c3 is the common point of the parallax lines (3H1 1x_j) x 3x_j of the tracked points off the
+    plane, as for c2. The Shashua-Navab scaling then makes eq. 4 hold with the invariant beta'_j:
+    the view-3 parallaxes beta_3j of eq. 3 must equal k beta'_j, and c3 is scaled by k. With the
+    reference point tracked alone, k = beta_30 exactly as in the paper; with more points k is
+    their least-squares ratio, which averages the noise.
+    """
     x1h, x3h = homogeneous(m1_tracked), homogeneous(m3_tracked)
     beta = model.beta[indices]
-    off = usable & (epipolar_residual(H31, None, x1h, x3h) > _PARALLAX_FACTOR * threshold)
+    off = ~model.outliers[indices] & (epipolar_residual(H31, None, x1h, x3h) > _PARALLAX_FACTOR * threshold)
     if off.sum() < 2:
         raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 2, int(off.sum()))
     epipole, supported = estimate_epipole(H31, x1h[off], x3h[off], threshold, rng)
@@ -160,7 +175,7 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     beta3 = parallax(H31, epipole, x1h[off][supported], x3h[off][supported])
     beta_ref = beta[off][supported]
     k = float(beta3 @ beta_ref / (beta_ref @ beta_ref))
-    return H31, k * epipole
+    return k * epipole
 
 
 def transfer(H31: np.ndarray, epipole3, m1, beta, with_sign: bool = False):

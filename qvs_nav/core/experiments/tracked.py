@@ -10,7 +10,7 @@ import numpy as np
 from .. import features
 from ..camera import Camera
 from ..errors import QvsNavError
-from ..path import matched_path, subsample
+from ..path import matched_path, subsample_chained
 
 MIN_MATCHES = 12
 
@@ -29,5 +29,5 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
         i1, i2, _ = features.match_and_verify(found[i], found[i + 1], verification, threshold_px)
         if len(i1) < MIN_MATCHES:
             raise QvsNavError(f"path images {i} and {i + 1} share only {len(i1)} verified matches")
-        matches.append(subsample(i1, i2, max_per_set, rng))
-    return matched_path(found, matches, camera, threshold_px)
+        matches.append((i1, i2))
+    return matched_path(found, subsample_chained(matches, max_per_set, rng), camera, threshold_px)

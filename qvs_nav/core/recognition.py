@@ -1,0 +1,71 @@
+"""Points of the path's sets found again in a camera image by their descriptors.
+
+Transfer (eqs. 1-4) locates the points of a non-planar set M_i in the current view only from
+some of its own points already tracked there, and in a scene seen from afar the sets ahead may
+share too few points with the ones being tracked for that (a corridor's floor and walls change
+a lot between images of the path). The paper does not say how the first points of such a set
+are found; here they are recognized: the current image's ORB points are matched to the
+descriptors M_i's points have in psi_i and verified by RANSAC (a homography for a planar set,
+a fundamental matrix otherwise), and the verified ones are handed to the tracker, after which
+transfer takes over.
+"""
+import numpy as np
+
+from . import features
+from .errors import QvsNavError
+from .transfer import transfer, view_geometry
+
+
+class SetRecognizer:
+    """Descriptor search for the points of the sets M_i in a camera image.
+
+    The path images are detected again (the detector is deterministic, so these are the
+    features the path was matched from); each point of M_i takes the descriptor of psi_i's
+    feature at its position (within `snap_px`), points without one cannot be recognized.
+    """
+
+    def __init__(self, path, models: list, camera, images: list, threshold_px: float = 2.0,
+                 min_matches: int = 10, snap_px: float = 0.5):
+        found = [features.detect(image) for image in images[:-1]]
+        self.path, self.models, self.camera = path, models, camera
+        self.threshold, self.min_matches = threshold_px, min_matches
+        self.described = [self._described(S, f, snap_px) for S, f in zip(path.sets, found)]
+
+    def _described(self, S, found, snap_px: float) -> tuple:
+        """(rows of S, their Features): the points of S that have a feature of psi_i at their position."""
+        pixels = self.camera.to_pixels(S.in_first).astype(np.float32)
+        if len(found) == 0:
+            return np.zeros(0, int), features.Features(pixels[:0], np.zeros((0, 32), np.uint8))
+        distance = np.linalg.norm(pixels[:, None, :] - found.points[None, :, :], axis=2)
+        nearest = distance.argmin(axis=1)
+        rows = np.flatnonzero(distance[np.arange(len(S)), nearest] < snap_px)
+        return rows, features.Features(pixels[rows], found.descriptors[nearest[rows]])
+
+    def find(self, image, indices) -> dict:
+        """{point id: pixel position} of the points of the sets `indices` recognized in `image`."""
+        current = features.detect(image)
+        located = {}
+        for index in indices:
+            rows, described = self.described[index]
+            model = "homography" if self.models[index].planar else "fundamental"
+            try:
+                i1, i2, _ = features.match_and_verify(described, current, model, self.threshold)
+            except QvsNavError:
+                continue
+            keep = self._consistent(index, rows[i1], current.points[i2])
+            if keep.sum() >= self.min_matches:
+                located.update(zip(self.path.sets[index].ids[rows[i1][keep]].tolist(), current.points[i2][keep]))
+        return located
+
+    def _consistent(self, index: int, rows, pixels) -> np.ndarray:
+        """Mask of the matches that M_index's own transfer model (eq. 4), fitted to them,
+        reproduces within 3 x threshold: a fundamental matrix leaves a wrong match anywhere
+        along its epipolar line. All of them when the model cannot be fitted."""
+        S, model = self.path.sets[index], self.models[index]
+        m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
+        try:
+            H31, c3 = view_geometry(model, m1, m3, rows, self.threshold / self.camera.fx)
+        except QvsNavError:
+            return np.ones(len(rows), bool)
+        residual = np.linalg.norm(transfer(H31, c3, m1, model.beta[rows]) - m3, axis=1) * self.camera.fx
+        return residual < 3 * self.threshold

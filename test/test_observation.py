@@ -1,0 +1,125 @@
+"""Perception of the path's sets in rendered frames (observation.py, recognition.py), against the
+simulator's exact projections of the points the path images saw."""
+import numpy as np
+
+from qvs_nav.core.experiments.runner import Route, RunSettings
+from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.path import subsample_chained
+from qvs_nav.core.recognition import SetRecognizer
+from qvs_nav.core.sim import truth
+from qvs_nav.core.tracking import track_klt
+from qvs_nav.resources import config_dir
+
+SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
+_routes = {}
+
+
+def route(name, scenes):
+    """The scenario's tracked route: path images rendered at the taught poses, sets matched."""
+    if name not in _routes:
+        scenario = SCENARIOS[name]
+        _routes[name] = Route(scenario, scenes[scenario.scene], RunSettings(), "tracked")
+    return _routes[name]
+
+
+def exact_pixels(r, scene, index, pose):
+    """Exact projections into `pose` of the scene points psi_index saw at M_index's points."""
+    S, camera = r.path.sets[index], scene.camera
+    X, _ = truth.raycast(scene, camera, r.poses[index], camera.to_pixels(S.in_first))
+    return truth.project(camera, pose, X)[0], truth.visible(scene, camera, pose, X)
+
+
+class ExactTracker:
+    """Stands in for the KLT tracker: reports given positions, records what it is told."""
+
+    def __init__(self, ids, pixels):
+        self.ids, self.pixels, self.dropped, self.added = np.asarray(ids), np.asarray(pixels, float), [], []
+
+    def track(self, image):
+        return self.ids.copy(), self.pixels.copy()
+
+    def drop(self, ids):
+        self.dropped += list(ids)
+
+    def add(self, pixels, ids):
+        self.added += list(ids)
+
+
+def test_chained_subsampling_keeps_the_points_that_continue_into_the_next_set():
+    rng = np.random.default_rng(3)
+    # psi_1 features 0..99 are matched both to psi_0 (M_0) and to psi_2 (M_1); 100 more of each set are not
+    m0 = (np.arange(200), np.arange(200))
+    m1 = (np.r_[np.arange(100), np.arange(200, 300)], np.arange(200))
+    (a0, b0), (a1, b1) = subsample_chained([m0, m1], 60, rng)
+    assert len(a0) == len(a1) == 60
+    assert set(zip(a0, b0)) <= set(zip(*m0)) and set(zip(a1, b1)) <= set(zip(*m1))
+    # half of each budget goes to the chain: at least 30 points of M_0 continue in M_1 (a uniform choice
+    # of 60 in each would share 60 * 100/200 * 60/200 = 9 on average)
+    assert len(np.intersect1d(b0, a1)) >= 30
+
+
+def test_klt_from_a_guess_finds_a_point_beyond_its_capture_range(renderers):
+    image = renderers["planar"].render(np.array(SCENARIOS["exp4"].start))
+    shifted = np.roll(image, 40, axis=1)
+    points = np.array([[300.0, 240.0], [340.0, 260.0], [280.0, 200.0]], np.float32)
+    lk = dict(maxLevel=0, winSize=(11, 11))
+    _, blind = track_klt(image, shifted, points, **lk)
+    found, ok = track_klt(image, shifted, points, guess=points + [38.5, 1.5], **lk)
+    assert not blind.any()  # 40 px is far outside an 11 px window without a pyramid
+    assert ok.all() and np.abs(found - (points + [40, 0])).max() < 0.1
+
+
+def test_a_set_seen_from_afar_is_recognized_by_its_descriptors(scenes):
+    """exp3: at psi_2, 2 m before psi_5 and 0.35 m to the side of it."""
+    r = route("exp3", scenes)
+    scene = scenes["corridor"]
+    start = r.poses[2]
+    image = r.renderer.render(start)
+    recognizer = SetRecognizer(r.path, r.tracked.models, scene.camera, r.images)
+    found = recognizer.find(image, [5])
+    S = r.path.sets[5]
+    exact, _ = exact_pixels(r, scene, 5, start)
+    errors = np.array([np.linalg.norm(found[i] - exact[list(S.ids).index(i)]) for i in found])
+    assert len(found) >= 10
+    # ORB points are located to about a pixel at their detection scale; 3 px bounds the
+    # coarser pyramid levels the far end of the corridor is seen at
+    assert np.median(errors) < 1.5 and errors.max() < 3.0
+
+
+def test_a_tracked_point_that_contradicts_its_set_is_dropped_and_transferred(scenes):
+    r = route("exp4", scenes)
+    scene, observer = scenes["planar"], r.tracked
+    pose = r.poses[0] @ np.diag([1.0, 1, 1, 1])
+    pose[0, 3] += 0.05
+    exact, visible = exact_pixels(r, scene, 0, pose)
+    S = r.path.sets[0]
+    tracked = np.flatnonzero(visible)[:40]
+    pixels = exact[tracked].copy()
+    pixels[0] += [20.0, 0.0]  # a tracking error the tracker itself did not notice
+    observer.tracker = ExactTracker(S.ids[tracked], pixels)
+    obs = observer.observe(r.renderer.render(pose))
+    wrong = tracked[0]
+    assert S.ids[wrong] in observer.tracker.dropped and len(observer.tracker.dropped) == 1
+    assert not obs.tracked[0][wrong]
+    assert np.linalg.norm(scene.camera.to_pixels(obs.positions[0][wrong:wrong + 1])[0] - exact[wrong]) < 1.0
+
+
+def test_a_non_planar_set_without_parallax_in_view_transfers_its_plane_points_only(scenes):
+    """exp1's sets see several faces of the box; tracked points on the reference plane alone fix
+    3H1 but not c3, so the other faces' points stay unknown rather than being placed wrongly."""
+    r = route("exp1", scenes)
+    scene, observer = scenes["object"], r.tracked
+    index = next(i for i, m in enumerate(observer.models) if not m.planar)
+    model, S = observer.models[index], r.path.sets[index]
+    pose = r.poses[index]
+    exact, visible = exact_pixels(r, scene, index, pose)
+    plane = model.on_plane & ~model.outliers & visible
+    tracked = np.flatnonzero(plane)[:12]
+    observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
+    obs = observer.observe(r.renderer.render(pose))
+    positions = scene.camera.to_pixels(np.nan_to_num(obs.positions[index], nan=-1e6))
+    transferred = plane & ~obs.tracked[index]
+    assert transferred.sum() >= 5
+    assert np.linalg.norm(positions[transferred] - exact[transferred], axis=1).max() < 2.0
+    off = ~model.on_plane & ~obs.tracked[index]
+    assert off.any() and np.all(np.isnan(obs.positions[index][off]))
