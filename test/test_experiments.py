@@ -100,6 +100,15 @@ def test_exp4_on_rendered_pixels_reaches_the_goal():
     assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.5
 
 
+def test_exp2_on_rendered_pixels_reaches_the_goal():
+    """The object's sets are not planar: their points ahead are recognized by their descriptors,
+    then transferred by plane + parallax (eqs. 1-4) from their tracked points."""
+    r = result("exp2", features="tracked")
+    assert r.success, r.summary()
+    # as the ideal run's bound: the views are 1 m from the object, a 5-DOF camera
+    assert r.final_translation_error < 0.03 and r.final_rotation_error_deg < 1.5
+
+
 def test_planar_robot_commands_only_its_two_degrees_of_freedom():
     r = result("exp3")
     traj = np.array(r.trajectory)
