@@ -10,7 +10,7 @@ import numpy as np
 from .. import features
 from ..camera import Camera
 from ..errors import QvsNavError
-from ..path import matched_path, subsample_chained
+from ..path import matched_path, subsample, subsample_chained
 
 MIN_MATCHES = 12
 
@@ -19,7 +19,9 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
                   max_per_set: int = 80, seed: int = 1) -> tuple:
     """M_0..M_{N-1} from rendered path images, and each set's plane + parallax transfer model.
 
-    Each set keeps at most max_per_set of its verified matches (a seeded random choice).
+    Each set keeps at most max_per_set of its verified matches: a seeded random choice, which
+    favours the matches chained across consecutive sets (subsample_chained) unless the scene
+    is verified as planar, whose sets transfer through chained homographies (eq. 21) instead.
     Raises QvsNavError when two consecutive images share fewer than MIN_MATCHES verified matches.
     """
     rng = np.random.default_rng(seed)
@@ -30,4 +32,8 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
         if len(i1) < MIN_MATCHES:
             raise QvsNavError(f"path images {i} and {i + 1} share only {len(i1)} verified matches")
         matches.append((i1, i2))
-    return matched_path(found, subsample_chained(matches, max_per_set, rng), camera, threshold_px)
+    if verification == "homography":
+        kept = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
+    else:
+        kept = subsample_chained(matches, max_per_set, rng)
+    return matched_path(found, kept, camera, threshold_px)
