@@ -50,7 +50,7 @@ class TrackedObserver:
         self.min_fit = min_fit
         self.reject = reject_px / camera.fx
         self.search_every, self.search_ahead, self.located_share = search_every, search_ahead, located_share
-        self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit)
+        self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]

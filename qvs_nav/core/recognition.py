@@ -25,10 +25,10 @@ class SetRecognizer:
     """
 
     def __init__(self, path, models: list, camera, images: list, threshold_px: float = 2.0,
-                 min_matches: int = 10, snap_px: float = 0.5):
+                 min_matches: int = 10, consistent_px: float = 6.0, snap_px: float = 0.5):
         found = [features.detect(image) for image in images[:-1]]
         self.path, self.models, self.camera = path, models, camera
-        self.threshold, self.min_matches = threshold_px, min_matches
+        self.threshold, self.min_matches, self.consistent_px = threshold_px, min_matches, consistent_px
         self.described = [self._described(S, f, snap_px) for S, f in zip(path.sets, found)]
 
     def _described(self, S, found, snap_px: float) -> tuple:
@@ -59,7 +59,8 @@ class SetRecognizer:
 
     def _consistent(self, index: int, rows, pixels) -> np.ndarray:
         """Mask of the matches that M_index's own transfer model (eq. 4), fitted to them,
-        reproduces within 3 x threshold: a fundamental matrix leaves a wrong match anywhere
+        reproduces within consistent_px (the bound by which the observer rejects a tracked point
+        its set's transfer contradicts): a fundamental matrix leaves a wrong match anywhere
         along its epipolar line. All of them when the model cannot be fitted."""
         S, model = self.path.sets[index], self.models[index]
         m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
@@ -68,4 +69,4 @@ class SetRecognizer:
         except QvsNavError:
             return np.ones(len(rows), bool)
         residual = np.linalg.norm(transfer(H31, c3, m1, model.beta[rows]) - m3, axis=1) * self.camera.fx
-        return residual < 3 * self.threshold
+        return residual < self.consistent_px
