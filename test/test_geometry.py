@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.homography import (decompose_homography, estimate_homography, fit_consistent_homography,
-                                    homography_from_motion, normalized_homography)
+from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
 from qvs_nav.core.pose import look_at, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
@@ -64,39 +63,6 @@ def test_the_exact_homography_of_the_true_motion_decomposes_into_it(scenes, pair
     np.testing.assert_allclose(solutions[0].R, R_true, atol=1e-9)
     np.testing.assert_allclose(solutions[0].t_over_d, t_over_d, atol=1e-9)
     np.testing.assert_allclose(solutions[0].normal, n_true, atol=1e-9)
-
-
-def test_consistent_homography_is_the_exact_one_and_falls_back_on_a_mistracked_point(scenes):
-    """Tracked points of a plane: without error, the least-squares fit is taken and is the
-    simulator's homography K (R + t n^T / d) K^-1 to rounding (1e-4 px); with 0.3 px noise it stays within
-    0.5 px of it (the points fit within the 2 px threshold) and no farther on average than
-    USAC's fit of the same points; one point 15 px off fails the
-    threshold, so the robust search runs, flags exactly that point and fits the rest."""
-    scene, cam = scenes["planar"], scenes["planar"].camera
-    pose1, pose2 = next(view_pairs())
-    X = sample_surface_points(scene, 200, np.random.default_rng(3))
-    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
-    p1, p2 = truth.project(cam, pose1, X)[0], truth.project(cam, pose2, X)[0]
-    H_true = truth.plane_homography(cam, scene.planes[0], pose1, pose2)
-    H_true = H_true / H_true[2, 2]
-
-    def apply(H, p):
-        q = np.column_stack([p, np.ones(len(p))]) @ H.T
-        return q[:, :2] / q[:, 2:]
-
-    H, inliers = fit_consistent_homography(p1, p2, 2.0)
-    assert inliers.all()
-    assert np.abs(apply(H, p1) - apply(H_true, p1)).max() < 1e-4  # OpenCV fits in single precision
-    noisy = p2 + np.random.default_rng(4).normal(0, 0.3, p2.shape)
-    H, inliers = fit_consistent_homography(p1, noisy, 2.0)
-    H_usac, _ = estimate_homography(p1, noisy, 2.0)
-    error = np.linalg.norm(apply(H, p1) - apply(H_true, p1), axis=1)
-    assert inliers.all() and error.max() < 0.5
-    assert error.mean() <= 1.05 * np.linalg.norm(apply(H_usac, p1) - apply(H_true, p1), axis=1).mean()
-    noisy[0] += [15.0, 0.0]
-    H, inliers = fit_consistent_homography(p1, noisy, 2.0)
-    assert not inliers[0] and inliers[1:].sum() >= len(p1) - 2
-    assert np.abs(apply(H, p1) - apply(H_true, p1)).max() < 0.5
 
 
 def test_normal_prior_selects_between_the_two_valid_solutions(scenes):

@@ -44,23 +44,6 @@ def estimate_homography(x1, x2, threshold: float, robust: bool = True) -> tuple:
     return H / H[2, 2], inliers
 
 
-def fit_consistent_homography(x1, x2, threshold: float) -> tuple:
-    """Homography x2 ~ H x1 of matches that mostly fit one (tracked points): (H, inlier mask).
-
-    First the least-squares fit of every match: when each one is within `threshold` of it, no
-    sample has more inliers and a robust search would end with this same consensus, refitted to
-    it; otherwise estimate_homography's robust search. The per-frame fits on tracked points
-    take the first way far more often than not, at a tenth of USAC's cost.
-    """
-    H, _ = estimate_homography(x1, x2, threshold, robust=False)
-    mapped = homogeneous(np.asarray(x1, float)) @ H.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        error = np.linalg.norm(mapped[:, :2] / mapped[:, 2:] - np.asarray(x2, float), axis=1)
-    if np.all(error <= threshold):
-        return H, np.ones(len(error), bool)
-    return estimate_homography(x1, x2, threshold)
-
-
 def normalized_homography(H_pixels: np.ndarray, K: np.ndarray) -> np.ndarray:
     """2Hn1 = K^-1 2Hp1 K (eq. 2), unscaled."""
     return np.linalg.inv(K) @ H_pixels @ K

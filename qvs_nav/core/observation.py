@@ -14,7 +14,7 @@ import numpy as np
 from .camera import Camera
 from .control.navigator import Observation
 from .errors import QvsNavError
-from .homography import fit_consistent_homography
+from .homography import estimate_homography
 from .path import ImagePath
 from .recognition import SetRecognizer
 from .tracking import PointTracker, track_klt
@@ -61,7 +61,7 @@ class TrackedObserver:
 
     def _fit(self, a, b):
         try:
-            return fit_consistent_homography(a, b, self.threshold)[0]
+            return estimate_homography(a, b, self.threshold)[0]
         except QvsNavError:
             return None
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DegenerateInputError, NotEnoughPointsError
-from .homography import estimate_homography, fit_consistent_homography
+from .homography import estimate_homography
 from .points import check_correspondences, dehomogenize, homogeneous
 
 _PARALLAX_FACTOR = 3.0
@@ -152,7 +152,7 @@ def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < 4:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
-    return fit_consistent_homography(m1_tracked[plane], m3_tracked[plane], threshold)[0]
+    return estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)[0]
 
 
 def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, threshold: float, rng=None):

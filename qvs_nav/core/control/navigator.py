@@ -14,7 +14,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import QvsNavError
-from ..homography import decompose_homography, fit_consistent_homography
+from ..homography import decompose_homography, estimate_homography
 from ..path import ImagePath
 from ..rotation import thetau_from_rotation
 from ..structure import depth_ratio_rho
@@ -141,7 +141,7 @@ class Navigator:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
-            H, inliers = fit_consistent_homography(S.in_next[use], positions[use], threshold)
+            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
             motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
         except QvsNavError:
             return None, np.ones(n)
