@@ -82,6 +82,19 @@ def test_a_converged_final_ibvs_under_the_plateau_tolerance_ends_done():
     assert commands[0].objectives["rms"] == pytest.approx(0.004 / np.sqrt(2), rel=1e-9)
 
 
+def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
+    """17 of 20 points 0.004 (2 px) from their goal, 3 wrong matches 0.1 away: RMS 0.032, over
+    plateau_tolerance, median 0.004 under it: the converged IBVS ends done, not stalled."""
+    path = one_set_path()
+    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
+    seen = path.sets[0].in_next + [0.004, 0.0]
+    seen[:3] += [0.0, 0.1]
+    commands = [nav.step(Observation([seen], [np.ones(20, bool)]), k * 0.05) for k in range(30)]
+    assert commands[0].objectives["rms"] > ControlParams().plateau_tolerance
+    assert commands[0].objectives["median"] == pytest.approx(0.004, rel=1e-9)
+    assert commands[20].state == "done" and np.all(commands[-1].velocity == 0.0)
+
+
 def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():
     """RMS 0.05 (offset 0.07) that does not fall: the commanded speed stays over stall_speed, so only the long
     window (5 stall_time = 5 s) decides: stalled, zero velocity from then on."""

@@ -49,9 +49,9 @@ class ControlParams:
     switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
     ibvs_matrix: str = "mean"         # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
     goal_tolerance: float = 0.002     # RMS error (normalized, 1 px at f = 500) on psi_N that ends the task
-    final_progress: float = 0.01      # the IBVS on psi_N has converged when its RMS error falls by less than
-                                      # this share over stall_time at a mean speed under stall_speed; then
-                                      # done if under plateau_tolerance ...
+    final_progress: float = 0.01      # the IBVS on psi_N has converged when its median point error falls by
+                                      # less than this share over stall_time at a mean speed under stall_speed;
+                                      # then done if that error is under plateau_tolerance ...
     plateau_tolerance: float = 0.01   # ... (5 px at f = 500: a planar robot cannot remove a lateral offset),
                                       # else `stalled` (stopped)
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
@@ -270,35 +270,39 @@ class Navigator:
         _, rho = self.geometry(index, positions, visible)
         desired = S.in_next[visible]
         term = ibvs_term(positions[visible], desired, 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
-        rms = float(np.sqrt(np.mean((positions[visible] - desired) ** 2)))
+        distances = np.linalg.norm(positions[visible] - desired, axis=1)
+        errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances))}
         v = solve([term], p.gain, self.dof_mask)
         if goal and visible.sum() >= p.final_share * len(S):
-            ended = "done" if rms < p.goal_tolerance else self._watch_plateau(rms, v, t)
+            ended = "done" if errors["rms"] < p.goal_tolerance else self._watch_plateau(errors["median"], v, t)
             if ended:
                 self.state = ended
-                return Command(np.zeros(6), ended, index, int(visible.sum()), {"rms": rms})
-        return Command(v, state, index, int(visible.sum()), {"rms": rms})
+                return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
+        return Command(v, state, index, int(visible.sum()), errors)
 
-    def _watch_plateau(self, rms: float, velocity: np.ndarray, t: float):
+    def _watch_plateau(self, error: float, velocity: np.ndarray, t: float):
         """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.
 
         A deviation from the paper's end condition (the error under a tolerance), which a robot
-        that cannot move sideways, or a local minimum of IBVS, never meets. The motion has
-        converged when, over stall_time, the RMS error fell by less than final_progress of itself
+        that cannot move sideways, or a local minimum of IBVS, never meets. `error` is the
+        median distance of the points to their desired positions: a set matched on rendered
+        pixels keeps a few wrong matches (a fundamental matrix verifies a match anywhere on its
+        epipolar line) that no motion brings home, and they must not decide. The motion has
+        converged when, over stall_time, that error fell by less than final_progress of itself
         and the mean velocity stayed under stall_speed: done if the error is under
         plateau_tolerance, else stalled. An error that has not fallen by final_progress over
         5 stall_time, however the robot moves, is stalled too. A stalled robot is stopped.
         """
         p = self.params
-        self._final.append((t, rms, velocity))
+        self._final.append((t, error, velocity))
         while self._final[0][0] < t - 5 * p.stall_time:
             self._final.popleft()
         recent = [(s, e, v) for s, e, v in self._final if s >= t - p.stall_time]
-        if t - recent[0][0] >= 0.95 * p.stall_time and recent[0][1] - rms <= p.final_progress * recent[0][1] \
+        if t - recent[0][0] >= 0.95 * p.stall_time and recent[0][1] - error <= p.final_progress * recent[0][1] \
                 and np.linalg.norm(np.mean([v for _, _, v in recent], axis=0)) < p.stall_speed:
-            return "done" if rms < p.plateau_tolerance else "stalled"
-        first_t, first_rms, _ = self._final[0]
-        if t - first_t >= 0.95 * 5 * p.stall_time and first_rms - rms <= p.final_progress * first_rms:
+            return "done" if error < p.plateau_tolerance else "stalled"
+        first_t, first_error, _ = self._final[0]
+        if t - first_t >= 0.95 * 5 * p.stall_time and first_error - error <= p.final_progress * first_error:
             return "stalled"
         return None
 

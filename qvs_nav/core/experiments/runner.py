@@ -265,7 +265,8 @@ class Episode:
             if command.state == "done":
                 self.state = "done"
             elif command.state == "stalled":
-                self._end("stall", f"the IBVS on psi_N stopped converging, RMS error {command.objectives['rms']:.4f}")
+                self._end("stall", "the IBVS on psi_N stopped converging, median point error "
+                                  f"{command.objectives['median']:.4f} (RMS {command.objectives['rms']:.4f})")
             elif command.state == "lost":
                 self._lost(frame, command, observation)
         if self.ended:
