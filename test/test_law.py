@@ -95,6 +95,18 @@ def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
     assert commands[20].state == "done" and np.all(commands[-1].velocity == 0.0)
 
 
+def test_a_converged_final_ibvs_with_too_few_points_in_view_is_stalled_not_done():
+    """As the converged case above, with 12 of the 20 points in view (under final_share, 80 %):
+    the goal is not seen well enough to be reached, and the robot must not servo forever."""
+    path = one_set_path()
+    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
+    visible = np.arange(20) < 12
+    obs = Observation([path.sets[0].in_next + [0.004, 0.0]], [visible])
+    commands = [nav.step(obs, k * 0.05) for k in range(30)]
+    assert [c.state for c in commands[:19]] == ["ibvs"] * 19
+    assert commands[20].state == "stalled" and np.all(commands[-1].velocity == 0.0)
+
+
 def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():
     """RMS 0.05 (offset 0.07) that does not fall: the commanded speed stays over stall_speed, so only the long
     window (5 stall_time = 5 s) decides: stalled, zero velocity from then on."""

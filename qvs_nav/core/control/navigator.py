@@ -273,8 +273,13 @@ class Navigator:
         distances = np.linalg.norm(positions[visible] - desired, axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances))}
         v = solve([term], p.gain, self.dof_mask)
-        if goal and visible.sum() >= p.final_share * len(S):
-            ended = "done" if errors["rms"] < p.goal_tolerance else self._watch_plateau(errors["median"], v, t)
+        if goal:
+            # with fewer than final_share of the points in view the task cannot end done, but a
+            # motion that no longer reduces the error still stops (stalled), not servo forever
+            enough = visible.sum() >= p.final_share * len(S)
+            ended = "done" if enough and errors["rms"] < p.goal_tolerance else self._watch_plateau(errors["median"], v, t)
+            if ended == "done" and not enough:
+                ended = "stalled"
             if ended:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
