@@ -67,6 +67,18 @@ def test_a_command_arriving_within_a_period_moves_the_robot_from_its_arrival(sce
     assert sim.pose[1, 3] == pytest.approx(0.2 * 0.04, abs=1e-15)
 
 
+def test_commands_arrive_in_the_order_they_were_sent(scenes):
+    """A stop sent with a shorter delay than the command before it must not be overtaken by it:
+    it waits for that command and arrives with it, at 0.04 s; the robot ends stopped, unmoved."""
+    sim = Simulator(scenes["planar"], "arm6", np.eye(4), 0.05)
+    sim.send([0.1, 0, 0, 0, 0, 0], 0.04)
+    sim.send(np.zeros(6), 0.01)
+    sim.step()
+    sim.step()
+    assert np.all(sim.active_twist() == 0.0)
+    assert sim.pose[0, 3] == pytest.approx(0.0, abs=1e-15)
+
+
 def test_a_delayed_command_moves_the_robot_only_after_its_latency(scenes):
     conditions = Conditions(command_latency=(0.1, 0.0))
     episode = Episode(SCENARIOS["exp4"], scenes["planar"], ControlParams(), RunSettings(max_iterations=5),

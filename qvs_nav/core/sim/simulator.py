@@ -63,8 +63,13 @@ class Simulator:
         self.twist, self.twist_stamp = checked_twist(twist), self.stamp if at is None else at
 
     def send(self, twist, arrival: float) -> None:
-        """A delayed command: the twist reaches the robot at time `arrival` and holds from then on."""
-        self.in_flight.append((arrival, checked_twist(twist)))
+        """A delayed command: the twist reaches the robot at time `arrival` and holds from then on.
+
+        Commands arrive in the order they were sent, as one DDS writer's samples do: a command
+        whose own delay is shorter waits for those still in flight (so a stop sent after the
+        last command is never overtaken by it)."""
+        latest = max((a for a, _ in self.in_flight), default=arrival)
+        self.in_flight.append((max(arrival, latest), checked_twist(twist)))
 
     def active_twist(self, at: float = None) -> np.ndarray:
         """The twist applied from time `at` (default: the current frame's): the last command, or
