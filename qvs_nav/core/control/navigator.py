@@ -277,7 +277,8 @@ class Navigator:
             # with fewer than final_share of the points in view the task cannot end done, but a
             # motion that no longer reduces the error still stops (stalled), not servo forever
             enough = visible.sum() >= p.final_share * len(S)
-            ended = "done" if enough and errors["rms"] < p.goal_tolerance else self._watch_plateau(errors["median"], v, t)
+            reached = enough and errors["rms"] < p.goal_tolerance
+            ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
             if ended == "done" and not enough:
                 ended = "stalled"
             if ended:
@@ -291,8 +292,9 @@ class Navigator:
         A deviation from the paper's end condition (the error under a tolerance), which a robot
         that cannot move sideways, or a local minimum of IBVS, never meets. `error` is the
         median distance of the points to their desired positions: a set matched on rendered
-        pixels keeps a few wrong matches (a fundamental matrix verifies a match anywhere on its
-        epipolar line) that no motion brings home, and they must not decide. The motion has
+        pixels can keep a few wrong points that no motion brings home (tracked exp1's last set
+        has three about 75 px off; a wrong match a fundamental matrix verifies lies anywhere on
+        its epipolar line), and they must not decide. The motion has
         converged when, over stall_time, that error fell by less than final_progress of itself
         and the mean velocity stayed under stall_speed: done if the error is under
         plateau_tolerance, else stalled. An error that has not fallen by final_progress over
