@@ -63,12 +63,15 @@ def test_navigator_reports_done_and_then_commands_zero():
     assert nav.step(at_goal, 0.05).state == "done"
 
 
-def _final_ibvs(observed_offset: float, steps: int, **params):
+def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int = 20, **params):
     """Method 1 on a one-set path (IBVS on psi_N from the start), the camera held still: the same
-    observation, every point `observed_offset` (normalized) right of its goal position."""
+    observation, every point `observed_offset` (normalized) right of its goal position, the first
+    `wrong` of them also 0.1 below it, the first `in_view` of the 20 in view."""
     path = one_set_path()
     nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0, **params))
-    obs = Observation([path.sets[0].in_next + [observed_offset, 0.0]], [np.ones(20, bool)])
+    seen = path.sets[0].in_next + [observed_offset, 0.0]
+    seen[:wrong] += [0.0, 0.1]
+    obs = Observation([seen], [np.arange(20) < in_view])
     return [nav.step(obs, k * 0.05) for k in range(steps)]
 
 
@@ -85,11 +88,7 @@ def test_a_converged_final_ibvs_under_the_plateau_tolerance_ends_done():
 def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
     """17 of 20 points 0.004 (2 px) from their goal, 3 wrong matches 0.1 away: RMS 0.032, over
     plateau_tolerance, median 0.004 under it: the converged IBVS ends done, not stalled."""
-    path = one_set_path()
-    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
-    seen = path.sets[0].in_next + [0.004, 0.0]
-    seen[:3] += [0.0, 0.1]
-    commands = [nav.step(Observation([seen], [np.ones(20, bool)]), k * 0.05) for k in range(30)]
+    commands = _final_ibvs(0.004, 30, wrong=3)
     assert commands[0].objectives["rms"] > ControlParams().plateau_tolerance
     assert commands[0].objectives["median"] == pytest.approx(0.004, rel=1e-9)
     assert commands[20].state == "done" and np.all(commands[-1].velocity == 0.0)
@@ -98,11 +97,7 @@ def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
 def test_a_converged_final_ibvs_with_too_few_points_in_view_is_stalled_not_done():
     """As the converged case above, with 12 of the 20 points in view (under final_share, 80 %):
     the goal is not seen well enough to be reached, and the robot must not servo forever."""
-    path = one_set_path()
-    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
-    visible = np.arange(20) < 12
-    obs = Observation([path.sets[0].in_next + [0.004, 0.0]], [visible])
-    commands = [nav.step(obs, k * 0.05) for k in range(30)]
+    commands = _final_ibvs(0.004, 30, in_view=12)
     assert [c.state for c in commands[:19]] == ["ibvs"] * 19
     assert commands[20].state == "stalled" and np.all(commands[-1].velocity == 0.0)
 
