@@ -7,6 +7,8 @@ from qvs_nav.core.control.law import ibvs_term, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector, twist_exponential
+from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.robot import dof_mask
 
 
@@ -141,3 +143,58 @@ def test_unknown_choices_are_rejected():
     for bad in (dict(method="teleport"), dict(orientation="euler"), dict(recovery="pray"), dict(points_in_vs="all")):
         with pytest.raises(ValueError):
             ControlParams(**bad)
+
+
+def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05):
+    """Method 1 on a one-set path to psi_N = the identity pose, 30 points of the plane Z = 1, the
+    camera moved by each command's twist exponential (exact projections, no delay)."""
+    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.ones(30)])
+    project = lambda pose: (lambda Xc: Xc[:, :2] / Xc[:, 2:])(truth.to_camera(pose, X))  # noqa: E731
+    goal = project(np.eye(4))
+    path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
+    nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each"))
+    pose = pose_from_vector(start)
+    for k in range(steps):
+        command = nav.step(Observation([project(pose)], [np.ones(30, bool)]), k * dt)
+        if command.state != "ibvs":
+            break
+        pose = pose @ twist_exponential(command.velocity, dt)
+    return command, pose
+
+
+def roll_deg(pose: np.ndarray) -> float:
+    """The rotation about the optical axis in the swing-twist decomposition of the pose's rotation:
+    2 atan2(q_z, q_w) of its quaternion, which is atan2(R10 - R01, R00 + R11)."""
+    R = pose[:3, :3]
+    return float(np.degrees(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])))
+
+
+def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypatch):
+    """camera5 (no rotation about the optical axis) from a start off psi_N in position, tilt and by
+    4 deg of roll: the 6-DOF IBVS velocity without w_z ends done at psi_N's position and optical
+    axis, the roll kept. Done means an RMS error (less the roll's part) under goal_tolerance, 1 px,
+    a few mm at 1 m from the plane: hence the 1 cm and 0.2 deg bounds. Eq. 6 literally, the least
+    squares over the five columns, trades the roll for an offset and stalls; a 6-DOF robot removes
+    the roll."""
+    start = [0.06, -0.04, -0.15, 0.05, -0.04, np.radians(4.0)]
+    command, pose = _ibvs_on_a_plane("camera5", start)
+    assert command.state == "done"
+    assert np.linalg.norm(pose[:3, 3]) < 0.01
+    assert np.degrees(np.arccos(pose[2, 2])) < 0.2  # the optical axis along psi_N's
+    assert roll_deg(pose) == pytest.approx(4.0, abs=0.2)  # the roll kept
+    command, pose = _ibvs_on_a_plane("arm6", start)
+    assert command.state == "done" and abs(roll_deg(pose)) < 0.2
+    monkeypatch.setattr(Navigator, "_ibvs_velocity",
+                        lambda self, term: (solve([term], self.params.gain, self.dof_mask), term.error))
+    command, pose = _ibvs_on_a_plane("camera5", start)
+    assert command.state == "stalled" and np.linalg.norm(pose[:3, 3]) > 0.01
+
+
+def test_psi_n_rolled_is_the_goal_of_a_robot_that_cannot_roll():
+    """At psi_N's position rolled by 4 deg (exact projections) the 5-DOF IBVS is done at once; the
+    roll alone is an RMS error of 0.015 (7 px), which the 6-DOF robot servos away."""
+    roll = [0, 0, 0, 0, 0, np.radians(4.0)]
+    command, _ = _ibvs_on_a_plane("camera5", roll, steps=1)
+    assert command.state == "done" and command.objectives["rms"] < 1e-6
+    command, _ = _ibvs_on_a_plane("arm6", roll, steps=1)
+    assert command.state == "ibvs" and command.objectives["rms"] > 0.01

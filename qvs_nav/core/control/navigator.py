@@ -268,11 +268,10 @@ class Navigator:
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
         _, rho = self.geometry(index, positions, visible)
-        desired = S.in_next[visible]
-        term = ibvs_term(positions[visible], desired, 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
-        distances = np.linalg.norm(positions[visible] - desired, axis=1)
+        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
+        v, error = self._ibvs_velocity(term)
+        distances = np.linalg.norm(error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances))}
-        v = solve([term], p.gain, self.dof_mask)
         if goal:
             # with fewer than final_share of the points in view the task cannot end done, but a
             # motion that no longer reduces the error still stops (stalled), not servo forever
@@ -285,6 +284,23 @@ class Navigator:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
+
+    def _ibvs_velocity(self, term) -> tuple:
+        """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom.
+
+        A robot that cannot roll but turns about x and y (camera5) gathers a roll about the optical
+        axis (rotations about two axes do not commute) that it cannot remove. The least squares of
+        eq. 6 over its five columns would trade that roll for a lateral offset and stall
+        centimetres from the goal; instead it takes the 6-DOF velocity -lambda L+ e without its
+        w_z (a deviation from eq. 6 for this robot only), so it goes to the goal's position and
+        optical axis and keeps its roll. The error it can remove is e less the roll's part,
+        L_wz xi_z, with xi = L+ e.
+        """
+        if self.dof_mask[5] or not self.dof_mask[3:5].all():
+            return solve([term], self.params.gain, self.dof_mask), term.error
+        full = solve([term], self.params.gain, np.ones(6, bool))
+        roll = -full[5] / self.params.gain
+        return np.where(self.dof_mask, full, 0.0), term.error - term.L[:, 5] * roll
 
     def _watch_plateau(self, error: float, velocity: np.ndarray, t: float):
         """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.
