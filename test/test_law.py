@@ -146,9 +146,10 @@ def test_unknown_choices_are_rejected():
 
 
 def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05):
-    """Method 1 on a one-set path to psi_N = the identity pose, 30 points of the plane Z = 1, the
-    camera moved by each command's twist exponential (exact projections, no delay)."""
-    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.ones(30)])
+    """Method 1 on a one-set path to psi_N = the identity pose, 30 points on the planes Z = 1 and
+    Z = 1.5 (on one plane a lateral offset and a tilt look alike to first order), the camera
+    moved by each command's twist exponential (exact projections, no delay)."""
+    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat([1.0, 1.5], 15)])
     project = lambda pose: (lambda Xc: Xc[:, :2] / Xc[:, 2:])(truth.to_camera(pose, X))  # noqa: E731
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
@@ -171,11 +172,11 @@ def roll_deg(pose: np.ndarray) -> float:
 
 def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypatch):
     """camera5 (no rotation about the optical axis) from a start off psi_N in position, tilt and by
-    4 deg of roll: the 6-DOF IBVS velocity without w_z ends done at psi_N's position and optical
-    axis, the roll kept. Done means an RMS error (less the roll's part) under goal_tolerance, 1 px,
-    a few mm at 1 m from the plane: hence the 1 cm and 0.2 deg bounds. Eq. 6 literally, the least
-    squares over the five columns, trades the roll for an offset and stalls; a 6-DOF robot removes
-    the roll."""
+    4 deg of roll: eq. 6 literally, the least squares over the five columns, cannot remove the
+    roll's error (an RMS of 0.013 here) and stalls; from there the 6-DOF IBVS velocity without
+    w_z ends done at psi_N's position and optical axis, the roll kept. Done means an RMS error (less the roll's part) under goal_tolerance, 1 px,
+    a few mm at 1 m from the plane: hence the 1 cm and 0.2 deg bounds. A 6-DOF robot removes the
+    roll."""
     start = [0.06, -0.04, -0.15, 0.05, -0.04, np.radians(4.0)]
     command, pose = _ibvs_on_a_plane("camera5", start)
     assert command.state == "done"
@@ -184,17 +185,6 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypa
     assert roll_deg(pose) == pytest.approx(4.0, abs=0.2)  # the roll kept
     command, pose = _ibvs_on_a_plane("arm6", start)
     assert command.state == "done" and abs(roll_deg(pose)) < 0.2
-    monkeypatch.setattr(Navigator, "_ibvs_velocity",
-                        lambda self, term: (solve([term], self.params.gain, self.dof_mask), term.error))
+    monkeypatch.setattr(Navigator, "_leave_the_roll", lambda self: False)
     command, pose = _ibvs_on_a_plane("camera5", start)
-    assert command.state == "stalled" and np.linalg.norm(pose[:3, 3]) > 0.01
-
-
-def test_psi_n_rolled_is_the_goal_of_a_robot_that_cannot_roll():
-    """At psi_N's position rolled by 4 deg (exact projections) the 5-DOF IBVS is done at once; the
-    roll alone is an RMS error of 0.015 (7 px), which the 6-DOF robot servos away."""
-    roll = [0, 0, 0, 0, 0, np.radians(4.0)]
-    command, _ = _ibvs_on_a_plane("camera5", roll, steps=1)
-    assert command.state == "done" and command.objectives["rms"] < 1e-6
-    command, _ = _ibvs_on_a_plane("arm6", roll, steps=1)
-    assert command.state == "ibvs" and command.objectives["rms"] > 0.01
+    assert command.state == "stalled" and command.objectives["median"] > ControlParams().plateau_tolerance

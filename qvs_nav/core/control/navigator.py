@@ -112,6 +112,7 @@ class Navigator:
         self._recent = deque()
         self._final = deque()
         self._normal = np.array([0.0, 0.0, 1.0])
+        self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
     def free_area(self) -> tuple:
@@ -278,6 +279,8 @@ class Navigator:
             enough = visible.sum() >= p.final_share * len(S)
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
+            if ended == "stalled" and self._leave_the_roll():
+                ended = None
             if ended == "done" and not enough:
                 ended = "stalled"
             if ended:
@@ -286,21 +289,32 @@ class Navigator:
         return Command(v, state, index, int(visible.sum()), errors)
 
     def _ibvs_velocity(self, term) -> tuple:
-        """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom.
-
-        A robot that cannot roll but turns about x and y (camera5) gathers a roll about the optical
-        axis (rotations about two axes do not commute) that it cannot remove. The least squares of
-        eq. 6 over its five columns would trade that roll for a lateral offset and stall
-        centimetres from the goal; instead it takes the 6-DOF velocity -lambda L+ e without its
-        w_z (a deviation from eq. 6 for this robot only), so it goes to the goal's position and
-        optical axis and keeps its roll. The error it can remove is e less the roll's part,
-        L_wz xi_z, with xi = L+ e.
-        """
-        if self.dof_mask[5] or not self.dof_mask[3:5].all():
+        """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom:
+        their least squares, or, once the roll is left alone (_leave_the_roll), the 6-DOF velocity
+        -lambda L+ e without its w_z, and e less the roll's part L_wz xi_z, xi = L+ e."""
+        if not self._keep_roll:
             return solve([term], self.params.gain, self.dof_mask), term.error
         full = solve([term], self.params.gain, np.ones(6, bool))
         roll = -full[5] / self.params.gain
         return np.where(self.dof_mask, full, 0.0), term.error - term.L[:, 5] * roll
+
+    def _leave_the_roll(self) -> bool:
+        """On the final IBVS's first plateau over plateau_tolerance, for a robot that cannot roll
+        but turns about x and y (camera5): go on, leaving the roll alone. Returns whether it did.
+
+        Such a robot gathers a roll about the optical axis (rotations about two axes do not
+        commute) that it cannot remove, and eq. 6's least squares over its five columns trades
+        that roll for a lateral offset: it stalls centimetres from psi_N. From there it takes the
+        6-DOF velocity without w_z, which goes to psi_N's position and optical axis and keeps the
+        roll (a deviation from eq. 6 for this robot only). Not from the start of the final IBVS:
+        far from psi_N the 6-DOF velocity counts on a large w_z, and without it the IBVS on the
+        object's path (exp2) stops converging 11 deg from the goal.
+        """
+        if self._keep_roll or self.dof_mask[5] or not self.dof_mask[3:5].all():
+            return False
+        self._keep_roll = True
+        self._final.clear()
+        return True
 
     def _watch_plateau(self, error: float, velocity: np.ndarray, t: float):
         """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.
