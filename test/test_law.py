@@ -7,7 +7,7 @@ from qvs_nav.core.control.law import ibvs_term, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.path import ImagePath, MatchedSet
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector, twist_exponential
+from qvs_nav.core.pose import pose_from_vector, twist_exponential
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.robot import dof_mask
 

@@ -299,8 +299,9 @@ class Navigator:
         return np.where(self.dof_mask, full, 0.0), term.error - term.L[:, 5] * roll
 
     def _leave_the_roll(self) -> bool:
-        """On the final IBVS's first plateau over plateau_tolerance, for a robot that cannot roll
-        but turns about x and y (camera5): go on, leaving the roll alone. Returns whether it did.
+        """When the final IBVS would first end stalled (a plateau over plateau_tolerance, or an error
+        that stopped falling), for a robot that cannot roll but turns about x and y (camera5): go
+        on, leaving the roll alone. Returns whether it did.
 
         Such a robot gathers a roll about the optical axis (rotations about two axes do not
         commute) that it cannot remove, and eq. 6's least squares over its five columns trades
