@@ -7,6 +7,7 @@ from qvs_nav.core.control.law import ibvs_term, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.points import dehomogenize
 from qvs_nav.core.pose import pose_from_vector, twist_exponential
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.robot import dof_mask
@@ -150,7 +151,7 @@ def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float =
     Z = 1.5 (on one plane a lateral offset and a tilt look alike to first order), the camera
     moved by each command's twist exponential (exact projections, no delay)."""
     X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat([1.0, 1.5], 15)])
-    project = lambda pose: (lambda Xc: Xc[:, :2] / Xc[:, 2:])(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
     nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each"))
@@ -174,9 +175,9 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypa
     """camera5 (no rotation about the optical axis) from a start off psi_N in position, tilt and by
     4 deg of roll: eq. 6 literally, the least squares over the five columns, cannot remove the
     roll's error (an RMS of 0.013 here) and stalls; from there the 6-DOF IBVS velocity without
-    w_z ends done at psi_N's position and optical axis, the roll kept. Done means an RMS error (less the roll's part) under goal_tolerance, 1 px,
-    a few mm at 1 m from the plane: hence the 1 cm and 0.2 deg bounds. A 6-DOF robot removes the
-    roll."""
+    w_z ends done at psi_N's position and optical axis, the roll kept. Done means an RMS error
+    (less the roll's part) under goal_tolerance, 1 px, a few mm at 1 m from the plane: hence the
+    1 cm and 0.2 deg bounds. A 6-DOF robot removes the roll."""
     start = [0.06, -0.04, -0.15, 0.05, -0.04, np.radians(4.0)]
     command, pose = _ibvs_on_a_plane("camera5", start)
     assert command.state == "done"
