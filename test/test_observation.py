@@ -4,6 +4,7 @@ import numpy as np
 
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.homography import estimate_homography
 from qvs_nav.core.path import subsample_chained
 from qvs_nav.core.recognition import SetRecognizer
 from qvs_nav.core.sim import truth
@@ -123,3 +124,22 @@ def test_a_non_planar_set_without_parallax_in_view_transfers_its_plane_points_on
     assert np.linalg.norm(positions[transferred] - exact[transferred], axis=1).max() < 2.0
     off = ~model.on_plane & ~obs.tracked[index]
     assert off.any() and np.all(np.isnan(obs.positions[index][off]))
+
+
+def test_entering_points_are_registered_at_their_exact_projection_despite_a_transfer_error(scenes):
+    """exp4, M_1 seen from 4 cm beside psi_1: points at the right edge of the image, predicted
+    3.6 px off (a transfer error), are found within 0.25 px of their exact projections by KLT
+    from psi_1 warped into the view, in the window around them alone."""
+    r = route("exp4", scenes)
+    scene, camera, observer, index = scenes["planar"], scenes["planar"].camera, r.tracked, 1
+    pose = r.poses[index].copy()
+    pose[:3, 3] += pose[:3, 0] * 0.04
+    exact, visible = exact_pixels(r, scene, index, pose)
+    S = r.path.sets[index]
+    H31 = estimate_homography(S.in_first[visible], camera.to_normalized(exact[visible]), 1e-3)[0]
+    right = np.flatnonzero(visible & (exact[:, 0] > camera.width - 120))[:6]
+    assert len(right) >= 4
+    predicted = camera.to_normalized(exact[right] + [3.0, -2.0])
+    located, found = observer._register(index, H31, r.renderer.render(pose), list(right), predicted)
+    assert found.sum() >= 4  # two of the six, 1 px apart, lie where KLT's forward-backward check fails
+    assert np.linalg.norm(located[found] - exact[right][found], axis=1).max() < 0.25

@@ -31,6 +31,17 @@ def match_grey_levels(image: np.ndarray, reference: np.ndarray, where: np.ndarra
     return np.clip((image.astype(np.float32) - a.mean()) * scale + b.mean(), 0, 255).astype(np.uint8)
 
 
+REGISTRATION_MARGIN_PX = 64   # window around entering points, beyond KLT's reach at its coarsest level (5 px x 2^3)
+
+
+def _window(pixels: np.ndarray, margin: float, shape: tuple) -> tuple:
+    """Integer (x0, y0, x1, y1) of the box around (n, 2) pixel points grown by margin, in the image."""
+    h, w = shape[:2]
+    low = np.floor(pixels.min(axis=0) - margin).astype(int)
+    high = np.ceil(pixels.max(axis=0) + margin).astype(int) + 1
+    return max(low[0], 0), max(low[1], 0), min(high[0], w), min(high[1], h)
+
+
 class TrackedObserver:
     """Turns camera frames into Observations: tracked positions, and transferred ones elsewhere.
 
@@ -54,14 +65,15 @@ class TrackedObserver:
         self.frames = 0
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
+        self.planes = [None] * path.N   # each set's reference-plane homography in the last frame
         self.tracker = PointTracker()
         self.tracker.reset(first_image)
         first = path.sets[0]
         self.tracker.add(camera.to_pixels(first.in_first), first.ids)  # the start view is psi_0
 
-    def _fit(self, a, b):
+    def _fit(self, a, b, guess=None):
         try:
-            return estimate_homography(a, b, self.threshold)[0]
+            return estimate_homography(a, b, self.threshold, guess=guess)[0]
         except QvsNavError:
             return None
 
@@ -69,13 +81,17 @@ class TrackedObserver:
         """tH_i of the planar sets' first images (None elsewhere), eq. 21 across planar neighbours.
 
         Chaining is only valid through homographies of the scene's one plane, so a gap is bridged
-        from psi_{i-1} only when M_{i-1} and M_i are both planar.
+        from psi_{i-1} only when M_{i-1} and M_i are both planar. A fit starts from the set's
+        homography of the last frame.
         """
         planar = [m.planar for m in self.models]
         H = []
         for i, S in enumerate(self.path.sets):
             k = known[i]
-            H.append(self._fit(S.in_first[k], positions[i][k]) if planar[i] and k.sum() >= self.min_fit else None)
+            H.append(self._fit(S.in_first[k], positions[i][k], self.planes[i])
+                     if planar[i] and k.sum() >= self.min_fit else None)
+            if H[i] is not None:
+                self.planes[i] = H[i]
         for i in range(1, len(H)):
             if H[i] is None and planar[i] and planar[i - 1] and H[i - 1] is not None and self.backward[i] is not None:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
@@ -99,9 +115,10 @@ class TrackedObserver:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold)
+                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold, self.planes[index])
             except QvsNavError:
                 return unknown
+            self.planes[index] = H31
             try:
                 c3 = epipole_in_view(model, H31, S.in_first[idx], positions[idx], idx, self.threshold)
             except QvsNavError:  # no parallax among the tracked points: only the plane's points transfer
@@ -120,16 +137,21 @@ class TrackedObserver:
         psi_index was taken), then KLT from the warped image, so a transfer error of a few pixels is
         corrected before the point is tracked. A point off the plane sits at 3H1 1x_j in the warped
         image and is searched from its transferred position (the parallax beta'_j c3 of eq. 4 apart).
+        Only the window around the points is warped and searched (REGISTRATION_MARGIN_PX).
         Returns (positions, found mask)."""
-        K = self.camera.K
-        H_px = K @ H31 @ np.linalg.inv(K)
-        h, w = image.shape[:2]
-        warped = cv2.warpPerspective(self.images[index], H_px, (w, h), flags=cv2.INTER_LINEAR)
-        covered = cv2.warpPerspective(np.full(self.images[index].shape[:2], 255, np.uint8), H_px, (w, h),
-                                      flags=cv2.INTER_NEAREST) > 0
         on_plane = self.camera.to_pixels(transfer(H31, None, self.path.sets[index].in_first[new], None))
-        return track_klt(match_grey_levels(warped, image, covered), image, on_plane, fb_threshold=1.0,
-                         guess=self.camera.to_pixels(predicted))
+        guess = self.camera.to_pixels(predicted)
+        x0, y0, x1, y1 = _window(np.vstack([on_plane, guess]), REGISTRATION_MARGIN_PX, image.shape)
+        K = self.camera.K
+        H_px = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ K @ H31 @ np.linalg.inv(K)
+        size = (x1 - x0, y1 - y0)
+        warped = cv2.warpPerspective(self.images[index], H_px, size, flags=cv2.INTER_LINEAR)
+        covered = cv2.warpPerspective(np.full(self.images[index].shape[:2], 255, np.uint8), H_px, size,
+                                      flags=cv2.INTER_NEAREST) > 0
+        crop, offset = image[y0:y1, x0:x1], np.array([x0, y0], float)
+        located, found = track_klt(match_grey_levels(warped, crop, covered), crop, on_plane - offset,
+                                   fb_threshold=1.0, guess=guess - offset)
+        return located + offset, found
 
     def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list) -> dict:
         """Points recognized in the image (recognition.py) of the sets that need them: the

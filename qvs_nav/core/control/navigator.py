@@ -112,6 +112,7 @@ class Navigator:
         self._recent = deque()
         self._final = deque()
         self._normal = np.array([0.0, 0.0, 1.0])
+        self._homographies = {}   # set index -> its homography to the current view, last iteration
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
@@ -129,7 +130,8 @@ class Navigator:
         From the homography between psi_{i+1} and the current view, fitted to the points of the
         set whose current position is known (tracked, or predicted by transfer when fewer than
         min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
-        whose plane normal is closest to the previous iteration's (or to the optical axis).
+        whose plane normal is closest to the previous iteration's (or to the optical axis). The
+        fit starts from the previous iteration's homography of the same set.
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -142,7 +144,8 @@ class Navigator:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
-            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
+            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold, guess=self._homographies.get(index))
+            self._homographies[index] = H
             motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
         except QvsNavError:
             return None, np.ones(n)
