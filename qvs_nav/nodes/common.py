@@ -5,6 +5,7 @@ import functools
 import signal
 import sys
 
+import cv2
 import yaml
 
 import rclpy
@@ -60,6 +61,8 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     The signals only set a flag (rclpy's own handlers are off), so the node is still alive when
     it stops: its on_shutdown() runs first (the controller sends a zero Twist), then it is
     destroyed and rclpy shut down. `ros2 run` does not forward signals; signal the process group.
+    OpenCV runs on the node's own thread: the nodes share the machine's cores, and a thread pool
+    per process costs more than it gains (README, *The live loop*).
     """
     args = sys.argv[1:] if argv is None else argv
     own = args[: args.index("--ros-args")] if "--ros-args" in args else args
@@ -67,6 +70,7 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
         argparse.ArgumentParser(prog=name, description=f"qvs_nav {name}: {role}. ROS arguments after "
                                 "--ros-args (parameters: -p name:=value).").print_help()
         return 0
+    cv2.setNumThreads(0)
     stop = []
     rclpy.init(args=[name] + args, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
