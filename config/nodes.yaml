@@ -41,6 +41,7 @@ servo_controller:
     kinematics: arm6
     gain: 0.5
     max_replans: 3
+    replan_interval: 0.5
     watchdog_timeout: 0.2
     camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
 

@@ -101,7 +101,8 @@ def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, s
         run_seed = campaign.run_conditions(conditions, seed, index)
         overrides = {"sim_camera_robot": {"start_pose": pose_to_vector(scenario.start).tolist(),
                                           **sim_parameters(run_seed, run_seed.seed)},
-                     "servo_controller": {"max_replans": conditions.max_replans}}
+                     "servo_controller": {"max_replans": conditions.max_replans,
+                                          "replan_interval": conditions.replan_interval}}
         outcome = navigate(scenario, memory, method, out / f"run_{index}", timeout, False, overrides=overrides)
         failure = "" if outcome["success"] else ROS_FAILURES.get(outcome["end_state"], "timeout")
         rows.append({"run": index, "success": outcome["success"], "failure": failure,

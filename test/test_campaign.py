@@ -119,6 +119,23 @@ def test_a_lost_run_re_plans_from_the_current_view_and_reaches_the_goal(scenes):
     assert result.final_translation_error < 0.02 and result.final_rotation_error_deg < 2.0
 
 
+def test_a_re_plan_that_fails_under_an_occluder_is_tried_again_once_it_has_gone(scenes):
+    """The whole image dark from 3 s for 0.8 s: tracking is lost, and the view shares nothing
+    with the path images, so the re-plan fails, and again replan_interval (0.5 s) later. The
+    robot waits, stopped; once the scene is back the run goes on (here the points are found
+    again before the third try) and reaches the goal. Ending at the first failed re-plan, as
+    the runner did before, fails this run."""
+    conditions = Conditions(faults=Faults(occluder_share=1.0, occluder_start=3.0, occluder_duration=0.8),
+                            max_replans=3, replan_interval=0.5)
+    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), features="tracked", conditions=conditions)
+    assert result.replans >= 2
+    assert result.success, result.reason
+    assert result.final_translation_error < 0.02 and result.final_rotation_error_deg < 2.0
+    trajectory = np.array(result.trajectory)
+    dark = (trajectory[:, 0] > 3.1) & (trajectory[:, 0] < 3.8)
+    assert np.ptp(trajectory[dark, 1:4], axis=0).max() < 0.01  # stopped while it could not re-plan
+
+
 def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_faults():
     """The campaign's targets on 2 randomized starts each, tracked features: every run without
     faults and every run under the combined faults reaches the goal (the targets are 100 % and

@@ -12,6 +12,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
+from nav_msgs.srv import GetPlan
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import PointCloud2
 
@@ -108,6 +109,34 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
             assert states[-1] == "lost" and commands and not np.any(commands[-1])
     assert states[-1] == "qualitative" and np.linalg.norm(commands[-1]) > 1e-3
     controller.destroy_node()
+
+
+def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_stopped(context, scenes, exp4_path):
+    """plan_path answers with an empty path (relocalization failed): the controller keeps the
+    robot stopped in `replanning`, asks again no sooner than replan_interval (0.5 s) of its clock
+    later, and after max_replans (2) attempts stops in `lost`, saying why."""
+    path, _, _ = exp4_path
+    controller = ServoController(context=context, parameter_overrides=parameters(max_replans=2, replan_interval=0.5))
+    h = Harness(context, [controller], start=10.0)
+    calls, commands, status = [], [], []
+    h.client.create_service(GetPlan, "plan_path", lambda request, response: calls.append(h.now) or response)
+    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
+    h.client.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    assert h.on_clock(controller)
+    assert h.spin_until(lambda: controller.planner.service_is_ready())
+    sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
+    assert h.spin_until(lambda: status and status[-1].values[0].value == "waiting")
+    unknown = Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+    for _ in range(30):  # 1.5 s of lost frames
+        points_pub.publish(observation_message(unknown, path, to_time(h.now), "camera"))
+        h.advance(0.05)
+    assert len(calls) == 2 and calls[1] - calls[0] >= 0.5 - 1e-6
+    assert commands and not any(np.any(c) for c in commands)
+    states = [s.values[0].value for s in status]
+    assert "replanning" in states and states[-1] == "lost" and "2 re-plans done" in status[-1].message
+    h.close()
 
 
 def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):

@@ -32,6 +32,7 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "kinematics": "controlled degrees of freedom: arm6, camera5 or planar",
     "gain": "lambda of the law",
     "max_replans": "paths re-planned from the current view after tracking is lost (0: stop at once)",
+    "replan_interval": "seconds of the node's clock after a failed re-plan before the next try",
     "watchdog_timeout": "seconds of the node's clock without tracked points before the robot is stopped",
     "camera": "fx, fy, cx, cy, width, height of the camera",
 }
@@ -48,7 +49,7 @@ class ServoController(Node):
         self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.last_points = None, None
-        self.replans, self.replanning = 0, False
+        self.replans, self.replanning, self.retry_at = 0, False, None
         self.planner = self.create_client(GetPlan, "plan_path")
         self.moving, self.state = False, "waiting"
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
@@ -66,7 +67,7 @@ class ServoController(Node):
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
         if not self.replanning:
             self.replans = 0  # a new request, not this node's own re-plan: its re-plans are all there
-        self.replanning = False
+        self.replanning, self.retry_at = False, None
         self.get_logger().info(f"new path of {path.N} sets, method {self.params.method}")
         self.status("waiting", "new path: waiting for tracked points")
 
@@ -101,9 +102,14 @@ class ServoController(Node):
     def on_lost(self, command) -> None:
         """Too few points of the interest set: stop, and ask path_planner for a path from the
         current view (it relocalizes it in the memory); the tracker and this node take the new
-        plan when it is published. After max_replans of them, stay stopped."""
+        plan when it is published. A re-plan that fails is tried again replan_interval later; after
+        max_replans attempts, stay stopped."""
         if self.replanning:
             self.stop("replanning", "tracking lost: waiting for the new path")
+            return
+        if self.retry_at is not None and self.get_clock().now() < self.retry_at:
+            self.stop("replanning", f"tracking lost on M_{command.interest}: the last re-plan failed, "
+                                    f"the next try after {self.p['replan_interval']} s")
             return
         if self.replans >= self.p["max_replans"] or not self.planner.service_is_ready():
             self.stop("lost", f"tracking lost on M_{command.interest} ({command.visible} points visible); "
@@ -117,7 +123,8 @@ class ServoController(Node):
 
     def on_replanned(self, future) -> None:
         if future.result() is None or not future.result().plan.poses:
-            self.replanning = False  # the next lost frame tries again, or gives up
+            self.replanning = False  # a lost frame after retry_at tries again, or gives up
+            self.retry_at = self.get_clock().now() + Duration(seconds=self.p["replan_interval"])
             self.get_logger().error("re-planning from the current view failed (see path_planner)")
 
     def on_watchdog(self) -> None:

@@ -8,7 +8,8 @@ images, KLT tracking and transfer in the loop (tracked.py).
 
 The robot and its camera are the simulator's (core/sim), so a run can meet the camera's faults,
 delayed frames and commands (`Conditions`); when tracking is lost the run re-plans from the
-current view, as the servo_controller node does, up to `max_replans` times.
+current view, as the servo_controller node does, up to `max_replans` times; after a re-plan
+that fails the robot stays stopped and the next try comes `replan_interval` later.
 """
 from dataclasses import dataclass, field, replace
 
@@ -52,7 +53,9 @@ class Conditions:
     for each frame: frame_latency from the capture to the controller, command_latency from the
     controller to the robot (the controller itself takes no simulated time). Frames the camera
     drops or sends malformed (faults) reach no controller: the last command holds, and the
-    simulator stops the robot once it is `command_timeout` old.
+    simulator stops the robot once it is `command_timeout` old. A failed re-plan is tried again
+    `replan_interval` seconds later (the view may have cleared: an occluder gone, a frozen
+    camera back) while attempts of the `max_replans` remain.
     """
 
     faults: Faults = Faults()
@@ -61,6 +64,7 @@ class Conditions:
     command_latency: tuple = (0.0, 0.0)
     command_timeout: float = 0.2
     max_replans: int = 0
+    replan_interval: float = 0.5
     seed: int = 1
 
     def delay(self, rng) -> float:
@@ -244,6 +248,7 @@ class Episode:
         self.trajectory, self.length = [], 0.0
         self.state, self.failure, self.reason = "running", "", ""
         self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = [], [], 0, 0, None
+        self._retry_at, self._replan_error = -np.inf, ""   # after a failed re-plan: when to try again, why it failed
 
     @property
     def ended(self) -> bool:
@@ -278,14 +283,18 @@ class Episode:
         return command
 
     def _lost(self, frame, command, observation):
-        why = _failure("lost", command, observation, self.navigator)
+        """Re-plan from the current view (the lost command has stopped the robot), unless a failed
+        re-plan is waiting for its next try or no attempt is left."""
+        if frame.stamp < self._retry_at:
+            return
+        failure, reason = _failure("lost", command, observation, self.navigator)
         if self.replans >= self.conditions.max_replans:
-            self._end(*why)
+            self._end(failure, f"{reason}; re-planning failed: {self._replan_error}" if self._replan_error else reason)
             return
         self.replans += 1
-        error = self.route.replan(frame)
-        if error:
-            self._end(why[0], f"{why[1]}; re-planning failed: {error}")
+        self._replan_error = self.route.replan(frame)
+        if self._replan_error:
+            self._retry_at = frame.stamp + self.conditions.replan_interval
             return
         self._keep_history()
         self.navigator = Navigator(self.route.path, self.route.scene.camera, self.mask, self.params)
