@@ -51,35 +51,38 @@ def estimate_homography(x1, x2, threshold: float, robust: bool = True, guess: np
     return H / H[2, 2], inliers
 
 
-def _refine_from(guess: np.ndarray, x1: np.ndarray, x2: np.ndarray, threshold: float, rounds: int = 2):
+def _refine_from(guess: np.ndarray, x1: np.ndarray, x2: np.ndarray, threshold: float):
     """(H, inliers) refitted from last frame's homography, or None when it does not hold.
 
     A guided local optimisation (as LO-RANSAC's inner step, started from the previous model
     instead of a minimal sample): the matches the guess maps within a loose gate (the camera
-    has moved since; three times the median error, plus the threshold) are fitted by least
-    squares (_direct_linear_transform), then the matches within `threshold` of that fit again. The result is
-    kept when at least WARM_MIN_SHARE of the matches are inliers of it; otherwise (a jump, many
-    outliers) the caller runs the full robust fit.
+    has moved since; three times the median error, plus the threshold) are fitted by the
+    normalized DLT, then the matches within `threshold` of that fit by least squares of the
+    reprojection error (OpenCV's DLT and Levenberg-Marquardt; the algebraic fit alone lost
+    tracked exp4-rotated under Method 2, see README). The result is kept when at least
+    WARM_MIN_SHARE of the matches are its inliers; otherwise (a jump, many outliers) the
+    caller runs the full robust fit.
     """
     error = _reprojection_error(guess, x1, x2)
-    inliers = error < 3.0 * np.median(error) + threshold
     needed = max(4, WARM_MIN_SHARE * len(x1))
-    for _ in range(rounds):
-        if inliers.sum() < needed:
-            return None
-        H = _direct_linear_transform(x1[inliers], x2[inliers])
-        if not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
-            return None
-        inliers = _reprojection_error(H, x1, x2) < threshold
+    gated = error < 3.0 * np.median(error) + threshold
+    if gated.sum() < needed:
+        return None
+    inliers = _reprojection_error(_direct_linear_transform(x1[gated], x2[gated]), x1, x2) < threshold
+    if inliers.sum() < needed:
+        return None
+    H, _ = cv2.findHomography(x1[inliers], x2[inliers], 0)
+    if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
+        return None
+    inliers = _reprojection_error(H, x1, x2) < threshold
     return (H / H[2, 2], inliers) if inliers.sum() >= needed else None
 
 
 def _direct_linear_transform(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """The normalized DLT (Hartley and Zisserman, algorithm 4.2): H minimizing the algebraic
     error of x2 ~ H x1 after moving each point set to its centroid and a mean distance of sqrt 2;
-    the null vector of A is A^T A's eigenvector of the smallest eigenvalue. Without OpenCV's
-    Levenberg-Marquardt step (0.07 ms against 0.2 ms on 60 points; on 60 points with 0.1 px of
-    noise both map within 1e-3 px of each other)."""
+    the null vector of A is A^T A's eigenvector of the smallest eigenvalue (0.07 ms on 60
+    points, where OpenCV's fit with its Levenberg-Marquardt step takes 0.2 ms)."""
     T1, T2 = _normalizing_similarity(x1), _normalizing_similarity(x2)
     a, b = homogeneous(x1) @ T1.T, homogeneous(x2) @ T2.T
     A = np.zeros((2 * len(a), 9))
