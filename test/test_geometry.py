@@ -163,7 +163,7 @@ def _frames_of_a_plane(scenes, outliers: int):
     before = look_at(target + [0.1, -0.05, -0.7], target)
     now = look_at(target + [0.105, -0.05, -0.7], target)
     X = sample_surface_points(scene, 300, np.random.default_rng(5))
-    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, before, X) & truth.visible(scene, cam, now, X)][:60]
+    X = X[np.all([truth.visible(scene, cam, pose, X) for pose in (pose1, before, now)], axis=0)][:60]
     p1, p_before, p_now = (truth.project(cam, pose, X)[0] for pose in (pose1, before, now))
     wrong = np.zeros(len(X), bool)
     wrong[np.linspace(0, len(X) - 1, outliers).astype(int)] = True

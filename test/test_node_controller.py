@@ -34,6 +34,11 @@ def exp4_path(scenes):
     return path, X, poses
 
 
+def nothing_seen(path) -> Observation:
+    """An observation in which no point of any set has a position: tracking lost."""
+    return Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+
+
 def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4_path):
     """On simulated time (/clock from the test): the zero Twist comes within watchdog_timeout (plus
     one watchdog period) of the last tracked points, and the status says why."""
@@ -97,7 +102,7 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
     sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
     assert h.on_clock(controller)
-    unknown = Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+    unknown = nothing_seen(path)
     good = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
     for observation in (unknown, good):  # the first path fails, the second is served
         sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
@@ -128,7 +133,7 @@ def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_st
     assert h.spin_until(lambda: controller.planner.service_is_ready())
     sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
     assert h.spin_until(lambda: status and status[-1].values[0].value == "waiting")
-    unknown = Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+    unknown = nothing_seen(path)
     for _ in range(30):  # 1.5 s of lost frames
         points_pub.publish(observation_message(unknown, path, to_time(h.now), "camera"))
         h.advance(0.05)

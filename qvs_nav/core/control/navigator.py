@@ -144,7 +144,8 @@ class Navigator:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
-            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold, guess=self._homographies.get(index))
+            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold,
+                                             guess=self._homographies.get(index))
             self._homographies[index] = H
             motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
         except QvsNavError:
