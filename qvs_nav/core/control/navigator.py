@@ -112,7 +112,6 @@ class Navigator:
         self._recent = deque()
         self._final = deque()
         self._normal = np.array([0.0, 0.0, 1.0])
-        self._homographies = {}   # set index -> its homography to the current view, last iteration
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
@@ -131,7 +130,9 @@ class Navigator:
         set whose current position is known (tracked, or predicted by transfer when fewer than
         min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
         whose plane normal is closest to the previous iteration's (or to the optical axis). The
-        fit starts from the previous iteration's homography of the same set.
+        fit is USAC's at every iteration, not started from the last one's as the tracker's are:
+        with that warm start, 3 of 10 live-like runs of the exp4 memory plan drove away from M_4
+        after switching to it with 5 to 8 of its points in view (README, *Homography estimation*).
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -144,9 +145,7 @@ class Navigator:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
-            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold,
-                                             guess=self._homographies.get(index))
-            self._homographies[index] = H
+            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
             motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
         except QvsNavError:
             return None, np.ones(n)
