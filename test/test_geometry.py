@@ -3,9 +3,7 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.homography import (WARM_MIN_SHARE, decompose_homography, estimate_homography, homography_from_motion,
-                                     normalized_homography)
-from qvs_nav.core.points import apply_homography
+from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
 from qvs_nav.core.pose import look_at, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
@@ -152,67 +150,3 @@ def test_homography_that_does_not_decompose_raises():
     (only,) = decompose_homography(R, m, m, normal_prior=(0.0, 0.0, 1.0))
     np.testing.assert_allclose(only.R, R, atol=1e-12)
     assert np.linalg.norm(only.t_over_d) == 0.0
-
-
-def _frames_of_a_plane(scenes, outliers: int):
-    """Exact projections of planar points into psi_1 and two consecutive frames (5 mm apart),
-    with `outliers` points of the second frame moved 15 px (a tracker's gross errors)."""
-    scene, cam = scenes["planar"], scenes["planar"].camera
-    target = np.array([0.1, -0.2, 0.0])
-    pose1 = look_at(target + [-0.2, 0.05, -0.8], target)
-    before = look_at(target + [0.1, -0.05, -0.7], target)
-    now = look_at(target + [0.105, -0.05, -0.7], target)
-    X = sample_surface_points(scene, 300, np.random.default_rng(5))
-    X = X[np.all([truth.visible(scene, cam, pose, X) for pose in (pose1, before, now)], axis=0)][:60]
-    p1, p_before, p_now = (truth.project(cam, pose, X)[0] for pose in (pose1, before, now))
-    wrong = np.zeros(len(X), bool)
-    wrong[np.linspace(0, len(X) - 1, outliers).astype(int)] = True
-    p_now[wrong] += [15.0, 0.0]
-    return p1, estimate_homography(p1, p_before, 1.0)[0], p_now, wrong
-
-
-class CountingFits:
-    """cv2.findHomography that counts the robust (USAC) fits it is asked for."""
-
-    def __init__(self, monkeypatch):
-        import cv2
-        from qvs_nav.core import homography
-        self.robust, real = 0, cv2.findHomography
-
-        def counted(x1, x2, method=0, **kw):
-            self.robust += method != 0
-            return real(x1, x2, method, **kw)
-        monkeypatch.setattr(homography.cv2, "findHomography", counted)
-
-
-@pytest.mark.parametrize("outliers", [0, 3])
-def test_a_fit_from_last_frames_homography_matches_the_robust_fit_without_running_it(scenes, monkeypatch, outliers):
-    """The camera moved 5 mm since the guess was fitted (its points are a few px off now); the
-    guided refit finds the same inliers as USAC (3 gross errors of 15 px out, all else in) and
-    maps psi_1 to the exact projections as closely, with no USAC fit."""
-    p1, guess, p_now, wrong = _frames_of_a_plane(scenes, outliers)
-    assert np.percentile(np.linalg.norm(apply_homography(guess, p1) - p_now, axis=1)[~wrong], 90) > 1.0
-    H_robust, inliers_robust = estimate_homography(p1, p_now, 1.0)
-    fits = CountingFits(monkeypatch)
-    H, inliers = estimate_homography(p1, p_now, 1.0, guess=guess)
-    assert fits.robust == 0
-    np.testing.assert_array_equal(inliers, ~wrong)
-    np.testing.assert_array_equal(inliers_robust, ~wrong)
-    exact = p_now[~wrong]
-    assert np.abs(apply_homography(H, p1[~wrong]) - exact).max() < 1e-3
-    assert np.abs(apply_homography(H_robust, p1[~wrong]) - exact).max() < 1e-3
-
-
-def test_a_guess_that_no_longer_holds_falls_back_to_the_robust_fit(scenes, monkeypatch):
-    """A guess from another view (the identity here) or more than 1 - WARM_MIN_SHARE of gross
-    errors: USAC runs, and its result is returned."""
-    p1, guess, p_now, wrong = _frames_of_a_plane(scenes, 9)
-    q1, _, q_now, _ = _frames_of_a_plane(scenes, 0)
-    assert wrong.mean() > 1 - WARM_MIN_SHARE
-    fits = CountingFits(monkeypatch)
-    H, inliers = estimate_homography(p1, p_now, 1.0, guess=guess)
-    assert fits.robust == 1
-    np.testing.assert_array_equal(inliers, ~wrong)
-    H, inliers = estimate_homography(q1, q_now, 1.0, guess=np.eye(3))
-    assert fits.robust == 2 and inliers.all()
-    assert np.abs(apply_homography(H, q1) - q_now).max() < 1e-3

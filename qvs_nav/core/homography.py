@@ -10,10 +10,9 @@ import cv2
 import numpy as np
 
 from .errors import DecompositionError, DegenerateInputError
-from .points import apply_homography, check_correspondences, homogeneous
+from .points import check_correspondences, homogeneous
 
 RANSAC_PARAMS = dict(method=cv2.USAC_DEFAULT, maxIters=4000, confidence=0.999)
-WARM_MIN_SHARE = 0.9   # share of inliers a fit started from last frame's homography must keep
 
 
 @dataclass(frozen=True)
@@ -25,20 +24,14 @@ class PlanarMotion:
     normal: np.ndarray
 
 
-def estimate_homography(x1, x2, threshold: float, robust: bool = True, guess: np.ndarray = None) -> tuple:
+def estimate_homography(x1, x2, threshold: float, robust: bool = True) -> tuple:
     """Homography x2 ~ H x1 from (n, 2) matches: (H with H[2,2] = 1, inlier mask).
 
     `threshold` is the RANSAC reprojection threshold in the units of the points (pixels, or
     normalized coordinates). With robust=False every point is used (direct linear transform).
-    A `guess`, the homography of the same points one frame earlier, starts a cheaper robust fit
-    from it (_refine_from); when the guess no longer holds, the USAC fit runs as without it.
     """
     x1, x2 = check_correspondences(x1, x2, 4, "homography estimation")
     try:
-        if robust and guess is not None:
-            refined = _refine_from(np.asarray(guess, float), x1, x2, threshold)
-            if refined is not None:
-                return refined
         if robust:
             H, mask = cv2.findHomography(x1, x2, ransacReprojThreshold=threshold, **RANSAC_PARAMS)
         else:
@@ -49,60 +42,6 @@ def estimate_homography(x1, x2, threshold: float, robust: bool = True, guess: np
         raise DegenerateInputError("homography estimation: no non-singular homography fits these matches")
     inliers = mask.ravel().astype(bool) if mask is not None else np.ones(len(x1), bool)
     return H / H[2, 2], inliers
-
-
-def _refine_from(guess: np.ndarray, x1: np.ndarray, x2: np.ndarray, threshold: float):
-    """(H, inliers) refitted from last frame's homography, or None when it does not hold.
-
-    A guided local optimisation (as LO-RANSAC's inner step, started from the previous model
-    instead of a minimal sample): the matches the guess maps within a loose gate (the camera
-    has moved since; three times the median error, plus the threshold) are fitted by the
-    normalized DLT, then the matches within `threshold` of that fit by least squares of the
-    reprojection error (OpenCV's DLT and Levenberg-Marquardt; the algebraic fit alone lost
-    tracked exp4-rotated under Method 2, see README). The result is kept when at least
-    WARM_MIN_SHARE of the matches are its inliers; otherwise (a jump, many outliers) the
-    caller runs the full robust fit.
-    """
-    error = _reprojection_error(guess, x1, x2)
-    needed = max(4, WARM_MIN_SHARE * len(x1))
-    gated = error < 3.0 * np.median(error) + threshold
-    if gated.sum() < needed:
-        return None
-    inliers = _reprojection_error(_direct_linear_transform(x1[gated], x2[gated]), x1, x2) < threshold
-    if inliers.sum() < needed:
-        return None
-    H, _ = cv2.findHomography(x1[inliers], x2[inliers], 0)
-    if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-12:
-        return None
-    inliers = _reprojection_error(H, x1, x2) < threshold
-    return (H / H[2, 2], inliers) if inliers.sum() >= needed else None
-
-
-def _direct_linear_transform(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """The normalized DLT (Hartley and Zisserman, algorithm 4.2): H minimizing the algebraic
-    error of x2 ~ H x1 after moving each point set to its centroid and a mean distance of sqrt 2;
-    the null vector of A is A^T A's eigenvector of the smallest eigenvalue (0.07 ms on 60
-    points, where OpenCV's fit with its Levenberg-Marquardt step takes 0.2 ms)."""
-    T1, T2 = _normalizing_similarity(x1), _normalizing_similarity(x2)
-    a, b = homogeneous(x1) @ T1.T, homogeneous(x2) @ T2.T
-    A = np.zeros((2 * len(a), 9))
-    A[0::2, 3:6], A[0::2, 6:9] = -a, a * b[:, 1:2]
-    A[1::2, 0:3], A[1::2, 6:9] = a, -a * b[:, 0:1]
-    H = np.linalg.inv(T2) @ np.linalg.eigh(A.T @ A)[1][:, 0].reshape(3, 3) @ T1
-    return H / H[2, 2]
-
-
-def _normalizing_similarity(x: np.ndarray) -> np.ndarray:
-    """The similarity moving (n, 2) points to their centroid and a mean distance of sqrt 2 from it."""
-    centre = x.mean(axis=0)
-    scale = np.sqrt(2.0) / max(float(np.linalg.norm(x - centre, axis=1).mean()), 1e-12)
-    return np.array([[scale, 0.0, -scale * centre[0]], [0.0, scale, -scale * centre[1]], [0.0, 0.0, 1.0]])
-
-
-def _reprojection_error(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """|x2 - H x1| per match (n,), the distance RANSAC's threshold applies to (inf at infinity)."""
-    error = np.linalg.norm(apply_homography(H, x1) - x2, axis=1)
-    return np.where(np.isfinite(error), error, np.inf)
 
 
 def normalized_homography(H_pixels: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -65,15 +65,14 @@ class TrackedObserver:
         self.frames = 0
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
-        self.planes = [None] * path.N   # each set's reference-plane homography in the last frame
         self.tracker = PointTracker()
         self.tracker.reset(first_image)
         first = path.sets[0]
         self.tracker.add(camera.to_pixels(first.in_first), first.ids)  # the start view is psi_0
 
-    def _fit(self, a, b, guess=None):
+    def _fit(self, a, b):
         try:
-            return estimate_homography(a, b, self.threshold, guess=guess)[0]
+            return estimate_homography(a, b, self.threshold)[0]
         except QvsNavError:
             return None
 
@@ -81,17 +80,13 @@ class TrackedObserver:
         """tH_i of the planar sets' first images (None elsewhere), eq. 21 across planar neighbours.
 
         Chaining is only valid through homographies of the scene's one plane, so a gap is bridged
-        from psi_{i-1} only when M_{i-1} and M_i are both planar. A fit starts from the set's
-        homography of the last frame.
+        from psi_{i-1} only when M_{i-1} and M_i are both planar.
         """
         planar = [m.planar for m in self.models]
         H = []
         for i, S in enumerate(self.path.sets):
             k = known[i]
-            H.append(self._fit(S.in_first[k], positions[i][k], self.planes[i])
-                     if planar[i] and k.sum() >= self.min_fit else None)
-            if H[i] is not None:
-                self.planes[i] = H[i]
+            H.append(self._fit(S.in_first[k], positions[i][k]) if planar[i] and k.sum() >= self.min_fit else None)
         for i in range(1, len(H)):
             if H[i] is None and planar[i] and planar[i - 1] and H[i - 1] is not None and self.backward[i] is not None:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
@@ -115,10 +110,9 @@ class TrackedObserver:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold, self.planes[index])
+                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold)
             except QvsNavError:
                 return unknown
-            self.planes[index] = H31
             try:
                 c3 = epipole_in_view(model, H31, S.in_first[idx], positions[idx], idx, self.threshold)
             except QvsNavError:  # no parallax among the tracked points: only the plane's points transfer

@@ -145,15 +145,14 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     return H31, epipole_in_view(model, H31, m1_tracked, m3_tracked, indices, threshold, rng)
 
 
-def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float, guess=None) -> np.ndarray:
+def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> np.ndarray:
     """3H1, the homography of the model's reference plane into psi_3, from the tracked points on it.
 
-    It alone transfers the points on the plane (beta'_j = 0 in eq. 4). `guess`: 3H1 one frame
-    earlier, where the fit starts (estimate_homography)."""
+    It alone transfers the points on the plane (beta'_j = 0 in eq. 4)."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < 4:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
-    return estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold, guess=guess)[0]
+    return estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)[0]
 
 
 def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, threshold: float, rng=None):

@@ -129,10 +129,7 @@ class Navigator:
         From the homography between psi_{i+1} and the current view, fitted to the points of the
         set whose current position is known (tracked, or predicted by transfer when fewer than
         min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
-        whose plane normal is closest to the previous iteration's (or to the optical axis). The
-        fit is USAC's at every iteration, not started from the last one's as the tracker's are:
-        with that warm start, 3 of 10 live-like runs of the exp4 memory plan drove away from M_4
-        after switching to it with 5 to 8 of its points in view (README, *Homography estimation*).
+        whose plane normal is closest to the previous iteration's (or to the optical axis).
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
