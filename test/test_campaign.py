@@ -6,12 +6,12 @@ import pytest
 from qvs_nav.campaign import run_campaign
 from qvs_nav.core.control.navigator import ControlParams
 from qvs_nav.core.experiments.campaign import StartSpread, parse_conditions, perturbed_start
-from qvs_nav.core.experiments.runner import Conditions, Episode, RunSettings, run
+from qvs_nav.core.experiments.runner import Conditions, Episode, Route, RunSettings, run
 from qvs_nav.core.experiments.scenarios import load_scenarios
 from qvs_nav.core.pose import pose_from_vector, relative_motion
 from qvs_nav.core.rotation import thetau_from_rotation
 from qvs_nav.core.sim.faults import Faults
-from qvs_nav.core.sim.simulator import Simulator
+from qvs_nav.core.sim.simulator import Frame, Simulator
 from qvs_nav.resources import config_dir
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
@@ -134,6 +134,19 @@ def test_a_re_plan_that_fails_under_an_occluder_is_tried_again_once_it_has_gone(
     trajectory = np.array(result.trajectory)
     dark = (trajectory[:, 0] > 3.1) & (trajectory[:, 0] < 3.8)
     assert np.ptp(trajectory[dark, 1:4], axis=0).max() < 0.01  # stopped while it could not re-plan
+
+
+def test_a_re_plan_restarts_from_the_path_image_most_like_the_current_view(scenes, renderers):
+    """Tracked exp1: from psi_3's own view the relocalization picks psi_3 (its verified matches
+    with the view are the most), and the path goes on psi_4..psi_19. The goal image psi_19 also
+    shares more than MIN_MATCHES with that view; a re-plan to it (the furthest such image) left
+    one wide-baseline set for the whole approach."""
+    scenario = SCENARIOS["exp1"]
+    route = Route(scenario, scenes["object"], RunSettings(), "tracked", renderer=renderers["object"])
+    psi_3 = scenario.path[2]
+    assert route.replan(Frame(0, 0.0, renderers["object"].render(psi_3), psi_3)) == ""
+    assert len(route.poses) == 1 + 17 and np.array_equal(route.poses[1], psi_3)
+    assert np.array_equal(route.poses[-1], scenario.path[-1])
 
 
 def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_faults():

@@ -9,6 +9,7 @@ from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.points import dehomogenize
 from qvs_nav.core.pose import pose_from_vector, twist_exponential
+from qvs_nav.core.rotation import angle_between_rotations_deg
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.robot import dof_mask
 
@@ -138,6 +139,57 @@ def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     assert margins[19] < margins[0] and margins[39] < margins[19]  # I_free shrank at each of the first two
     assert interest[58] == 0 and interest[59] == 1 and nav.tightened == 0
     assert command.state == "qualitative"
+    # M_1, made the interest set by the stall, loses its points: lost, not back to M_0 (which
+    # would stall and advance again for ever)
+    gone = Observation([near.copy(), np.full((20, 2), np.nan)], [np.ones(20, bool), np.zeros(20, bool)])
+    command = nav.step(gone, 3.05)
+    assert command.state == "lost" and np.all(command.velocity == 0.0)
+
+
+def _three_sets():
+    """M_0, M_1 and M_2 (never in view here: M_1 is not the last set, whose visibility would
+    start the final IBVS), with M_0's and M_1's positions in the current view."""
+    rng = np.random.default_rng(4)
+    near = rng.uniform(-0.2, 0.2, (20, 2))
+    ahead = near + [0.02, 0.01]
+    sets = [MatchedSet(np.arange(20 * k, 20 * k + 20), near + 0.02 * k, near + 0.02 * (k + 1)) for k in range(3)]
+    return ImagePath(sets), near, ahead
+
+
+def _seen(m0, m1, in_view0, in_view1) -> Observation:
+    return Observation([m0, m1, np.full((20, 2), np.nan)], [in_view0, in_view1, np.zeros(20, bool)])
+
+
+def test_an_interest_set_left_with_too_few_points_hands_over_to_the_furthest_set_in_view():
+    """M_1, the interest set by step 4, keeps 2 points with a position while all 20 of M_0 are in
+    view: step 4 again over the sets before it makes M_0 the interest set, and the law goes on
+    (it is 'lost' only when no earlier set has points in view either)."""
+    path, near, ahead = _three_sets()
+    nav = Navigator(path, Camera(), dof_mask("arm6"))
+    every, none = np.ones(20, bool), np.zeros(20, bool)
+    assert nav.step(_seen(near.copy(), ahead.copy(), every, every), 0.0).interest == 1
+    two_left = ahead.copy()
+    two_left[2:] = np.nan
+    command = nav.step(_seen(near.copy(), two_left, every, np.arange(20) < 2), 0.05)
+    assert command.state == "qualitative" and command.interest == 0
+    assert np.linalg.norm(command.velocity) > 0.0 and nav.switches == [0.0, 0.05]
+    nothing = np.full((20, 2), np.nan)
+    command = nav.step(_seen(nothing, nothing, none, none), 0.1)
+    assert command.state == "lost" and np.all(command.velocity == 0.0)
+
+
+def test_a_set_seen_only_by_a_few_points_it_cannot_place_the_others_from_is_no_interest_set():
+    """M_1 with 5 points in view and no position for its 15 others (a tracked set under
+    min_fit tracked points is not transferred) stays out of step 4: no homography to psi_2, no
+    V_thetau. With the 15 others placed by transfer, outside the image, it is the interest set."""
+    path, near, ahead = _three_sets()
+    every, five = np.ones(20, bool), np.arange(20) < 5
+    nav = Navigator(path, Camera(), dof_mask("arm6"))
+    unplaced = np.where(five[:, None], ahead, np.nan)
+    assert nav.step(_seen(near.copy(), unplaced, every, five), 0.0).interest == 0
+    placed = np.where(five[:, None], ahead, ahead + [2.0, 0.0])
+    assert nav.step(_seen(near.copy(), placed, every, five), 0.05).interest == 1
+
 
 
 def test_unknown_choices_are_rejected():
@@ -189,3 +241,40 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypa
     monkeypatch.setattr(Navigator, "_leave_the_roll", lambda self: False)
     command, pose = _ibvs_on_a_plane("camera5", start)
     assert command.state == "stalled" and command.objectives["median"] > ControlParams().plateau_tolerance
+
+
+def _plane_points(point: list, normal: list) -> np.ndarray:
+    """A 5 x 4 grid of points, 0.15 m apart, on the plane through `point` with `normal`."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    u = np.cross(n, [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    a, b = np.meshgrid(np.linspace(-0.3, 0.3, 5), np.linspace(-0.22, 0.22, 4))
+    return np.asarray(point, float) + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+
+
+def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_plane():
+    """M_0 and M_1 on two planes 30 degrees apart, exact projections. Each homography has two
+    valid decompositions; geometry keeps the one whose normal is nearest the previous
+    iteration's. Once M_1 is the interest set, the normal of M_0's plane (in psi_1's frame) is
+    no prior for M_1's (in psi_2's): with it the decomposition of M_1's homography is the wrong
+    one, 18 degrees off. The navigator starts M_1 from the optical axis and finds the rotation
+    from the current frame to psi_2 (X_2 = R X) to 0.001 degree (the USAC fit of exact
+    projections is good to about 1e-6 rad)."""
+    XA, XB = _plane_points([0, 0, 1.0], [0.037, 0.251, -0.967]), _plane_points([0, 0, 1.0], [-0.24, -0.435, -0.868])
+    P1, P2, C = (pose_from_vector(v) for v in ([-0.175, 0.104, -0.107, -0.018, 0.067, -0.03],
+                                               [0.168, 0.114, -0.237, -0.071, 0.042, -0.086],
+                                               [-0.022, 0.08, 0.032, -0.092, 0.017, -0.061]))
+    project = lambda pose, X: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    path = ImagePath([MatchedSet(np.arange(20), project(C, XA), project(P1, XA)),
+                      MatchedSet(np.arange(20, 40), project(P1, XB), project(P2, XB))])
+    seen, unseen = np.ones(20, bool), np.zeros(20, bool)
+    nav = Navigator(path, Camera(), dof_mask("arm6"))
+    assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, unseen]), 0.0).interest == 0
+    true_R = P2[:3, :3].T @ C[:3, :3]
+    with_previous_prior = Navigator(path, Camera(), dof_mask("arm6"))
+    with_previous_prior._normal = nav._normal.copy()  # M_0's plane, as the navigator left it
+    assert angle_between_rotations_deg(with_previous_prior.geometry(1, project(C, XB), seen)[0], true_R) > 10.0
+    assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
+    R, _ = nav.geometry(1, project(C, XB), seen)
+    assert angle_between_rotations_deg(R, true_R) < 1e-3

@@ -109,6 +109,7 @@ class Navigator:
         self.state = "qualitative" if self.params.method == "qualitative" else "ibvs"
         self.switches = []
         self.stalls = []
+        self._forced = False      # the interest set was made so by a stall, not by step 4
         self._recent = deque()
         self._final = deque()
         self._normal = np.array([0.0, 0.0, 1.0])
@@ -169,32 +170,71 @@ class Navigator:
         command.velocity = saturate(command.velocity, self.params.max_velocity)
         return command
 
-    def _select_interest(self, counts, t):
-        """Step 4: the furthest set with enough visible points; never going back (monotone)."""
-        p = self.params
-        sizes = [len(S) for S in self.path.sets]
-        candidates = [i for i, c in enumerate(counts) if c >= max(p.min_visible, p.interest_share * sizes[i])]
-        if candidates and max(candidates) > self.interest:
-            self._advance(max(candidates), t)
+    def _candidates(self, obs, counts) -> list:
+        """Step 4's sets "for which some points are already visible": min_visible of them (and
+        interest_share of the set) in view, and min_geometry_points with a position, tracked or
+        transferred, for the homography to psi_{i+1} (geometry).
 
-    def _advance(self, index, t):
+        The last condition is qvs_nav's. Exact projections place every point; tracking places
+        a set's points by transfer only from min_fit of its own points tracked, so a far set
+        seen by a handful of recognized points has those alone. With them the law has no
+        V_thetau and rho = 1, and drives off: tracked exp1 under noise went 0.4 m away from the
+        object, its interest set M_18 by 4 to 6 points while M_17 had 30 in view."""
+        p = self.params
+        placed = [int(np.all(np.isfinite(x), axis=1).sum()) for x in obs.positions]
+        return [i for i, c in enumerate(counts)
+                if c >= max(p.min_visible, p.interest_share * len(self.path.sets[i])) and placed[i] >= p.min_geometry_points]
+
+    def _select_interest(self, obs, counts, t):
+        """Step 4: the furthest set with enough visible points, never going back while the
+        interest set keeps usable points (_fall_back)."""
+        candidates = self._candidates(obs, counts)
+        if candidates and max(candidates) > self.interest:
+            self._switch(max(candidates), t)
+
+    def _fall_back(self, obs, counts, t) -> bool:
+        """When the interest set has fewer than 3 points left: step 4 again, over the sets before
+        it (the furthest with enough points in view becomes the interest set). Returns whether
+        one did. Not after a stall made M_i the interest set (_watch_stall): going back would
+        undo the recovery, and stall, advance and go back again for ever.
+
+        The paper selects the interest set anew at each iteration; qvs_nav keeps it monotone
+        (a set seen by a handful of transferred points would otherwise come and go), but a far
+        set whose few points are lost (exp1 under noise: M_18 from psi_0, by 3 to 8 points
+        while M_16 has 30) is not a reason to stop and re-plan while nearer sets are in view.
+        """
+        earlier = [j for j in self._candidates(obs, counts) if j < self.interest]
+        if self._forced or not earlier:
+            return False
+        self._switch(max(earlier), t)
+        return True
+
+    def _switch(self, index, t, forced: bool = False):
+        """Make M_index the interest set (`forced`: by a stall, not by step 4). The decomposition's
+        normal prior goes back to the optical axis: the previous set's normal is that of another
+        plane, expressed in another image's frame (geometry)."""
         self.interest = index
+        self._normal = np.array([0.0, 0.0, 1.0])
         self.switches.append(t)
         self.tightened = 0
+        self._forced = forced
         self._recent.clear()
 
     def _qualitative(self, obs, counts, t) -> Command:
         p = self.params
         last = self.path.N - 1
-        self._select_interest(counts, t)
+        self._select_interest(obs, counts, t)
         i = self.interest
         if self.state == "final":
             return self._ibvs(obs, last, "final", True, t)
-        S = self.path.sets[i]
-        positions, visible = obs.positions[i], obs.visible[i]
-        use = visible if p.points_in_vs == "visible" else np.all(np.isfinite(positions), axis=1)
+        use = self._usable(obs, i)
+        if use.sum() < 3 and self._fall_back(obs, counts, t):
+            i = self.interest
+            use = self._usable(obs, i)
         if use.sum() < 3:
             return self._stop("lost", i, counts)
+        S = self.path.sets[i]
+        positions, visible = obs.positions[i], obs.visible[i]
         rotation, rho = self.geometry(i, positions, visible)
         inverse_depth = 1.0 / (rho[use] * p.plane_distance)
         vs = visibility_term(positions[use], inverse_depth, self.free_area, p.k)
@@ -218,6 +258,12 @@ class Navigator:
         v = solve(terms, p.gain, self.dof_mask)
         self._watch_stall(v, t, i)
         return Command(v, self.state, i, counts[i], objectives)
+
+    def _usable(self, obs, i) -> np.ndarray:
+        """The points of M_i that V_s and V_an use: in view, or every one predicted (points_in_vs)."""
+        if self.params.points_in_vs == "visible":
+            return obs.visible[i]
+        return np.all(np.isfinite(obs.positions[i]), axis=1)
 
     def _watch_stall(self, v, t, i):
         """A stall: the mean velocity over stall_time stays under stall_speed, no new interest set.
@@ -243,7 +289,7 @@ class Navigator:
         if i + 1 >= self.path.N:
             self.state = "final"
         elif p.recovery == "advance" or self.tightened >= p.max_tightening:
-            self._advance(i + 1, t)
+            self._switch(i + 1, t, forced=True)
         else:
             self.tightened += 1
 

@@ -202,7 +202,11 @@ class Route:
             return str(error)
 
     def _relocalize(self, frame: Frame):
-        """The index in self.poses of the furthest path image the current view shares enough with."""
+        """The index in self.poses of the path image psi_1..psi_N the current view shares the
+        most with (the furthest of equals), if at least MIN_MATCHES: qualitative localization,
+        as the memory's (planning.localize). Not the furthest image that shares MIN_MATCHES: on
+        exp1 that is psi_19 from 1.4 m away, and the one wide-baseline set M_0 to it lost its
+        off-plane points on the way (stalled 3 cm short) or the camera drifted off the object."""
         camera = self.scene.camera
         if self.features == "ideal":
             X = self.X
@@ -213,7 +217,9 @@ class Route:
             found = feature_detection.detect(frame.image)
             shares = lambda j: len(feature_detection.match_and_verify(  # noqa: E731
                 found, feature_detection.detect(self.images[j]), self.scenario.verification)[0])
-        return next((j for j in range(len(self.poses) - 1, 0, -1) if shares(j) >= MIN_MATCHES), None)
+        counts = [shares(j) for j in range(1, len(self.poses))]
+        best = len(counts) - int(np.argmax(counts[::-1]))
+        return best if counts[best - 1] >= MIN_MATCHES else None
 
 
 def _failure(state: str, command, observation: Observation, navigator: Navigator) -> tuple:
