@@ -7,20 +7,20 @@ rosbag2_bagfile_information:
     method: qualitative
     scenario: exp4
   duration:
-    nanoseconds: 9960946259
+    nanoseconds: 10172205391
   files:
   - duration:
-      nanoseconds: 9960946259
+      nanoseconds: 10172205391
     message_count: 705
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797425425332658930
+      nanoseconds_since_epoch: 1797432621975622840
   message_count: 705
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797425425332658930
+    nanoseconds_since_epoch: 1797432621975622840
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 100
