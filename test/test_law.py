@@ -67,15 +67,17 @@ def test_navigator_reports_done_and_then_commands_zero():
     assert nav.step(at_goal, 0.05).state == "done"
 
 
-def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int = 20, **params):
+def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int = 20, placed: int = 20, **params):
     """Method 1 on a one-set path (IBVS on psi_N from the start), the camera held still: the same
     observation, every point `observed_offset` (normalized) right of its goal position, the first
-    `wrong` of them also 0.1 below it, the first `in_view` of the 20 in view."""
+    `wrong` of them also 0.1 below it, the first `in_view` of the 20 in view, the first `placed`
+    with a position (the others unknown: NaN)."""
     path = one_set_path()
     nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0, **params))
     seen = path.sets[0].in_next + [observed_offset, 0.0]
     seen[:wrong] += [0.0, 0.1]
-    obs = Observation([seen], [np.arange(20) < in_view])
+    seen[placed:] = np.nan
+    obs = Observation([seen], [np.arange(20) < min(in_view, placed)])
     return [nav.step(obs, k * 0.05) for k in range(steps)]
 
 
@@ -104,6 +106,15 @@ def test_a_converged_final_ibvs_with_too_few_points_in_view_is_stalled_not_done(
     commands = _final_ibvs(0.004, 30, in_view=12)
     assert [c.state for c in commands[:19]] == ["ibvs"] * 19
     assert commands[20].state == "stalled" and np.all(commands[-1].velocity == 0.0)
+
+
+def test_points_without_a_position_do_not_count_against_the_end_of_the_final_ibvs():
+    """12 of the 20 points in view, the 8 others without a position (unknown, not out of view:
+    a non-planar set's off-plane points once their transfer has no epipole): the converged IBVS
+    ends done. With 9 in view and 11 unknown, under half the set, it is stalled."""
+    commands = _final_ibvs(0.004, 30, placed=12)
+    assert commands[20].state == "done" and commands[20].visible == 12
+    assert _final_ibvs(0.004, 30, placed=9)[20].state == "stalled"
 
 
 def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():

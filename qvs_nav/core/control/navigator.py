@@ -320,9 +320,9 @@ class Navigator:
         distances = np.linalg.norm(error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances))}
         if goal:
-            # with fewer than final_share of the points in view the task cannot end done, but a
-            # motion that no longer reduces the error still stops (stalled), not servo forever
-            enough = visible.sum() >= p.final_share * len(S)
+            # with too few of the points in view the task cannot end done, but a motion that no
+            # longer reduces the error still stops (stalled), not servo forever
+            enough = self._sees_the_goal(positions, visible)
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
             if ended == "stalled" and self._leave_the_roll():
@@ -333,6 +333,19 @@ class Navigator:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
+
+    def _sees_the_goal(self, positions: np.ndarray, visible: np.ndarray) -> bool:
+        """Whether enough of M_{N-1} is in view for the final IBVS to end done: final_share of its
+        points that have a position, and at least half of the set.
+
+        Points without a position are unknown, not out of view: a non-planar set's transfer
+        places its points off the reference plane only from two of them tracked (eq. 4), and
+        once those are lost they stay unplaced (tracked exp1 under faults: 38 of M_18's 60
+        points in view 2.4 cm from psi_19, a median point error of 1.5 px, the 22 others, all
+        off the plane, without a position; counted against the 60 the run was stalled).
+        """
+        placed = np.all(np.isfinite(positions), axis=1).sum()
+        return visible.sum() >= max(self.params.final_share * placed, 0.5 * len(positions))
 
     def _ibvs_velocity(self, term) -> tuple:
         """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom:
