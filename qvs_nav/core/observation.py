@@ -16,6 +16,7 @@ from .control.navigator import Observation
 from .errors import QvsNavError
 from .homography import estimate_homography
 from .path import ImagePath
+from .points import placed
 from .recognition import SetRecognizer
 from .tracking import PointTracker, track_klt
 from .transfer import chain_homographies, epipole_in_view, plane_in_view, transfer
@@ -152,7 +153,7 @@ class TrackedObserver:
         search_ahead sets after the furthest one located (at least located_share of its points
         with a position), and the sets in view of whose points in the image fewer than
         located_share are tracked (the others only transferred)."""
-        located = [np.all(np.isfinite(p), axis=1).mean() >= self.located_share for p in positions]
+        located = [placed(p).mean() >= self.located_share for p in positions]
         furthest = max((i for i, ok in enumerate(located) if ok), default=-1)
         wanted = set(range(furthest + 1, min(furthest + 1 + self.search_ahead, self.path.N)))
         wanted.update(i for i, (k, v) in enumerate(zip(known, visible))
@@ -181,7 +182,7 @@ class TrackedObserver:
                 inconsistent.update(S.ids[wrong].tolist())
                 k &= ~wrong
                 current[~k] = predicted[~k]
-            finite = np.all(np.isfinite(current), axis=1)
+            finite = placed(current)
             inside = np.zeros(len(S), bool)
             inside[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]))
             entry = np.zeros(len(S), bool)

@@ -36,6 +36,11 @@ def collinear(points: np.ndarray, rel_tol: float = 1e-6) -> bool:
     return s.size < 2 or s[0] == 0 or s[1] <= rel_tol * s[0]
 
 
+def placed(points: np.ndarray) -> np.ndarray:
+    """Mask of the rows of (n, 2) positions that are known (finite; NaN marks an unknown one)."""
+    return np.all(np.isfinite(points), axis=1)
+
+
 def homogeneous(points: np.ndarray) -> np.ndarray:
     """(n, 2) -> (n, 3) with a third coordinate 1."""
     return np.column_stack([points, np.ones(len(points))])

@@ -16,6 +16,7 @@ from ..camera import Camera
 from ..errors import QvsNavError
 from ..homography import decompose_homography, estimate_homography
 from ..path import ImagePath
+from ..points import placed
 from ..rotation import thetau_from_rotation
 from ..structure import depth_ratio_rho
 from .law import ibvs_term, saturate, solve
@@ -135,7 +136,7 @@ class Navigator:
         """
         S = self.path.sets[index]
         n = len(S)
-        finite = np.all(np.isfinite(positions), axis=1)
+        finite = placed(positions)
         use = visible & finite
         if use.sum() < self.params.min_geometry_points:
             use = finite
@@ -181,9 +182,9 @@ class Navigator:
         V_thetau and rho = 1, and drives off: tracked exp1 under noise went 0.4 m away from the
         object, its interest set M_18 by 4 to 6 points while M_17 had 30 in view."""
         p = self.params
-        placed = [int(np.all(np.isfinite(x), axis=1).sum()) for x in obs.positions]
+        known = [int(placed(x).sum()) for x in obs.positions]
         return [i for i, c in enumerate(counts)
-                if c >= max(p.min_visible, p.interest_share * len(self.path.sets[i])) and placed[i] >= p.min_geometry_points]
+                if c >= max(p.min_visible, p.interest_share * len(self.path.sets[i])) and known[i] >= p.min_geometry_points]
 
     def _select_interest(self, obs, counts, t):
         """Step 4: the furthest set with enough visible points, never going back while the
@@ -263,7 +264,7 @@ class Navigator:
         """The points of M_i that V_s and V_an use: in view, or every one predicted (points_in_vs)."""
         if self.params.points_in_vs == "visible":
             return obs.visible[i]
-        return np.all(np.isfinite(obs.positions[i]), axis=1)
+        return placed(obs.positions[i])
 
     def _watch_stall(self, v, t, i):
         """A stall: the mean velocity over stall_time stays under stall_speed, no new interest set.
@@ -344,8 +345,7 @@ class Navigator:
         points in view 2.4 cm from psi_19, a median point error of 1.5 px, the 22 others, all
         off the plane, without a position; counted against the 60 the run was stalled).
         """
-        placed = np.all(np.isfinite(positions), axis=1).sum()
-        return visible.sum() >= max(self.params.final_share * placed, 0.5 * len(positions))
+        return visible.sum() >= max(self.params.final_share * placed(positions).sum(), 0.5 * len(positions))
 
     def _ibvs_velocity(self, term) -> tuple:
         """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom:

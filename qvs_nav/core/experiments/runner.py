@@ -18,6 +18,7 @@ import numpy as np
 from ..camera import Camera
 from ..control.navigator import ControlParams, Navigator, Observation
 from ..path import ImagePath, MatchedSet
+from ..points import placed
 from ..errors import QvsNavError
 from ..memory.planning import plan
 from ..memory.visual_memory import VisualMemory
@@ -226,7 +227,7 @@ def _failure(state: str, command, observation: Observation, navigator: Navigator
     """(class, reason) of a run that ended in `state` without reaching the goal."""
     if state == "lost":
         positions = observation.positions[command.interest]
-        predicted = int(np.all(np.isfinite(positions), axis=1).sum())
+        predicted = int(placed(positions).sum())
         if predicted >= 3:
             return "left the view", (f"M_{command.interest}: {predicted} points predicted, "
                                      f"{command.visible} of them in the image")
