@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.camera import Camera
-from qvs_nav.core.control.law import ibvs_term, saturate, solve
+from qvs_nav.core.control.law import consistent_points, ibvs_term, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.path import ImagePath, MatchedSet
@@ -92,12 +92,34 @@ def test_a_converged_final_ibvs_under_the_plateau_tolerance_ends_done():
 
 
 def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
-    """17 of 20 points 0.004 (2 px) from their goal, 3 wrong matches 0.1 away: RMS 0.032, over
-    plateau_tolerance, median 0.004 under it: the converged IBVS ends done, not stalled."""
+    """17 of 20 points 0.004 (2 px) from their goal, 3 wrong matches 0.1 (50 px) away, which no
+    camera motion explains: the IBVS drops them (consistent_points), its RMS is the 17 others'
+    (0.004 / sqrt 2), and the converged IBVS ends done after stall_time."""
     commands = _final_ibvs(0.004, 30, wrong=3)
-    assert commands[0].objectives["rms"] > ControlParams().plateau_tolerance
+    assert commands[0].objectives["outliers"] == 3
+    assert commands[0].objectives["rms"] == pytest.approx(0.004 / np.sqrt(2), rel=1e-9)
     assert commands[0].objectives["median"] == pytest.approx(0.004, rel=1e-9)
     assert commands[20].state == "done" and np.all(commands[-1].velocity == 0.0)
+
+
+def _projections_after(motion: list, X: np.ndarray) -> tuple:
+    """Exact normalized projections of X (camera frame of the goal) at the goal and after `motion`."""
+    goal = dehomogenize(X)
+    return dehomogenize(truth.to_camera(pose_from_vector(motion), X)), goal
+
+
+def test_consistent_points_drops_only_the_point_no_motion_explains():
+    """40 points 0.8 to 1.3 m away; the camera 4 cm aside, tilted 2 deg and rolled 7 deg (errors of
+    10 to 63 px): every point's error is a rigid motion's, none dropped, screened at one depth as
+    the navigator does. One point moved 20 px more (to 30 px, among the others' errors, so the
+    same rule on the errors themselves, which allows up to 99 px, misses it) is the only one dropped."""
+    rng = np.random.default_rng(4)
+    X = np.column_stack([rng.uniform(-0.5, 0.5, (40, 2)), rng.uniform(0.8, 1.3, 40)])
+    current, goal = _projections_after([0.04, -0.01, 0.01, 0.0, np.radians(2.0), np.radians(7.0)], X)
+    screen = lambda s: consistent_points(ibvs_term(s, goal, np.ones(40)), 0.02)  # noqa: E731
+    assert screen(current).all()
+    current[7] += [0.04, 0.0]
+    assert np.flatnonzero(~screen(current)).tolist() == [7]
 
 
 def test_a_converged_final_ibvs_with_too_few_points_in_view_is_stalled_not_done():
@@ -252,6 +274,15 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypa
     monkeypatch.setattr(Navigator, "_leave_the_roll", lambda self: False)
     command, pose = _ibvs_on_a_plane("camera5", start)
     assert command.state == "stalled" and command.objectives["median"] > ControlParams().plateau_tolerance
+
+
+def test_a_robot_that_cannot_roll_leaves_the_roll_also_when_it_settles_under_the_plateau_tolerance():
+    """camera5 from 0.7 deg of roll: eq. 6 over the five columns settles with a median error
+    under plateau_tolerance and an RMS over goal_tolerance (1.15 px), which used to end done by
+    the plateau; leaving the roll, the IBVS goes on and ends done by the RMS under goal_tolerance."""
+    command, pose = _ibvs_on_a_plane("camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)])
+    assert command.state == "done" and command.objectives["rms"] < ControlParams().goal_tolerance
+    assert np.linalg.norm(pose[:3, 3]) < 0.005 and roll_deg(pose) == pytest.approx(0.7, abs=0.05)
 
 
 def _plane_points(point: list, normal: list) -> np.ndarray:

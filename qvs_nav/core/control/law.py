@@ -37,3 +37,26 @@ def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray
     elif matrix != "current":
         raise ValueError(f"IBVS interaction matrix must be 'current' or 'mean', got {matrix!r}")
     return Term(float(0.5 * error @ error), error, L)
+
+
+
+def consistent_points(term: Term, floor: float) -> np.ndarray:
+    """Mask of the points of an IBVS term (two rows each) whose error a camera motion explains.
+
+    The residual of each point after the 6-DOF least squares, r_j = || (e - L L+ e)_j ||, is
+    screened by Hampel's X84 rule: a point with r_j > median(r) + max(5.2 MAD(r), floor) is
+    dropped (MAD: the median absolute deviation; 5.2 MAD is 3.5 standard deviations of a normal
+    spread; `floor` keeps every point when the residuals are all alike, as with exact
+    projections near the goal). Not in the paper, whose IBVS (eq. 6) takes every point.
+
+    A wrong point keeps an error no motion removes, and eq. 6's least squares settles where it
+    balances the others: on tracked exp1 under faults, one point of M_18 on the object's outline
+    (no fixed 3-D point: its pixel sees the background) sat 118 px from its desired position
+    while the 59 others were 5 to 7 px from theirs, and held the camera 5 cm from psi_19. The
+    residual, not the error itself, is screened: a roll the robot cannot remove puts 30 to 40 px
+    of error on every point at the image's border, and hides there a point 20 px off.
+    """
+    residual = term.error - term.L @ (np.linalg.pinv(term.L) @ term.error)
+    r = np.linalg.norm(residual.reshape(-1, 2), axis=1)
+    median = np.median(r)
+    return r <= median + max(5.2 * np.median(np.abs(r - median)), floor)

@@ -19,7 +19,7 @@ from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
 from ..structure import depth_ratio_rho
-from .law import ibvs_term, saturate, solve
+from .law import consistent_points, ibvs_term, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
 
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
@@ -61,6 +61,8 @@ class ControlParams:
     tighten_px: float = 60.0          # margin added to alpha at each stall on the same interest set
     max_tightening: int = 2           # stalls tightened on one set before M_{i+1} is made the interest set
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
+    outlier_floor: float = 0.02       # an IBVS point is dropped if the residual of its error after the 6-DOF
+                                      # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
     homography_threshold_px: float = 2.0
     min_geometry_points: int = 8      # points in view to estimate the homography to psi_{i+1}
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one or the "optical_axis"
@@ -309,24 +311,33 @@ class Navigator:
         return command
 
     def _ibvs(self, obs, index, state, goal: bool, t: float) -> Command:
-        """IBVS (eq. 6) of the points of M_index in view towards their positions in psi_{index+1}."""
+        """IBVS (eq. 6) of the points of M_index in view towards their positions in psi_{index+1},
+        without the points consistent_points rejects (a deviation from eq. 6). They are screened
+        at one depth, the median of their 1/rho_j: a wrong point's rho_j (eq. 5 of its wrong
+        position) can be anything, and a small one lets a translation explain its error."""
         p = self.params
         S = self.path.sets[index]
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
         _, rho = self.geometry(index, positions, visible)
-        term = ibvs_term(positions[visible], S.in_next[visible], 1.0 / (rho[visible] * p.plane_distance), p.ibvs_matrix)
+        inverse_depth = 1.0 / (rho * p.plane_distance)
+        used = visible.copy()
+        used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
+                                                    np.full(visible.sum(), np.median(inverse_depth[visible])),
+                                                    p.ibvs_matrix), p.outlier_floor)
+        term = ibvs_term(positions[used], S.in_next[used], inverse_depth[used], p.ibvs_matrix)
         v, error = self._ibvs_velocity(term)
         distances = np.linalg.norm(error.reshape(-1, 2), axis=1)
-        errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances))}
+        errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
+                  "outliers": int(visible.sum() - used.sum())}
         if goal:
             # with too few of the points in view the task cannot end done, but a motion that no
             # longer reduces the error still stops (stalled), not servo forever
             enough = self._sees_the_goal(positions, visible)
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
-            if ended == "stalled" and self._leave_the_roll():
+            if ended and not reached and self._leave_the_roll():
                 ended = None
             if ended == "done" and not enough:
                 ended = "stalled"
@@ -358,13 +369,16 @@ class Navigator:
         return np.where(self.dof_mask, full, 0.0), term.error - term.L[:, 5] * roll
 
     def _leave_the_roll(self) -> bool:
-        """When the final IBVS would first end stalled (a plateau over plateau_tolerance, or an error
-        that stopped falling), for a robot that cannot roll but turns about x and y (camera5): go
-        on, leaving the roll alone. Returns whether it did.
+        """When the final IBVS would first end short of goal_tolerance (a plateau, done under
+        plateau_tolerance or stalled over it, or an error that stopped falling), for a robot that
+        cannot roll but turns about x and y (camera5): go on, leaving the roll alone. Returns
+        whether it did.
 
         Such a robot gathers a roll about the optical axis (rotations about two axes do not
         commute) that it cannot remove, and eq. 6's least squares over its five columns trades
-        that roll for a lateral offset: it stalls centimetres from psi_N. From there it takes the
+        that roll for a lateral offset: it stalls centimetres from psi_N, or settles there with a
+        median point error under plateau_tolerance (tracked exp1 under faults: 0.66 deg of roll,
+        done 3.1 cm from psi_19 with a 1.6 px median error; leaving the roll, 5 mm). From there it takes the
         6-DOF velocity without w_z, which goes to psi_N's position and optical axis and keeps the
         roll (a deviation from eq. 6 for this robot only). Not from the start of the final IBVS:
         far from psi_N the 6-DOF velocity counts on a large w_z, and without it the IBVS on the
