@@ -1,6 +1,7 @@
 """Perception of the path's sets in rendered frames (observation.py, recognition.py), against the
 simulator's exact projections of the points the path images saw."""
 import numpy as np
+import pytest
 
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
@@ -28,6 +29,22 @@ def exact_pixels(r, scene, index, pose):
     S, camera = r.path.sets[index], scene.camera
     X, _ = truth.raycast(scene, camera, r.poses[index], camera.to_pixels(S.in_first))
     return truth.project(camera, pose, X)[0], truth.visible(scene, camera, pose, X)
+
+
+@pytest.mark.parametrize("name, median_px, p75_px", [("exp1", 0.2, 0.5), ("exp4", 0.2, 0.5)])
+def test_the_desired_positions_are_those_of_the_texture_the_first_image_saw(scenes, name, median_px, p75_px):
+    """Each set's i+1 x_j against the exact projection into psi_{i+1} of the scene point psi_i saw
+    at i x_j (what a tracked point registered from psi_i follows). ORB's keypoints alone: exp1
+    median 0.78 px, 75th percentile 1.40; exp4 0.40 and 0.88. Registered (refine_desired): 0.11
+    and 0.30; 0.02 and 0.05. The bounds sit between."""
+    r, camera = route(name, scenes), scenes[SCENARIOS[name].scene].camera
+    errors = []
+    for i, S in enumerate(r.path.sets):
+        exact, _ = exact_pixels(r, scenes[SCENARIOS[name].scene], i, r.poses[i + 1])
+        e = np.linalg.norm(exact - camera.to_pixels(S.in_next), axis=1)
+        errors.append(e[np.isfinite(e)])
+    errors = np.concatenate(errors)
+    assert np.median(errors) < median_px and np.percentile(errors, 75) < p75_px
 
 
 class ExactTracker:
@@ -103,6 +120,23 @@ def test_a_tracked_point_that_contradicts_its_set_is_dropped_and_transferred(sce
     assert S.ids[wrong] in observer.tracker.dropped and len(observer.tracker.dropped) == 1
     assert not obs.tracked[0][wrong]
     assert np.linalg.norm(scene.camera.to_pixels(obs.positions[0][wrong:wrong + 1])[0] - exact[wrong]) < 1.0
+
+
+def test_a_transfer_that_most_tracked_points_contradict_is_doubted_not_the_points(scenes):
+    """As on tracked exp4-rotated: 7 of a set's 8 tracked points 9 px from where a transfer chained
+    from the neighbouring set's homography puts them: none is dropped (over doubt_share, a
+    quarter). One of 40 as far off is dropped; 10 of 40 (a quarter) are, 11 are not."""
+    observer, fx = route("exp4", scenes).tracked, scenes["planar"].camera.fx
+    current = np.random.default_rng(5).uniform(-0.3, 0.3, (40, 2))
+
+    def dropped(known: int, off: int) -> int:
+        k = np.arange(40) < known
+        predicted = current.copy()
+        predicted[:off] += [9.0 / fx, 0.0]
+        return int(observer._contradicted(k, predicted, current).sum())
+
+    assert dropped(8, 7) == 0
+    assert dropped(40, 1) == 1 and dropped(40, 10) == 10 and dropped(40, 11) == 0
 
 
 def test_a_non_planar_set_without_parallax_in_view_transfers_its_plane_points_only(scenes):

@@ -5,10 +5,10 @@ points of each M_i that are not tracked are transferred into the current view fr
 ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are
 registered against the path image warped into the view, then tracked. A tracked point that its
 set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
-transferred position. Every search_every frames the sets ahead that transfer cannot place yet
+transferred position, unless over a quarter of the set's tracked points are: then the transfer
+is doubted, not the points. Every search_every frames the sets ahead that transfer cannot place yet
 are searched for by their descriptors (recognition.py).
 """
-import cv2
 import numpy as np
 
 from .camera import Camera
@@ -18,29 +18,9 @@ from .homography import estimate_homography
 from .path import ImagePath
 from .points import placed
 from .recognition import SetRecognizer
-from .tracking import PointTracker, track_klt
+from .registration import register
+from .tracking import PointTracker
 from .transfer import chain_homographies, epipole_in_view, plane_in_view, transfer
-
-
-def match_grey_levels(image: np.ndarray, reference: np.ndarray, where: np.ndarray) -> np.ndarray:
-    """`image` with the affine change of grey levels that gives it `reference`'s mean and standard
-    deviation over the pixels `where` (a global gain and offset, as a camera's exposure makes)."""
-    if where.sum() < 100:
-        return image
-    a, b = image[where].astype(np.float32), reference[where].astype(np.float32)
-    scale = b.std() / max(float(a.std()), 1e-3)
-    return np.clip((image.astype(np.float32) - a.mean()) * scale + b.mean(), 0, 255).astype(np.uint8)
-
-
-REGISTRATION_MARGIN_PX = 64   # window around entering points, beyond KLT's reach at its coarsest level (5 px x 2^3)
-
-
-def _window(pixels: np.ndarray, margin: float, shape: tuple) -> tuple:
-    """Integer (x0, y0, x1, y1) of the box around (n, 2) pixel points grown by margin, in the image."""
-    h, w = shape[:2]
-    low = np.floor(pixels.min(axis=0) - margin).astype(int)
-    high = np.ceil(pixels.max(axis=0) + margin).astype(int) + 1
-    return max(low[0], 0), max(low[1], 0), min(high[0], w), min(high[1], h)
 
 
 class TrackedObserver:
@@ -54,13 +34,14 @@ class TrackedObserver:
 
     def __init__(self, path: ImagePath, models: list, camera: Camera, images: list,
                  threshold_px: float = 2.0, entry_margin_px: float = 8.0, min_fit: int = 10,
-                 reject_px: float = 6.0, search_every: int = 5, search_ahead: int = 2, located_share: float = 0.5):
+                 reject_px: float = 6.0, doubt_share: float = 0.25, search_every: int = 5, search_ahead: int = 2,
+                 located_share: float = 0.5):
         self.path, self.models, self.camera, self.images = path, models, camera, images
         first_image = images[0]
         self.threshold = threshold_px / camera.fx
         self.entry_margin = entry_margin_px
         self.min_fit = min_fit
-        self.reject = reject_px / camera.fx
+        self.reject, self.doubt_share = reject_px / camera.fx, doubt_share
         self.search_every, self.search_ahead, self.located_share = search_every, search_ahead, located_share
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
@@ -125,28 +106,26 @@ class TrackedObserver:
         predicted[depth_sign * reference <= 0] = np.nan
         return predicted, H31
 
+    def _contradicted(self, known: np.ndarray, predicted: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """The tracked points that the set's transfer places over reject_px away, which are dropped
+        as tracking errors; none when they are over doubt_share of the set's tracked points.
+
+        Points do not drift together; a transfer fitted to few points, or chained from a
+        neighbour's homography, does. On tracked exp4-rotated, 7 of M_5's 8 tracked points, each
+        within 1.5 px of its exact projection, were 8 to 10 px from the chained homography's
+        prediction; in tracked exp1's final IBVS under faults, 24 of M_18's 60 points were dropped
+        together every few frames, re-registered the next, and the IBVS error jumped with them.
+        """
+        wrong = known & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
+        return wrong if wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
+
     def _register(self, index: int, H31: np.ndarray, image: np.ndarray, new: list, predicted: np.ndarray) -> tuple:
-        """Entering points located in the current image: psi_index warped into the current view by
-        the homography of its reference plane, its grey levels matched to the current image's (mean
-        and standard deviation over the area they share: the camera's gain may have changed since
-        psi_index was taken), then KLT from the warped image, so a transfer error of a few pixels is
-        corrected before the point is tracked. A point off the plane sits at 3H1 1x_j in the warped
-        image and is searched from its transferred position (the parallax beta'_j c3 of eq. 4 apart).
-        Only the window around the points is warped and searched (REGISTRATION_MARGIN_PX).
+        """Entering points located in the current image (registration.register: psi_index warped
+        into the current view by the homography of its reference plane, then KLT), so a transfer
+        error of a few pixels is corrected before the point is tracked. A point off the plane is
+        searched from its transferred position (the parallax beta'_j c3 of eq. 4 apart).
         Returns (positions, found mask)."""
-        on_plane = self.camera.to_pixels(transfer(H31, None, self.path.sets[index].in_first[new], None))
-        guess = self.camera.to_pixels(predicted)
-        x0, y0, x1, y1 = _window(np.vstack([on_plane, guess]), REGISTRATION_MARGIN_PX, image.shape)
-        K = self.camera.K
-        H_px = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ K @ H31 @ np.linalg.inv(K)
-        size = (x1 - x0, y1 - y0)
-        warped = cv2.warpPerspective(self.images[index], H_px, size, flags=cv2.INTER_LINEAR)
-        covered = cv2.warpPerspective(np.full(self.images[index].shape[:2], 255, np.uint8), H_px, size,
-                                      flags=cv2.INTER_NEAREST) > 0
-        crop, offset = image[y0:y1, x0:x1], np.array([x0, y0], float)
-        located, found = track_klt(match_grey_levels(warped, crop, covered), crop, on_plane - offset,
-                                   fb_threshold=1.0, guess=guess - offset)
-        return located + offset, found
+        return register(self.images[index], image, H31, self.camera, self.path.sets[index].in_first[new], predicted)
 
     def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list) -> dict:
         """Points recognized in the image (recognition.py) of the sets that need them: the
@@ -178,7 +157,7 @@ class TrackedObserver:
             H31 = None
             if not k.all():
                 predicted, H31 = self._predict(index, k, current, H_images[index])
-                wrong = k & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
+                wrong = self._contradicted(k, predicted, current)
                 inconsistent.update(S.ids[wrong].tolist())
                 k &= ~wrong
                 current[~k] = predicted[~k]
