@@ -1,7 +1,6 @@
 """Perception of the path's sets in rendered frames (observation.py, recognition.py), against the
 simulator's exact projections of the points the path images saw."""
 import numpy as np
-import pytest
 
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
@@ -29,22 +28,6 @@ def exact_pixels(r, scene, index, pose):
     S, camera = r.path.sets[index], scene.camera
     X, _ = truth.raycast(scene, camera, r.poses[index], camera.to_pixels(S.in_first))
     return truth.project(camera, pose, X)[0], truth.visible(scene, camera, pose, X)
-
-
-@pytest.mark.parametrize("name, median_px, p75_px", [("exp1", 0.2, 0.5), ("exp4", 0.2, 0.5)])
-def test_the_desired_positions_are_those_of_the_texture_the_first_image_saw(scenes, name, median_px, p75_px):
-    """Each set's i+1 x_j against the exact projection into psi_{i+1} of the scene point psi_i saw
-    at i x_j (what a tracked point registered from psi_i follows). ORB's keypoints alone: exp1
-    median 0.78 px, 75th percentile 1.40; exp4 0.40 and 0.88. Registered (refine_desired): 0.11
-    and 0.30; 0.02 and 0.05. The bounds sit between."""
-    r, camera = route(name, scenes), scenes[SCENARIOS[name].scene].camera
-    errors = []
-    for i, S in enumerate(r.path.sets):
-        exact, _ = exact_pixels(r, scenes[SCENARIOS[name].scene], i, r.poses[i + 1])
-        e = np.linalg.norm(exact - camera.to_pixels(S.in_next), axis=1)
-        errors.append(e[np.isfinite(e)])
-    errors = np.concatenate(errors)
-    assert np.median(errors) < median_px and np.percentile(errors, 75) < p75_px
 
 
 class ExactTracker:

@@ -3,7 +3,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .registration import refine_desired
 from .transfer import fit_plane_parallax
 
 
@@ -80,13 +79,11 @@ def _union_find(pairs, nodes):
     return root
 
 
-def matched_path(found: list, matches: list, camera, threshold_px: float, images: list = None) -> tuple:
+def matched_path(found: list, matches: list, camera, threshold_px: float) -> tuple:
     """The image path and each set's plane + parallax transfer model (eqs. 1-4), from the features
     of psi_0..psi_N and the verified matches (i1, i2) between each consecutive pair.
 
     A point matched in several consecutive images keeps one id along the path (matches chained).
-    Given the images, each set's positions in psi_{i+1} are those of psi_i's texture at its
-    points (registration.refine_desired), and the models are fitted to them.
     """
     nodes = [(i, k) for i, f in enumerate(found) for k in range(len(f))]
     root = _union_find([((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes)
@@ -98,11 +95,7 @@ def matched_path(found: list, matches: list, camera, threshold_px: float, images
         second = camera.to_normalized(found[i + 1].points[i2])
         sets.append(MatchedSet(ids, first, second))
     path = ImagePath(sets)
-    models = transfer_models(path, camera, threshold_px)
-    if images is not None:
-        refine_desired(path, models, images, camera)
-        models = transfer_models(path, camera, threshold_px)
-    return path, models
+    return path, transfer_models(path, camera, threshold_px)
 
 
 def transfer_models(path: ImagePath, camera, threshold_px: float) -> list:

@@ -2,8 +2,7 @@
 its grey levels matched, then KLT from the warped positions.
 
 Used where a point is first placed in a view it was not detected in: a transferred point
-entering the current image (observation.py), and a set's desired positions in psi_{i+1}
-(refine_desired), so that both are the position of the same texture of psi_i.
+entering the current image (observation.py) is located where psi_i's texture at i x_j is.
 """
 import cv2
 import numpy as np
@@ -58,27 +57,3 @@ def register(reference: np.ndarray, image: np.ndarray, H: np.ndarray, camera: Ca
                                fb_threshold=1.0, guess=start - offset)
     return located + offset, found
 
-
-def refine_desired(path, models: list, images: list, camera: Camera, max_shift_px: float = 8.0) -> int:
-    """Each set M_i's positions in psi_{i+1} moved to where psi_i's texture at i x_j registers
-    (register, by the homography of M_i's reference plane), in place; returns how many moved.
-
-    A tracked point is psi_i's texture at i x_j (observation.py registers it so), and the final
-    IBVS brings it to i+1 x_j; ORB's keypoints are positions on a pyramid level (up to 1.8 px
-    apart at the eighth) found independently in each image, so i+1 x_j can sit a pixel or two
-    off that texture, and an error no motion removes held the camera centimetres along the
-    x-translation / y-rotation valley of the object's views. Measured on exp1's M_18 against
-    the simulator's projections of the points seen at i x_j: median 0.39 px, 90th percentile
-    2.15 px, before; 0.18 and 0.61 after. A point not found, or found over max_shift_px from
-    its keypoint (another texture), keeps its keypoint's position.
-    """
-    moved = 0
-    for i, (S, model) in enumerate(zip(path.sets, models)):
-        if len(S) == 0:
-            continue
-        located, found = register(images[i], images[i + 1], model.H, camera, S.in_first, S.in_next)
-        refined = camera.to_normalized(located)
-        use = found & (np.linalg.norm(refined - S.in_next, axis=1) * camera.fx < max_shift_px)
-        S.in_next[use] = refined[use]
-        moved += int(use.sum())
-    return moved

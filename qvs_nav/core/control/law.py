@@ -39,7 +39,6 @@ def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray
     return Term(float(0.5 * error @ error), error, L)
 
 
-
 def consistent_points(term: Term, floor: float) -> np.ndarray:
     """Mask of the points of an IBVS term (two rows each) whose error a camera motion explains.
 
@@ -53,8 +52,8 @@ def consistent_points(term: Term, floor: float) -> np.ndarray:
     balances the others: on tracked exp1 under faults, one point of M_18 on the object's outline
     (no fixed 3-D point: its pixel sees the background) sat 118 px from its desired position
     while the 59 others were 5 to 7 px from theirs, and held the camera 5 cm from psi_19. The
-    residual, not the error itself, is screened: a roll the robot cannot remove puts 30 to 40 px
-    of error on every point at the image's border, and hides there a point 20 px off.
+    residual, not the error itself, is screened: a roll the robot cannot remove puts up to 60 px
+    of error on the points at the image's border, and hides among them a point 20 px off.
     """
     residual = term.error - term.L @ (np.linalg.pinv(term.L) @ term.error)
     r = np.linalg.norm(residual.reshape(-1, 2), axis=1)

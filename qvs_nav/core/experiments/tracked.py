@@ -36,4 +36,4 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
         kept = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
     else:
         kept = subsample_chained(matches, max_per_set, rng)
-    return matched_path(found, kept, camera, threshold_px, images)
+    return matched_path(found, kept, camera, threshold_px)

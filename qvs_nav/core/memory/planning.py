@@ -149,8 +149,7 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None,
     matches = [inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])]
     if max_per_set:
         matches = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
-    images = [ends[v].image if v in ends else memory.image(v) for v in nodes]
-    path, models = matched_path(found, matches, memory.camera, 2.0, images)
+    path, models = matched_path(found, matches, memory.camera, 2.0)
     path.poses = [None if v in ends else memory.images[v].pose for v in nodes]
     labels = [ends[v].label if v in ends else int(v) for v in nodes]
     return PlannedPath(labels, path, models, found, matches)
