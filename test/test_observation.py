@@ -105,20 +105,20 @@ def test_a_tracked_point_that_contradicts_its_set_is_dropped_and_transferred(sce
     assert np.linalg.norm(scene.camera.to_pixels(obs.positions[0][wrong:wrong + 1])[0] - exact[wrong]) < 1.0
 
 
-def test_a_transfer_that_most_tracked_points_contradict_is_doubted_not_the_points(scenes):
-    """As on tracked exp4-rotated: 7 of a set's 8 tracked points 9 px from where a transfer chained
-    from the neighbouring set's homography puts them: none is dropped (over doubt_share, a
-    quarter). One of 40 as far off is dropped; 10 of 40 (a quarter) are, 11 are not."""
+def test_a_fitted_transfer_that_most_tracked_points_contradict_is_doubted_not_the_points(scenes):
+    """7 of a set's 8 tracked points 9 px from where its transfer puts them: none is dropped (over
+    doubt_share, a quarter), unless the transfer is one not to doubt (chained from a neighbour),
+    then the 7 are. One of 40 as far off is dropped; 10 of 40 (a quarter) are, 11 are not."""
     observer, fx = route("exp4", scenes).tracked, scenes["planar"].camera.fx
     current = np.random.default_rng(5).uniform(-0.3, 0.3, (40, 2))
 
-    def dropped(known: int, off: int) -> int:
+    def dropped(known: int, off: int, doubt: bool = True) -> int:
         k = np.arange(40) < known
         predicted = current.copy()
         predicted[:off] += [9.0 / fx, 0.0]
-        return int(observer._contradicted(k, predicted, current).sum())
+        return int(observer._contradicted(k, predicted, current, doubt).sum())
 
-    assert dropped(8, 7) == 0
+    assert dropped(8, 7) == 0 and dropped(8, 7, doubt=False) == 7
     assert dropped(40, 1) == 1 and dropped(40, 10) == 10 and dropped(40, 11) == 0
 
 

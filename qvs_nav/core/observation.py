@@ -5,8 +5,8 @@ points of each M_i that are not tracked are transferred into the current view fr
 ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are
 registered against the path image warped into the view, then tracked. A tracked point that its
 set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
-transferred position, unless over a quarter of the set's tracked points are: then the transfer
-is doubted, not the points. Every search_every frames the sets ahead that transfer cannot place yet
+transferred position, unless over a quarter of the set's tracked points are and the transfer
+was fitted to them: then the transfer is doubted, not the points. Every search_every frames the sets ahead that transfer cannot place yet
 are searched for by their descriptors (recognition.py).
 """
 import numpy as np
@@ -106,18 +106,23 @@ class TrackedObserver:
         predicted[depth_sign * reference <= 0] = np.nan
         return predicted, H31
 
-    def _contradicted(self, known: np.ndarray, predicted: np.ndarray, current: np.ndarray) -> np.ndarray:
+    def _contradicted(self, known: np.ndarray, predicted: np.ndarray, current: np.ndarray,
+                      doubt: bool = True) -> np.ndarray:
         """The tracked points that the set's transfer places over reject_px away, which are dropped
-        as tracking errors; none when they are over doubt_share of the set's tracked points.
+        as tracking errors; none when they are over doubt_share of the set's tracked points and
+        the transfer may be `doubt`ed.
 
-        Points do not drift together; a transfer fitted to few points, or chained from a
-        neighbour's homography, does. On tracked exp4-rotated, 7 of M_5's 8 tracked points, each
-        within 1.5 px of its exact projection, were 8 to 10 px from the chained homography's
-        prediction; in tracked exp1's final IBVS under faults, 24 of M_18's 60 points were dropped
+        Points do not drift together; a transfer does: in tracked exp1's final IBVS under
+        faults, 24 of M_18's 60 points (its transfer fitted to its own tracked points) were dropped
         together every few frames, re-registered the next, and the IBVS error jumped with them.
+        A planar set's transfer chained from a neighbour's homography (fewer than min_fit of its
+        points tracked) is not doubted, although it may be the wrong one (tracked exp4-rotated: 7
+        of M_5's 8 tracked points, each within 1.5 px of its exact projection, 8 to 10 px from
+        it): its 8 tracked points kept among 52 chained ones, a set no homography fits, made the
+        qualitative law's path 4.42 m instead of 3.25.
         """
         wrong = known & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
-        return wrong if wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
+        return wrong if not doubt or wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
 
     def _register(self, index: int, H31: np.ndarray, image: np.ndarray, new: list, predicted: np.ndarray) -> tuple:
         """Entering points located in the current image (registration.register: psi_index warped
@@ -157,7 +162,8 @@ class TrackedObserver:
             H31 = None
             if not k.all():
                 predicted, H31 = self._predict(index, k, current, H_images[index])
-                wrong = self._contradicted(k, predicted, current)
+                chained = self.models[index].planar and k.sum() < self.min_fit
+                wrong = self._contradicted(k, predicted, current, doubt=not chained)
                 inconsistent.update(S.ids[wrong].tolist())
                 k &= ~wrong
                 current[~k] = predicted[~k]
