@@ -7,20 +7,20 @@ rosbag2_bagfile_information:
     method: qualitative
     scenario: exp4
   duration:
-    nanoseconds: 10172205391
+    nanoseconds: 9780862412
   files:
   - duration:
-      nanoseconds: 10172205391
-    message_count: 705
+      nanoseconds: 9780862412
+    message_count: 706
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797432621975622840
-  message_count: 705
+      nanoseconds_since_epoch: 1797445641116496967
+  message_count: 706
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797432621975622840
+    nanoseconds_since_epoch: 1797445641116496967
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 100
@@ -69,7 +69,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 99
+  - message_count: 100
     topic_metadata:
       name: /camera/camera_info
       offered_qos_profiles:
