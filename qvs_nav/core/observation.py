@@ -6,8 +6,9 @@ ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the
 registered against the path image warped into the view, then tracked. A tracked point that its
 set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
 transferred position, unless over a quarter of the set's tracked points are and the transfer
-was fitted to them: then the transfer is doubted, not the points. Every search_every frames the sets ahead that transfer cannot place yet
-are searched for by their descriptors (recognition.py).
+was fitted to them: then the transfer is doubted, not the points. Every search_every frames
+the sets ahead that transfer cannot place yet are searched for by their descriptors
+(recognition.py).
 """
 import numpy as np
 
@@ -58,8 +59,10 @@ class TrackedObserver:
         except QvsNavError:
             return None
 
-    def _image_homographies(self, known, positions) -> list:
-        """tH_i of the planar sets' first images (None elsewhere), eq. 21 across planar neighbours.
+    def _image_homographies(self, known, positions) -> tuple:
+        """tH_i of the planar sets' first images (None elsewhere), eq. 21 across planar neighbours,
+        and whether each set's transfer is fitted to its own tracked points (a non-planar set's
+        always is, eqs. 1-4; a planar set's unless its tH_i is chained or missing).
 
         Chaining is only valid through homographies of the scene's one plane, so a gap is bridged
         from psi_{i-1} only when M_{i-1} and M_i are both planar.
@@ -69,10 +72,11 @@ class TrackedObserver:
         for i, S in enumerate(self.path.sets):
             k = known[i]
             H.append(self._fit(S.in_first[k], positions[i][k]) if planar[i] and k.sum() >= self.min_fit else None)
+        own = [not p or h is not None for p, h in zip(planar, H)]
         for i in range(1, len(H)):
             if H[i] is None and planar[i] and planar[i - 1] and H[i - 1] is not None and self.backward[i] is not None:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
-        return H
+        return H, own
 
     def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
         """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index.
@@ -115,11 +119,11 @@ class TrackedObserver:
         Points do not drift together; a transfer does: in tracked exp1's final IBVS under
         faults, 24 of M_18's 60 points (its transfer fitted to its own tracked points) were dropped
         together every few frames, re-registered the next, and the IBVS error jumped with them.
-        A planar set's transfer chained from a neighbour's homography (fewer than min_fit of its
-        points tracked) is not doubted, although it may be the wrong one (tracked exp4-rotated: 7
-        of M_5's 8 tracked points, each within 1.5 px of its exact projection, 8 to 10 px from
-        it): its 8 tracked points kept among 52 chained ones, a set no homography fits, made the
-        qualitative law's path 4.42 m instead of 3.25.
+        A planar set's transfer chained from a neighbour's homography (`doubt` False: too few of
+        its points tracked to fit its own) is not doubted, although it may be the wrong one
+        (tracked exp4-rotated: 7 of M_5's 8 tracked points, each within 1.5 px of its exact
+        projection, 8 to 10 px from it): its 8 tracked points kept among 52 chained ones, a set no
+        homography fits, made the qualitative law's path 4.42 m instead of 3.25.
         """
         wrong = known & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
         return wrong if not doubt or wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
@@ -155,15 +159,14 @@ class TrackedObserver:
                 current[k] = np.array([tracked[i] for i in S.ids[k].tolist()])
             known.append(k)
             positions.append(current)
-        H_images = self._image_homographies(known, positions)
+        H_images, own_fit = self._image_homographies(known, positions)
         visible, entering, inconsistent = [], {}, set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
             H31 = None
             if not k.all():
                 predicted, H31 = self._predict(index, k, current, H_images[index])
-                chained = self.models[index].planar and k.sum() < self.min_fit
-                wrong = self._contradicted(k, predicted, current, doubt=not chained)
+                wrong = self._contradicted(k, predicted, current, doubt=own_fit[index])
                 inconsistent.update(S.ids[wrong].tolist())
                 k &= ~wrong
                 current[~k] = predicted[~k]

@@ -56,4 +56,3 @@ def register(reference: np.ndarray, image: np.ndarray, H: np.ndarray, camera: Ca
     located, found = track_klt(match_grey_levels(warped, crop, covered), crop, on_plane - offset,
                                fb_threshold=1.0, guess=start - offset)
     return located + offset, found
-

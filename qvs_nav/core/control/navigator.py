@@ -380,9 +380,9 @@ class Navigator:
         median point error under plateau_tolerance (tracked exp1 under faults: 0.66 deg of roll,
         done 3.1 cm from psi_19 with a 1.6 px median error; leaving the roll, 5 mm). From there
         it takes the 6-DOF velocity without w_z, which goes to psi_N's position and optical axis
-        and keeps the roll (a deviation from eq. 6 for this robot only). Not from the start of the final IBVS:
-        far from psi_N the 6-DOF velocity counts on a large w_z, and without it the IBVS on the
-        object's path (exp2) stops converging 11 deg from the goal.
+        and keeps the roll (a deviation from eq. 6 for this robot only). Not from the start of
+        the final IBVS: far from psi_N the 6-DOF velocity counts on a large w_z, and without it
+        the IBVS on the object's path (exp2) stops converging 11 deg from the goal.
         """
         if self._keep_roll or self.dof_mask[5] or not self.dof_mask[3:5].all():
             return False
