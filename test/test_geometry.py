@@ -4,7 +4,7 @@ import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
 from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
-from qvs_nav.core.pose import look_at, relative_motion
+from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
@@ -150,3 +150,52 @@ def test_homography_that_does_not_decompose_raises():
     (only,) = decompose_homography(R, m, m, normal_prior=(0.0, 0.0, 1.0))
     np.testing.assert_allclose(only.R, R, atol=1e-12)
     assert np.linalg.norm(only.t_over_d) == 0.0
+
+
+def _corridor_views(scenes):
+    """A camera 0.5 m behind another in the corridor, both along its axis (exp3's start and
+    psi_1): points of the right walls (the plane) and of the floor (off it), in both views."""
+    scene, cam = scenes["corridor"], scenes["corridor"].camera
+    pose1, pose2 = pose_from_vector([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]), pose_from_vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(5)
+
+    def seen(planes):
+        X = sample_surface_points(scene, 400, rng, planes=planes)
+        X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+        return [cam.to_normalized(truth.project(cam, p, X)[0]) for p in (pose1, pose2)], X
+
+    right = [i for i, p in enumerate(scene.planes) if p.name.startswith("right")]
+    floor = [i for i, p in enumerate(scene.planes) if p.name.startswith("floor")]
+    (w1, w2), X = seen(right)
+    n_true, _ = truth.plane_in_camera(scene.planes[right[0]], pose1)
+    R_true, t_true = relative_motion(pose1, pose2)
+    Hn = homography_from_motion(R_true, t_true / (n_true @ truth.to_camera(pose1, X[:1])[0]), n_true)
+    return Hn, (w1, w2), seen(floor)[0], R_true
+
+
+def test_points_off_the_plane_pick_the_true_decomposition_of_a_side_wall(scenes):
+    """A corridor's side wall: the normal prior (a plane facing the camera) picks the wrong one of
+    the two solutions, a large rotation of a camera that only moved forward; the floor's points,
+    off the wall's plane, are on the epipolar lines of the true motion alone (by_parallax)."""
+    Hn, (w1, w2), off_plane, R_true = _corridor_views(scenes)
+    assert len(w1) > 20 and len(off_plane[0]) > 20
+    by_prior = decompose_homography(Hn, w1, w2)
+    assert len(by_prior) == 2 and angle_between_rotations_deg(by_prior[0].R, R_true) > 10.0
+    best = decompose_homography(Hn, w1, w2, off_plane=off_plane)[0]
+    assert angle_between_rotations_deg(best.R, R_true) < 1e-6
+    assert best.normal @ truth.plane_in_camera(scenes["corridor"].planes[2], np.eye(4))[0] > 0.999
+
+
+def test_the_visibility_constraint_tolerates_a_share_of_points_behind(scenes):
+    """Two matches beyond the wall's vanishing line (n^T m < 0 for the true normal; a wrong
+    match, or a grazing plane's far points under a slightly wrong normal) no longer reject the
+    true solution, so the off-plane points can choose it; with no tolerance it is rejected."""
+    Hn, (w1, w2), off_plane, R_true = _corridor_views(scenes)
+    beyond = np.array([[-0.3, 0.1], [-0.2, -0.1]])
+    mapped = beyond @ Hn[:2, :2].T + Hn[:2, 2]
+    mapped = mapped / (beyond @ Hn[2, :2] + Hn[2, 2])[:, None]
+    m1, m2 = np.vstack([w1[:30], beyond]), np.vstack([w2[:30], mapped])
+    best = decompose_homography(Hn, m1, m2, off_plane=off_plane)[0]
+    assert angle_between_rotations_deg(best.R, R_true) < 1e-6
+    strict = decompose_homography(Hn, m1, m2, off_plane=off_plane, behind_share=0.0)
+    assert all(angle_between_rotations_deg(s.R, R_true) > 10.0 for s in strict)

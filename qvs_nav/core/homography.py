@@ -11,6 +11,7 @@ import numpy as np
 
 from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
+from .rotation import skew
 
 RANSAC_PARAMS = dict(method=cv2.USAC_DEFAULT, maxIters=4000, confidence=0.999)
 
@@ -63,28 +64,68 @@ def euclidean_homography(Hn: np.ndarray, m1: np.ndarray) -> np.ndarray:
     return -Hn if np.median(ratios) < 0 else Hn
 
 
-def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0)) -> list:
+def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), off_plane=None,
+                         noise: float = 0.004, behind_share: float = 0.1) -> list:
     """Physically valid (R, t/d, n) solutions of a normalized homography, best first.
 
     The four solutions of Faugeras and Lustman's decomposition (_four_motions), filtered by the
-    visibility constraint: every plane point in front of both cameras, n^T m1 > 0 and
-    (R n)^T m2 > 0 for all matched points m1, m2 (n, 2) in normalized coordinates. Two
-    solutions generally survive from two views of a plane; they are ordered by the angle
-    between n and `normal_prior` (default the optical axis: a plane facing the camera). A pure
-    rotation has the one solution (R, 0, normal_prior). Raises DecompositionError when no
-    solution is valid.
+    visibility constraint: the plane's points in front of both cameras, n^T m1 > 0 and
+    (R n)^T m2 > 0 for the matched points m1, m2 (n, 2) in normalized coordinates, all but
+    `behind_share` of them (n^T m1 = d / Z tends to 0 towards the vanishing line of a plane
+    seen at a grazing angle, a corridor's wall, where a normal a degree off puts the far points
+    behind: the true solution was rejected and the only survivor turned the view by 110 deg).
+    Two solutions generally survive from two views of a plane; they are ordered by the number
+    of points they put behind, then by the angle between n and `normal_prior` (default the
+    optical axis: a plane facing the camera), unless matches of points off the plane,
+    `off_plane` = (m1, m2), tell them apart beyond `noise` (normalized; 2 px at f = 500) by
+    their epipolar distances (by_parallax). A pure rotation has the one solution (R, 0,
+    normal_prior). Raises DecompositionError when no solution is valid.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     Hn = euclidean_homography(Hn, m1h[:, :2])
     prior = np.asarray(normal_prior, float)
     prior = prior / np.linalg.norm(prior)
     motions = _four_motions(Hn) or [PlanarMotion(_nearest_rotation(Hn), np.zeros(3), prior)]
-    valid = [m for m in motions if np.all(m1h @ m.normal > 0) and np.all(m2h @ (m.R @ m.normal) > 0)]
+    behind = [int(np.sum((m1h @ m.normal <= 0) | (m2h @ (m.R @ m.normal) <= 0))) for m in motions]
+    valid = [(b, m) for b, m in zip(behind, motions) if b <= behind_share * len(m1h)]
     if not valid:
         raise DecompositionError(
-            f"none of the {len(motions)} decompositions of the homography puts all {len(m1h)} points in front "
-            "of both cameras")
-    return sorted(valid, key=lambda m: -float(m.normal @ prior))
+            f"none of the {len(motions)} decompositions of the homography puts {1 - behind_share:.0%} of the "
+            f"{len(m1h)} points in front of both cameras")
+    ordered = [m for _, m in sorted(valid, key=lambda bm: (bm[0], -float(bm[1].normal @ prior)))]
+    return ordered if off_plane is None else by_parallax(ordered, *off_plane, noise)
+
+
+def epipolar_distance(motion: PlanarMotion, m1, m2) -> np.ndarray:
+    """Sampson distance of each match (normalized coordinates) to the epipolar geometry
+    x2^T [t]x R x1 = 0 of the motion; it does not depend on the scale of t."""
+    m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
+    E = skew(motion.t_over_d) @ motion.R
+    Ex1, Etx2 = m1h @ E.T, m2h @ E
+    algebraic = np.sum(m2h * Ex1, axis=1)
+    gradient = Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2
+    return np.abs(algebraic) / np.sqrt(np.maximum(gradient, 1e-30))
+
+
+def by_parallax(motions: list, m1, m2, noise: float, min_points: int = 4, ratio: float = 0.5) -> list:
+    """The decomposition's solutions ordered by how well they explain matches off the plane.
+
+    Every solution reproduces the homography, hence the plane's points; only the true (R, t)
+    puts every scene point on its epipolar line (Malis and Vargas 2007 resolve the ambiguity
+    with such extra information). The solution whose median epipolar distance over the
+    off-plane matches is under `ratio` times every other's, theirs over `noise` (the
+    homography's threshold, normalized), comes first; otherwise (fewer than `min_points`
+    matches, too little parallax, no clear winner) the order given is kept. In a corridor the
+    dominant plane of a set is a side wall, and the normal prior (the optical axis) picked a
+    37 deg rotation of a camera that had only moved forward.
+    """
+    if len(motions) < 2 or len(m1) < min_points or all(np.linalg.norm(m.t_over_d) < 1e-9 for m in motions):
+        return motions
+    distance = [float(np.median(epipolar_distance(m, m1, m2))) for m in motions]
+    best = int(np.argmin(distance))
+    if all(distance[best] < ratio * d and d > noise for j, d in enumerate(distance) if j != best):
+        return [motions[best]] + [m for j, m in enumerate(motions) if j != best]
+    return motions
 
 
 def _four_motions(H: np.ndarray, rotation_tolerance: float = 1e-9):

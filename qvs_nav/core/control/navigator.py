@@ -64,7 +64,7 @@ class ControlParams:
     outlier_floor: float = 0.02       # an IBVS point is dropped if the residual of its error after the 6-DOF
                                       # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
     homography_threshold_px: float = 2.0
-    min_geometry_points: int = 8      # points in view to estimate the homography to psi_{i+1}
+    min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one or the "optical_axis"
 
     def __post_init__(self):
@@ -133,7 +133,11 @@ class Navigator:
         From the homography between psi_{i+1} and the current view, fitted to the points of the
         set whose current position is known (tracked, or predicted by transfer when fewer than
         min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
-        whose plane normal is closest to the previous iteration's (or to the optical axis).
+        that puts the homography's outliers (points off its plane) on its epipolar lines, when
+        they tell (homography.by_parallax), else the one whose plane normal is closest to the
+        previous iteration's (or to the optical axis). None with fewer than min_geometry_points
+        inliers: a homography of 8 points on three planes of a corridor, decomposed, turned the
+        planar robot of tracked exp3 by 18 deg before it had moved (min_geometry_points was 8).
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -147,7 +151,11 @@ class Navigator:
         threshold = self.params.homography_threshold_px / self.camera.fx
         try:
             H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
-            motion = decompose_homography(H, S.in_next[use][inliers], positions[use][inliers], self._normal)[0]
+            if inliers.sum() < self.params.min_geometry_points:
+                return None, np.ones(n)
+            a, b = S.in_next[use], positions[use]
+            motion = decompose_homography(H, a[inliers], b[inliers], self._normal, (a[~inliers], b[~inliers]),
+                                          threshold)[0]
         except QvsNavError:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
