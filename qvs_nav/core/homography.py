@@ -74,11 +74,10 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     `behind_share` of them (n^T m1 = d / Z tends to 0 towards the vanishing line of a plane
     seen at a grazing angle, a corridor's wall, where a normal a degree off puts the far points
     behind: the true solution was rejected and the only survivor turned the view by 110 deg).
-    Two solutions generally survive from two views of a plane; they are ordered by the number
-    of points they put behind, then by the angle between n and `normal_prior` (default the
-    optical axis: a plane facing the camera), unless matches of points off the plane,
-    `off_plane` = (m1, m2), tell them apart beyond `noise` (normalized; 2 px at f = 500) by
-    their epipolar distances (by_parallax). A pure rotation has the one solution (R, 0,
+    Two solutions generally survive from two views of a plane; they are ordered by the angle
+    between n and `normal_prior` (default the optical axis: a plane facing the camera), unless
+    matches of points off the plane, `off_plane` = (m1, m2), tell them apart beyond `noise`
+    (normalized; 2 px at f = 500) by their epipolar distances (by_parallax). A pure rotation has the one solution (R, 0,
     normal_prior). Raises DecompositionError when no solution is valid.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
@@ -87,12 +86,12 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     prior = prior / np.linalg.norm(prior)
     motions = _four_motions(Hn) or [PlanarMotion(_nearest_rotation(Hn), np.zeros(3), prior)]
     behind = [int(np.sum((m1h @ m.normal <= 0) | (m2h @ (m.R @ m.normal) <= 0))) for m in motions]
-    valid = [(b, m) for b, m in zip(behind, motions) if b <= behind_share * len(m1h)]
+    valid = [m for b, m in zip(behind, motions) if b <= behind_share * len(m1h)]
     if not valid:
         raise DecompositionError(
             f"none of the {len(motions)} decompositions of the homography puts {1 - behind_share:.0%} of the "
             f"{len(m1h)} points in front of both cameras")
-    ordered = [m for _, m in sorted(valid, key=lambda bm: (bm[0], -float(bm[1].normal @ prior)))]
+    ordered = sorted(valid, key=lambda m: -float(m.normal @ prior))
     return ordered if off_plane is None else by_parallax(ordered, *off_plane, noise)
 
 
