@@ -113,6 +113,20 @@ def test_the_object_scenarios_on_rendered_pixels_reach_the_goal(name):
     assert r.final_translation_error < 0.04 and r.final_rotation_error_deg < 2.0
 
 
+def test_the_corridor_on_rendered_pixels_reaches_the_goal_away_from_the_detours():
+    """The planar robot on rendered pixels: its sets' dominant planes are side walls, whose
+    homographies the optical-axis prior decomposed into large rotations (the robot turned by
+    18 deg, then stopped 50 cm aside); the points off the wall decide now. 8 cm: the end test
+    accepts a converged median point error under 5 px, 2 to 6 cm at the corridor's 2 to 6 m,
+    and a robot without lateral motion cannot remove an offset it gathered on the way."""
+    r = result("exp3", features="tracked")
+    assert r.success, r.summary()
+    assert r.final_translation_error < 0.08 and r.final_rotation_error_deg < 1.5
+    traj = np.array(r.trajectory)[:, 1:4]
+    for index in (2, 4):
+        assert np.min(np.linalg.norm(traj - np.array(r.path_poses[index][:3]), axis=1)) > 0.2
+
+
 def test_planar_robot_commands_only_its_two_degrees_of_freedom():
     r = result("exp3")
     traj = np.array(r.trajectory)
