@@ -184,6 +184,10 @@ def test_points_off_the_plane_pick_the_true_decomposition_of_a_side_wall(scenes)
     best = decompose_homography(Hn, w1, w2, off_plane=off_plane)[0]
     assert angle_between_rotations_deg(best.R, R_true) < 1e-6
     assert best.normal @ truth.plane_in_camera(scenes["corridor"].planes[2], np.eye(4))[0] > 0.999
+    # without points off the plane and no normal prior (a new interest set): the solution whose
+    # normal is nearest the optical axis tilts the view by tens of degrees, the other by none
+    new_set = decompose_homography(Hn, w1, w2, normal_prior=None)[0]
+    assert angle_between_rotations_deg(new_set.R, R_true) < 1e-6
 
 
 def test_the_visibility_constraint_tolerates_a_share_of_points_behind(scenes):

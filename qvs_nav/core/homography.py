@@ -75,14 +75,18 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     seen at a grazing angle, a corridor's wall, where a normal a degree off puts the far points
     behind: the true solution was rejected and the only survivor turned the view by 110 deg).
     Two solutions generally survive from two views of a plane; they are ordered by the angle
-    between n and `normal_prior` (default the optical axis: a plane facing the camera), unless
+    between n and `normal_prior` (default the optical axis: a plane facing the camera; None:
+    the optical axis too, unless the other solution tilts the optical axis by less than half as
+    much: a side wall of the corridor seen from 0.5 m behind faces the camera's side, and the
+    solution with the normal nearest the axis turned the view by 80 to 117 deg against 0.5 to
+    1 deg; around the object the two were 29 and 24 deg, the first one true), unless
     matches of points off the plane, `off_plane` = (m1, m2), tell them apart beyond `noise`
     (normalized; 2 px at f = 500) by their epipolar distances (by_parallax). A pure rotation has the one solution (R, 0,
     normal_prior). Raises DecompositionError when no solution is valid.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     Hn = euclidean_homography(Hn, m1h[:, :2])
-    prior = np.asarray(normal_prior, float)
+    prior = np.asarray((0.0, 0.0, 1.0) if normal_prior is None else normal_prior, float)
     prior = prior / np.linalg.norm(prior)
     motions = _four_motions(Hn) or [PlanarMotion(_nearest_rotation(Hn), np.zeros(3), prior)]
     behind = [int(np.sum((m1h @ m.normal <= 0) | (m2h @ (m.R @ m.normal) <= 0))) for m in motions]
@@ -92,7 +96,14 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
             f"none of the {len(motions)} decompositions of the homography puts {1 - behind_share:.0%} of the "
             f"{len(m1h)} points in front of both cameras")
     ordered = sorted(valid, key=lambda m: -float(m.normal @ prior))
+    if normal_prior is None and len(ordered) == 2 and _tilt(ordered[1]) < 0.5 * _tilt(ordered[0]):
+        ordered.reverse()
     return ordered if off_plane is None else by_parallax(ordered, *off_plane, noise)
+
+
+def _tilt(motion: PlanarMotion) -> float:
+    """Angle (rad) between the optical axes of the two views, arccos R[2, 2]."""
+    return float(np.arccos(np.clip(motion.R[2, 2], -1.0, 1.0)))
 
 
 def epipolar_distance(motion: PlanarMotion, m1, m2) -> np.ndarray:

@@ -65,7 +65,8 @@ class ControlParams:
                                       # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
     homography_threshold_px: float = 2.0
     min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
-    normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one or the "optical_axis"
+    normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
+                                      # interest set: homography.decompose_homography's None) or the "optical_axis"
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -115,7 +116,7 @@ class Navigator:
         self._forced = False      # the interest set was made so by a stall, not by step 4
         self._recent = deque()
         self._final = deque()
-        self._normal = np.array([0.0, 0.0, 1.0])
+        self._normal = None
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
@@ -135,7 +136,9 @@ class Navigator:
         min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
         that puts the homography's outliers (points off its plane) on its epipolar lines, when
         they tell (homography.by_parallax), else the one whose plane normal is closest to the
-        previous iteration's (or to the optical axis). None with fewer than min_geometry_points
+        previous iteration's, or, on a new interest set, to the optical axis unless the other
+        tilts the optical axis by less than half as much (normal_prior "previous"; "optical_axis":
+        the normal closest to the optical axis always). None with fewer than min_geometry_points
         inliers: a homography of 8 points on three planes of a corridor, decomposed, turned the
         planar robot of tracked exp3 by 18 deg before it had moved (min_geometry_points was 8).
         Returns (R or None, rho (n,)).
@@ -154,8 +157,8 @@ class Navigator:
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
             a, b = S.in_next[use], positions[use]
-            motion = decompose_homography(H, a[inliers], b[inliers], self._normal, (a[~inliers], b[~inliers]),
-                                          threshold)[0]
+            prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
+            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]), threshold)[0]
         except QvsNavError:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
@@ -222,10 +225,11 @@ class Navigator:
 
     def _switch(self, index, t, forced: bool = False):
         """Make M_index the interest set (`forced`: by a stall, not by step 4). The decomposition's
-        normal prior goes back to the optical axis: the previous set's normal is that of another
-        plane, expressed in another image's frame (geometry)."""
+        normal prior is dropped: the previous set's normal is that of another plane, expressed in
+        another image's frame (geometry); nor is the optical axis one, in a corridor whose sets'
+        planes are side walls (tracked exp3 turned by 25 deg on the memory's path)."""
         self.interest = index
-        self._normal = np.array([0.0, 0.0, 1.0])
+        self._normal = None
         self.switches.append(t)
         self.tightened = 0
         self._forced = forced
