@@ -74,15 +74,17 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     `behind_share` of them (n^T m1 = d / Z tends to 0 towards the vanishing line of a plane
     seen at a grazing angle, a corridor's wall, where a normal a degree off puts the far points
     behind: the true solution was rejected and the only survivor turned the view by 110 deg).
-    Two solutions generally survive from two views of a plane; they are ordered by the angle
-    between n and `normal_prior` (default the optical axis: a plane facing the camera; None:
-    the optical axis too, unless the other solution tilts the optical axis by less than half as
-    much: a side wall of the corridor seen from 0.5 m behind faces the camera's side, and the
-    solution with the normal nearest the axis turned the view by 80 to 117 deg against 0.5 to
-    1 deg; around the object the two were 29 and 24 deg, the first one true), unless
-    matches of points off the plane, `off_plane` = (m1, m2), tell them apart beyond `noise`
-    (normalized; 2 px at f = 500) by their epipolar distances (by_parallax). A pure rotation has the one solution (R, 0,
-    normal_prior). Raises DecompositionError when no solution is valid.
+
+    Two solutions generally survive from two views of a plane. Matches of points off the plane,
+    `off_plane` = (m1, m2), tell them apart by their epipolar distances when these differ
+    beyond `noise` (normalized; 2 px at f = 500; by_parallax). Otherwise they are ordered by the
+    angle between n and `normal_prior` (default the optical axis: a plane facing the camera).
+    With `normal_prior` None, the optical axis too, unless the other solution tilts the optical
+    axis by less than half as much: a side wall of the corridor seen from 0.5 m behind faces
+    the camera's side, and the solution with the normal nearest the axis turned the view by 80
+    to 117 deg against 0.5 to 1 deg; around the object the two were 29 and 24 deg, the first one
+    true. A pure rotation has the one solution (R, 0, normal_prior). Raises DecompositionError
+    when no solution is valid.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     Hn = euclidean_homography(Hn, m1h[:, :2])
