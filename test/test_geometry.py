@@ -4,6 +4,7 @@ import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
 from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
+from qvs_nav.core.points import apply_homography
 from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
@@ -196,9 +197,7 @@ def test_the_visibility_constraint_tolerates_a_share_of_points_behind(scenes):
     true solution, so the off-plane points can choose it; with no tolerance it is rejected."""
     Hn, (w1, w2), off_plane, R_true = _corridor_views(scenes)
     beyond = np.array([[-0.3, 0.1], [-0.2, -0.1]])
-    mapped = beyond @ Hn[:2, :2].T + Hn[:2, 2]
-    mapped = mapped / (beyond @ Hn[2, :2] + Hn[2, 2])[:, None]
-    m1, m2 = np.vstack([w1[:30], beyond]), np.vstack([w2[:30], mapped])
+    m1, m2 = np.vstack([w1[:30], beyond]), np.vstack([w2[:30], apply_homography(Hn, beyond)])
     best = decompose_homography(Hn, m1, m2, off_plane=off_plane)[0]
     assert angle_between_rotations_deg(best.R, R_true) < 1e-6
     strict = decompose_homography(Hn, m1, m2, off_plane=off_plane, behind_share=0.0)

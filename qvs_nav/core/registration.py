@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from .camera import Camera
-from .transfer import transfer
+from .points import apply_homography
 from .tracking import track_klt
 
 MARGIN_PX = 64   # window around the points, beyond KLT's reach at its coarsest level (5 px x 2^3)
@@ -43,7 +43,7 @@ def register(reference: np.ndarray, image: np.ndarray, H: np.ndarray, camera: Ca
     (normalized: for a point off the plane, H x_j plus its parallax). Only the window around the
     points is warped and searched (MARGIN_PX).
     """
-    on_plane = camera.to_pixels(transfer(H, None, points, None))
+    on_plane = camera.to_pixels(apply_homography(H, points))
     start = camera.to_pixels(guess)
     x0, y0, x1, y1 = _window(np.vstack([on_plane, start]), MARGIN_PX, image.shape)
     K = camera.K

@@ -152,11 +152,11 @@ class Navigator:
         if use.sum() < self.params.min_geometry_points:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
+        a, b = S.in_next[use], positions[use]
         try:
-            H, inliers = estimate_homography(S.in_next[use], positions[use], threshold)
+            H, inliers = estimate_homography(a, b, threshold)
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
-            a, b = S.in_next[use], positions[use]
             prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
             motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]), threshold)[0]
         except QvsNavError:
