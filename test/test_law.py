@@ -6,6 +6,7 @@ from qvs_nav.core.camera import Camera
 from qvs_nav.core.control.law import consistent_points, ibvs_term, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
+from qvs_nav.core.homography import decompose_homography, estimate_homography
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.points import dehomogenize
 from qvs_nav.core.pose import pose_from_vector, twist_exponential
@@ -316,7 +317,38 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     true_R = P2[:3, :3].T @ C[:3, :3]
     with_previous_prior = Navigator(path, Camera(), dof_mask("arm6"))
     with_previous_prior._normal = nav._normal.copy()  # M_0's plane, as the navigator left it
-    assert angle_between_rotations_deg(with_previous_prior.geometry(1, project(C, XB), seen)[0], true_R) > 10.0
+    assert angle_between_rotations_deg(with_previous_prior.geometry(1, project(C, XB))[0], true_R) > 10.0
     assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
-    R, _ = nav.geometry(1, project(C, XB), seen)
+    R, _ = nav.geometry(1, project(C, XB))
     assert angle_between_rotations_deg(R, true_R) < 1e-3
+
+
+def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_view():
+    """A set entering the view has its points in view along one edge; on tracked exp4 the 14 in
+    view of M_5 gave a 35 deg tilt. 60 points of a plane, 1 px of noise, only the 14 nearest
+    the left edge in view: the homography fitted to all 60 gives the plane's normal (in
+    psi_1's frame) to 1 deg in each of 10 draws (0.6 at most measured over 20); fitted to the
+    14 in view, its median error over the same draws is over 1.5 deg (3.5 measured)."""
+    rng = np.random.default_rng(3)
+    a, b = np.meshgrid(np.linspace(-0.5, 0.5, 10), np.linspace(-0.35, 0.35, 6))
+    X = np.column_stack([a.ravel(), b.ravel(), np.ones(60)])
+    P0, P1, C = (pose_from_vector(v) for v in ([0.0] * 6, [0.3, 0.05, 0.2, 0.02, 0.1, 0.3],
+                                               [0.05, 0.0, 0.02, 0.0, 0.02, 0.05]))
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    path, camera = ImagePath([MatchedSet(np.arange(60), project(P0), project(P1))], [P0, P1]), Camera()
+    true_normal = P1[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    angle = lambda n: np.degrees(np.arccos(min(1.0, abs(float(n @ true_normal)))))  # noqa: E731
+    navigator_errors, in_view_errors = [], []
+    for _ in range(10):
+        now = project(C) + rng.normal(0.0, 1.0 / camera.fx, (60, 2))
+        in_view = np.zeros(60, bool)
+        in_view[np.argsort(now[:, 0])[:14]] = True
+        nav = Navigator(path, camera, dof_mask("arm6"))
+        assert nav.step(Observation([now], [in_view]), 0.0).state == "qualitative"
+        assert nav._normal is not None, "no decomposition of the set's homography"
+        navigator_errors.append(angle(nav._normal))
+        a1, a2 = path.sets[0].in_next[in_view], now[in_view]
+        H, inliers = estimate_homography(a1, a2, 2.0 / camera.fx)
+        in_view_errors.append(angle(decompose_homography(H, a1[inliers], a2[inliers], None)[0].normal))
+    assert max(navigator_errors) < 1.0, np.round(navigator_errors, 2)
+    assert np.median(in_view_errors) > 1.5, np.round(in_view_errors, 2)

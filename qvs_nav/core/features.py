@@ -13,7 +13,7 @@ import faiss
 import numpy as np
 
 from .errors import DegenerateInputError, NotEnoughPointsError
-from .homography import RANSAC_PARAMS, estimate_homography
+from .homography import RANSAC_CONFIDENCE, RANSAC_MAX_ITERATIONS, estimate_homography
 from .points import check_correspondences
 
 ORB_PARAMS = dict(nfeatures=1000, scaleFactor=1.2, nlevels=8, edgeThreshold=19, patchSize=19,
@@ -99,7 +99,7 @@ def verify(x1, x2, model: str = "homography", threshold: float = 2.0) -> tuple:
     try:
         F, mask = cv2.findFundamentalMat(
             x1, x2, cv2.USAC_ACCURATE, ransacReprojThreshold=threshold,
-            confidence=RANSAC_PARAMS["confidence"], maxIters=RANSAC_PARAMS["maxIters"],
+            confidence=RANSAC_CONFIDENCE, maxIters=RANSAC_MAX_ITERATIONS,
         )
     except cv2.error as err:  # USAC asserts on some degenerate samples (seen on 1 pair in 40,000)
         raise DegenerateInputError(f"fundamental matrix estimation failed in OpenCV: {str(err).strip()}") from None

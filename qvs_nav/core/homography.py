@@ -13,7 +13,18 @@ from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
 from .rotation import skew
 
-RANSAC_PARAMS = dict(method=cv2.USAC_DEFAULT, maxIters=4000, confidence=0.999)
+RANSAC_CONFIDENCE, RANSAC_MAX_ITERATIONS = 0.999, 4000
+
+
+def _usac(threshold: float) -> cv2.UsacParams:
+    """OpenCV's USAC with its documented defaults (uniform sampling, MSAC score, inner local
+    optimization, covariance polishing), seeded, so a fit is reproducible: 0.2-0.4 ms on 60
+    matches where the `USAC_DEFAULT` flag (LO-RANSAC, iterated local optimization) takes 2.6 ms,
+    for the same accuracy (README, *Where qvs_nav departs*)."""
+    params = cv2.UsacParams()
+    params.threshold, params.confidence = threshold, RANSAC_CONFIDENCE
+    params.maxIterations = RANSAC_MAX_ITERATIONS
+    return params
 
 
 @dataclass(frozen=True)
@@ -34,7 +45,7 @@ def estimate_homography(x1, x2, threshold: float, robust: bool = True) -> tuple:
     x1, x2 = check_correspondences(x1, x2, 4, "homography estimation")
     try:
         if robust:
-            H, mask = cv2.findHomography(x1, x2, ransacReprojThreshold=threshold, **RANSAC_PARAMS)
+            H, mask = cv2.findHomography(x1, x2, params=_usac(threshold))
         else:
             H, mask = cv2.findHomography(x1, x2, 0)
     except cv2.error as err:

@@ -128,27 +128,27 @@ class Navigator:
                 (m - cam.cy) / cam.fy, (cam.height - 1 - m - cam.cy) / cam.fy)
 
     # ------------------------------------------------------------------ geometry
-    def geometry(self, index: int, positions: np.ndarray, visible: np.ndarray) -> tuple:
+    def geometry(self, index: int, positions: np.ndarray) -> tuple:
         """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
 
-        From the homography between psi_{i+1} and the current view, fitted to the points of the
-        set whose current position is known (tracked, or predicted by transfer when fewer than
-        min_geometry_points are in view) and decomposed (eq. 2); the solution kept is the one
-        that puts the homography's outliers (points off its plane) on its epipolar lines, when
-        they tell (homography.by_parallax), else the one whose plane normal is closest to the
-        previous iteration's, or, on a new interest set, to the optical axis unless the other
-        tilts the optical axis by less than half as much (normal_prior "previous"; "optical_axis":
-        the normal closest to the optical axis always). None with fewer than min_geometry_points
+        From the homography between psi_{i+1} and the current view, fitted to every point of the
+        set whose current position is known, tracked or predicted by transfer, in view or not,
+        and decomposed (eq. 2). Not to the points in view alone when there are enough of them: a
+        set entering the view shows them along one edge, and on tracked exp4 the 14 in view of
+        M_5 (5 tracked) were decomposed into a 35 deg tilt that the 60 placed ones did not give,
+        and the camera left the set's plane. The solution kept is the one that puts the
+        homography's outliers (points off its plane) on its epipolar lines, when they tell
+        (homography.by_parallax), else the one whose plane normal is closest to the previous
+        iteration's, or, on a new interest set, to the optical axis unless the other tilts the
+        optical axis by less than half as much (normal_prior "previous"; "optical_axis": the
+        normal closest to the optical axis always). None with fewer than min_geometry_points
         inliers: a homography of 8 points on three planes of a corridor, decomposed, turned the
         planar robot of tracked exp3 by 18 deg before it had moved (min_geometry_points was 8).
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
         n = len(S)
-        finite = placed(positions)
-        use = visible & finite
-        if use.sum() < self.params.min_geometry_points:
-            use = finite
+        use = placed(positions)
         if use.sum() < self.params.min_geometry_points:
             return None, np.ones(n)
         threshold = self.params.homography_threshold_px / self.camera.fx
@@ -249,8 +249,8 @@ class Navigator:
         if use.sum() < 3:
             return self._stop("lost", i, counts)
         S = self.path.sets[i]
-        positions, visible = obs.positions[i], obs.visible[i]
-        rotation, rho = self.geometry(i, positions, visible)
+        positions = obs.positions[i]
+        rotation, rho = self.geometry(i, positions)
         inverse_depth = 1.0 / (rho[use] * p.plane_distance)
         vs = visibility_term(positions[use], inverse_depth, self.free_area, p.k)
         if p.balance_vs:
@@ -332,7 +332,7 @@ class Navigator:
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
-        _, rho = self.geometry(index, positions, visible)
+        _, rho = self.geometry(index, positions)
         inverse_depth = 1.0 / (rho * p.plane_distance)
         used = visible.copy()
         used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
