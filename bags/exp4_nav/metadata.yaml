@@ -7,23 +7,23 @@ rosbag2_bagfile_information:
     method: qualitative
     scenario: exp4
   duration:
-    nanoseconds: 7715393476
+    nanoseconds: 8804157264
   files:
   - duration:
-      nanoseconds: 7715393476
-    message_count: 702
+      nanoseconds: 8804157264
+    message_count: 704
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797454272739053750
-  message_count: 702
+      nanoseconds_since_epoch: 1797459412696474258
+  message_count: 704
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797454272739053750
+    nanoseconds_since_epoch: 1797459412696474258
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 100
+  - message_count: 101
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -92,7 +92,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 99
+  - message_count: 100
     topic_metadata:
       name: /ground_truth/pose
       offered_qos_profiles:
