@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.homography import decompose_homography, estimate_homography, homography_from_motion, normalized_homography
+from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homography, estimate_homography,
+                                    homography_from_motion, normalized_homography)
 from qvs_nav.core.points import apply_homography
 from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
@@ -202,3 +203,15 @@ def test_the_visibility_constraint_tolerates_a_share_of_points_behind(scenes):
     assert angle_between_rotations_deg(best.R, R_true) < 1e-6
     strict = decompose_homography(Hn, m1, m2, off_plane=off_plane, behind_share=0.0)
     assert all(angle_between_rotations_deg(s.R, R_true) > 10.0 for s in strict)
+
+
+def test_by_normals_decides_only_with_a_clear_margin():
+    """The solution whose normal is nearest one of the known normals comes first when the other's
+    is more than twice as far and over 2 deg; with both within 2 deg the given order stays."""
+    normal = lambda deg: np.array([np.sin(np.radians(deg)), 0.0, np.cos(np.radians(deg))])  # noqa: E731
+    first, second = (PlanarMotion(np.eye(3), np.zeros(3), normal(a)) for a in (20.0, 1.0))
+    assert by_normals([first, second], [normal(0.0)])[0] is second
+    assert by_normals([first, second], [normal(10.0), normal(60.0)])[0] is first      # 10 against 9: no margin
+    near = PlanarMotion(np.eye(3), np.zeros(3), normal(1.5))
+    assert by_normals([near, second], [normal(0.0)])[0] is near                      # both within 2 deg
+    assert by_normals([first, second], [])[0] is first

@@ -301,9 +301,10 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     valid decompositions; geometry keeps the one whose normal is nearest the previous
     iteration's. Once M_1 is the interest set, the normal of M_0's plane (in psi_1's frame) is
     no prior for M_1's (in psi_2's): with it the decomposition of M_1's homography is the wrong
-    one, 18 degrees off. The navigator starts M_1 from the optical axis and finds the rotation
-    from the current frame to psi_2 (X_2 = R X) to 0.001 degree (the USAC fit of exact
-    projections is good to about 1e-6 rad)."""
+    one, 18 degrees off. The navigator starts M_1 from the optical axis, and the normal that
+    the pair psi_2 -> psi_1 gives decides as well (by_normals): it finds the rotation from the
+    current frame to psi_2 (X_2 = R X) to 0.001 degree (the USAC fit of exact projections is
+    good to about 1e-6 rad)."""
     XA, XB = _plane_points([0, 0, 1.0], [0.037, 0.251, -0.967]), _plane_points([0, 0, 1.0], [-0.24, -0.435, -0.868])
     P1, P2, C = (pose_from_vector(v) for v in ([-0.175, 0.104, -0.107, -0.018, 0.067, -0.03],
                                                [0.168, 0.114, -0.237, -0.071, 0.042, -0.086],
@@ -315,9 +316,9 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     nav = Navigator(path, Camera(), dof_mask("arm6"))
     assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, unseen]), 0.0).interest == 0
     true_R = P2[:3, :3].T @ C[:3, :3]
-    with_previous_prior = Navigator(path, Camera(), dof_mask("arm6"))
-    with_previous_prior._normal = nav._normal.copy()  # M_0's plane, as the navigator left it
-    assert angle_between_rotations_deg(with_previous_prior.geometry(1, project(C, XB))[0], true_R) > 10.0
+    H, _ = estimate_homography(path.sets[1].in_next, project(C, XB), 1e-4)
+    previous_prior = decompose_homography(H, path.sets[1].in_next, project(C, XB), nav._normal)[0]  # M_0's plane
+    assert angle_between_rotations_deg(previous_prior.R.T, true_R) > 10.0
     assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
     R, _ = nav.geometry(1, project(C, XB))
     assert angle_between_rotations_deg(R, true_R) < 1e-3
@@ -352,3 +353,30 @@ def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_vie
         in_view_errors.append(angle(decompose_homography(H, a1[inliers], a2[inliers], None)[0].normal))
     assert max(navigator_errors) < 1.0, np.round(navigator_errors, 2)
     assert np.median(in_view_errors) > 1.5, np.round(in_view_errors, 2)
+
+
+def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
+    """Of the two decompositions of the homography from psi_1 to the current view, the tilt rule
+    (homography.decompose_homography with no prior) keeps the one of least tilt, here about 20
+    deg from the true rotation, as around the object of a memory's exp1 path (34 deg, and the
+    camera stalled and drifted). The plane's normal in psi_1's frame is also given by the pair
+    psi_1 -> psi_0 of the path; the navigator keeps the solution whose normal agrees: the true
+    rotation, to 1e-3 deg with exact projections, and with 0.5 px of noise within 5 deg (the
+    noise alone moves the true solution's rotation by up to 2.5 deg over 50 draws; the other
+    solution stays 20 deg off)."""
+    X = _plane_points([0.0, 0.0, 1.5], [0.05, 0.53, -0.847])
+    P0, P1, C = (pose_from_vector(v) for v in ([0.013, -0.013, 0.098, -0.028, 0.08, -0.296],
+                                               [0.105, 0.184, 0.138, 0.19, -0.016, 0.141],
+                                               [-0.004, -0.155, -0.187, -0.091, 0.202, -0.018]))
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    path, camera = ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1]), Camera()
+    true_R = P1[:3, :3].T @ C[:3, :3]
+    in_next, now = path.sets[0].in_next, project(C)
+    H, _ = estimate_homography(in_next, now, 2.0 / camera.fx)
+    assert angle_between_rotations_deg(decompose_homography(H, in_next, now, None)[0].R.T, true_R) > 15.0
+    assert angle_between_rotations_deg(Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0], true_R) < 1e-3
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        noisy = now + rng.normal(0.0, 0.5 / camera.fx, now.shape)
+        R, _ = Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)
+        assert angle_between_rotations_deg(R, true_R) < 5.0

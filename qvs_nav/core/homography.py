@@ -76,7 +76,7 @@ def euclidean_homography(Hn: np.ndarray, m1: np.ndarray) -> np.ndarray:
 
 
 def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), off_plane=None,
-                         noise: float = 0.004, behind_share: float = 0.1) -> list:
+                         noise: float = 0.004, behind_share: float = 0.1, known_normals=()) -> list:
     """Physically valid (R, t/d, n) solutions of a normalized homography, best first.
 
     The four solutions of Faugeras and Lustman's decomposition (_four_motions), filtered by the
@@ -88,8 +88,11 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
 
     Two solutions generally survive from two views of a plane. Matches of points off the plane,
     `off_plane` = (m1, m2), tell them apart by their epipolar distances when these differ
-    beyond `noise` (normalized; 2 px at f = 500; by_parallax). Otherwise they are ordered by the
-    angle between n and `normal_prior` (default the optical axis: a plane facing the camera).
+    beyond `noise` (normalized; 2 px at f = 500; by_parallax). Else the normals the plane may
+    have in view 1's frame by another pair of views, `known_normals`, tell them apart when one
+    solution's normal is clearly the nearest to one of them (by_normals). Otherwise they are
+    ordered by the angle between n and `normal_prior` (default the optical axis: a plane facing
+    the camera).
     With `normal_prior` None, the optical axis too, unless the other solution tilts the optical
     axis by less than half as much: a side wall of the corridor seen from 0.5 m behind faces
     the camera's side, and the solution with the normal nearest the axis turned the view by 80
@@ -111,7 +114,19 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     ordered = sorted(valid, key=lambda m: -float(m.normal @ prior))
     if normal_prior is None and len(ordered) == 2 and _tilt(ordered[1]) < 0.5 * _tilt(ordered[0]):
         ordered.reverse()
+    ordered = by_normals(ordered, known_normals)
     return ordered if off_plane is None else by_parallax(ordered, *off_plane, noise)
+
+
+def plane_normals(x1, x2, threshold: float) -> list:
+    """The normals, in view 1's frame, of the physically valid decompositions of the homography
+    fitted to the matches x1 -> x2 (normalized): the candidates for by_normals of another view
+    pair of the same view 1. Empty when no homography or no decomposition is found."""
+    try:
+        H, inliers = estimate_homography(x1, x2, threshold)
+        return [m.normal for m in decompose_homography(H, x1[inliers], x2[inliers], None)]
+    except (DegenerateInputError, DecompositionError):
+        return []
 
 
 def _tilt(motion: PlanarMotion) -> float:
@@ -128,6 +143,27 @@ def epipolar_distance(motion: PlanarMotion, m1, m2) -> np.ndarray:
     algebraic = np.sum(m2h * Ex1, axis=1)
     gradient = Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2
     return np.abs(algebraic) / np.sqrt(np.maximum(gradient, 1e-30))
+
+
+def by_normals(motions: list, normals, ratio: float = 0.5, separation_deg: float = 2.0) -> list:
+    """The decomposition's solutions with the one whose normal agrees with another pair of views first.
+
+    The plane's normal in view 1's frame is the same whatever the second view; the false
+    solution's is not. `normals` are the candidates another view pair of the same view 1 gave
+    (the two solutions of its own decomposition): the solution whose normal makes an angle with
+    the nearest of them under `ratio` times every other solution's, theirs over
+    `separation_deg`, comes first; otherwise the order given is kept. Around the object of the
+    memory's exp1 path, the solution of the least tilt turned the camera 34 deg from the true
+    rotation, and its normal was 16 deg from the ones psi_i and psi_{i+1} gave, the true one's 1.
+    """
+    normals = [np.asarray(n, float) / np.linalg.norm(n) for n in normals]
+    if len(motions) < 2 or not normals:
+        return motions
+    angle = [min(float(np.degrees(np.arccos(np.clip(m.normal @ n, -1.0, 1.0)))) for n in normals) for m in motions]
+    best = int(np.argmin(angle))
+    if all(angle[best] < ratio * a and a > separation_deg for j, a in enumerate(angle) if j != best):
+        return [motions[best]] + [m for j, m in enumerate(motions) if j != best]
+    return motions
 
 
 def by_parallax(motions: list, m1, m2, noise: float, min_points: int = 4, ratio: float = 0.5) -> list:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import QvsNavError
-from ..homography import decompose_homography, estimate_homography
+from ..homography import decompose_homography, estimate_homography, plane_normals
 from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
@@ -117,6 +117,7 @@ class Navigator:
         self._recent = deque()
         self._final = deque()
         self._normal = None
+        self._normals_by_set = {}
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
@@ -158,7 +159,8 @@ class Navigator:
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
             prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
-            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]), threshold)[0]
+            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]), threshold,
+                                          known_normals=self._memory_normals(index))[0]
         except QvsNavError:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
@@ -170,6 +172,15 @@ class Navigator:
                 rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
         rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
         return motion.R.T, rho
+
+    def _memory_normals(self, index: int) -> list:
+        """The candidate normals of M_index's plane in psi_{index+1}'s frame by the path's own pair
+        of views psi_{index+1} -> psi_index (homography.plane_normals), computed once per set."""
+        if index not in self._normals_by_set:
+            S = self.path.sets[index]
+            threshold = self.params.homography_threshold_px / self.camera.fx
+            self._normals_by_set[index] = plane_normals(S.in_next, S.in_first, threshold)
+        return self._normals_by_set[index]
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
