@@ -1,4 +1,4 @@
-"""The paper's claims (section 3) in closed loop, ideal features (exact projections)."""
+"""The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on rendered pixels."""
 import numpy as np
 import pytest
 
@@ -48,8 +48,11 @@ def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_me
     assert q.path_length < m2.path_length < m1.path_length
 
 
-def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged():
-    a, b = result("exp4"), result("exp4-rotated")
+@pytest.mark.parametrize("features", ["ideal", "tracked"])
+def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged(features):
+    """On rendered pixels too (measured: paths 2.835 and 2.876 m, 1.5 % apart; the trajectories
+    at most 5.6 cm apart against the 5.7 cm of 2 %)."""
+    a, b = result("exp4", features=features), result("exp4-rotated", features=features)
     assert abs(b.path_length - a.path_length) <= 0.02 * a.path_length
     ta, tb = np.array(a.trajectory)[:, 1:4], np.array(b.trajectory)[:, 1:4]
     # farthest point of either trajectory from the other, against 2% of the exp4 path length
