@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homography, estimate_homography,
+from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homography, estimate_homography, plane_normals,
                                     homography_from_motion, normalized_homography)
 from qvs_nav.core.points import apply_homography
 from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
@@ -215,3 +215,17 @@ def test_by_normals_decides_only_with_a_clear_margin():
     near = PlanarMotion(np.eye(3), np.zeros(3), normal(1.5))
     assert by_normals([near, second], [normal(0.0)])[0] is near                      # both within 2 deg
     assert by_normals([first, second], [])[0] is first
+
+
+def test_plane_normals_of_views_too_close_for_a_normal_are_none():
+    """Two views of a plane 0.3 m apart give its normal (one of the two candidates, to 1e-6);
+    a pure rotation, or a translation of 1 % of the plane's distance, gives no candidate."""
+    n = np.array([0.2, -0.3, 0.93]) / np.linalg.norm([0.2, -0.3, 0.93])
+    m1 = np.random.default_rng(5).uniform(-0.4, 0.4, (30, 2))
+    for t, expected in ((np.array([0.3, 0.0, 0.1]), True), (np.zeros(3), False), (np.array([0.01, 0.0, 0.0]), False)):
+        H = homography_from_motion(rotation_from_thetau([0.02, 0.1, -0.05]), t, n)
+        m2 = apply_homography(H, m1)
+        found = plane_normals(m1, m2, 1e-4)
+        assert bool(found) == expected
+        if expected:
+            assert min(np.linalg.norm(c - n) for c in found) < 1e-6

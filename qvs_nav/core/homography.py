@@ -118,15 +118,18 @@ def decompose_homography(Hn: np.ndarray, m1, m2, normal_prior=(0.0, 0.0, 1.0), o
     return ordered if off_plane is None else by_parallax(ordered, *off_plane, noise)
 
 
-def plane_normals(x1, x2, threshold: float) -> list:
+def plane_normals(x1, x2, threshold: float, min_translation: float = 0.05) -> list:
     """The normals, in view 1's frame, of the physically valid decompositions of the homography
     fitted to the matches x1 -> x2 (normalized): the candidates for by_normals of another view
-    pair of the same view 1. Empty when no homography or no decomposition is found."""
+    pair of the same view 1. Empty when no homography or no decomposition is found, or when the
+    views are too close for a normal, |t/d| under `min_translation` (a pure rotation leaves the
+    normal undefined: the decomposition returns its prior)."""
     try:
         H, inliers = estimate_homography(x1, x2, threshold)
-        return [m.normal for m in decompose_homography(H, x1[inliers], x2[inliers], None)]
+        motions = decompose_homography(H, x1[inliers], x2[inliers], None)
     except (DegenerateInputError, DecompositionError):
         return []
+    return [m.normal for m in motions if np.linalg.norm(m.t_over_d) >= min_translation]
 
 
 def _tilt(motion: PlanarMotion) -> float:
