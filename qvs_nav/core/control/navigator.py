@@ -139,10 +139,12 @@ class Navigator:
         M_5 (5 tracked) were decomposed into a 35 deg tilt that the 60 placed ones did not give,
         and the camera left the set's plane. The solution kept is the one that puts the
         homography's outliers (points off its plane) on its epipolar lines, when they tell
-        (homography.by_parallax), else the one whose plane normal is closest to the previous
-        iteration's, or, on a new interest set, to the optical axis unless the other tilts the
-        optical axis by less than half as much (normal_prior "previous"; "optical_axis": the
-        normal closest to the optical axis always). None with fewer than min_geometry_points
+        (homography.by_parallax), else the one whose normal agrees with one of the two that the
+        path's own pair psi_{i+1} -> psi_i gives (homography.by_normals), else the one whose
+        plane normal is closest to the previous iteration's, or, on a new interest set, to the
+        optical axis unless the other tilts the optical axis by less than half as much
+        (normal_prior "previous"; "optical_axis": the normal closest to the optical axis
+        always). None with fewer than min_geometry_points
         inliers: a homography of 8 points on three planes of a corridor, decomposed, turned the
         planar robot of tracked exp3 by 18 deg before it had moved (min_geometry_points was 8).
         Returns (R or None, rho (n,)).
