@@ -117,7 +117,10 @@ class Navigator:
         self._recent = deque()
         self._final = deque()
         self._normal = None
-        self._normals_by_set = {}
+        self._threshold = self.params.homography_threshold_px / camera.fx   # normalized
+        # the candidate normals of each M_i's plane in psi_{i+1}'s frame by the path's own pair
+        # psi_{i+1} -> psi_i (homography.plane_normals, by_normals)
+        self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
 
     @property
@@ -144,9 +147,9 @@ class Navigator:
         plane normal is closest to the previous iteration's, or, on a new interest set, to the
         optical axis unless the other tilts the optical axis by less than half as much
         (normal_prior "previous"; "optical_axis": the normal closest to the optical axis
-        always). None with fewer than min_geometry_points
-        inliers: a homography of 8 points on three planes of a corridor, decomposed, turned the
-        planar robot of tracked exp3 by 18 deg before it had moved (min_geometry_points was 8).
+        always). None with fewer than min_geometry_points inliers: a homography of 8 points on
+        three planes of a corridor, decomposed, turned the planar robot of tracked exp3 by 18
+        deg before it had moved (min_geometry_points was 8).
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -154,15 +157,14 @@ class Navigator:
         use = placed(positions)
         if use.sum() < self.params.min_geometry_points:
             return None, np.ones(n)
-        threshold = self.params.homography_threshold_px / self.camera.fx
         a, b = S.in_next[use], positions[use]
         try:
-            H, inliers = estimate_homography(a, b, threshold)
+            H, inliers = estimate_homography(a, b, self._threshold)
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
             prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
-            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]), threshold,
-                                          known_normals=self._memory_normals(index))[0]
+            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]),
+                                          self._threshold, known_normals=self._pair_normals[index])[0]
         except QvsNavError:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
@@ -174,15 +176,6 @@ class Navigator:
                 rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
         rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
         return motion.R.T, rho
-
-    def _memory_normals(self, index: int) -> list:
-        """The candidate normals of M_index's plane in psi_{index+1}'s frame by the path's own pair
-        of views psi_{index+1} -> psi_index (homography.plane_normals), computed once per set."""
-        if index not in self._normals_by_set:
-            S = self.path.sets[index]
-            threshold = self.params.homography_threshold_px / self.camera.fx
-            self._normals_by_set[index] = plane_normals(S.in_next, S.in_first, threshold)
-        return self._normals_by_set[index]
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
