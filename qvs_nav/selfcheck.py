@@ -14,7 +14,7 @@ import numpy as np
 from .core import features
 from .core.homography import decompose_homography, estimate_homography, normalized_homography
 from .core.pose import look_at, pose_from_vector, relative_motion
-from .core.rotation import angle_between_rotations_deg
+from .core.rotation import angle_between_rotations_deg, angle_between_vectors_deg
 from .core.sim import truth
 from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
@@ -47,10 +47,6 @@ class Check:
     floor: str
     passed: bool
     detail: str
-
-
-def _angle_deg(a, b) -> float:
-    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
 
 
 def check_matching(scene, renderer) -> Check:
@@ -92,7 +88,7 @@ def check_decomposition(scene) -> Check:
     H, _ = estimate_homography(p1, p2, 1.0)
     best = decompose_homography(normalized_homography(H, cam.K), cam.to_normalized(p1), cam.to_normalized(p2))[0]
     R, t = relative_motion(pose1, pose2)
-    r_err, t_err = angle_between_rotations_deg(best.R, R), _angle_deg(best.t_over_d, t)
+    r_err, t_err = angle_between_rotations_deg(best.R, R), angle_between_vectors_deg(best.t_over_d, t)
     return Check("homography_decomposition", r_err, "R < 0.1 deg, t/d < 1 deg", r_err < 0.1 and t_err < 1.0,
                  f"R off by {r_err:.2e} deg, t/d direction off by {t_err:.2e} deg ({len(X)} noise-free matches)")
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
-from .rotation import skew
+from .rotation import angle_between_vectors_deg, skew
 
 RANSAC_CONFIDENCE, RANSAC_MAX_ITERATIONS = 0.999, 4000
 
@@ -159,10 +159,9 @@ def by_normals(motions: list, normals, ratio: float = 0.5, separation_deg: float
     memory's exp1 path, the solution of the least tilt turned the camera 34 deg from the true
     rotation, and its normal was 16 deg from the ones psi_i and psi_{i+1} gave, the true one's 1.
     """
-    normals = [np.asarray(n, float) / np.linalg.norm(n) for n in normals]
-    if len(motions) < 2 or not normals:
+    if len(motions) < 2 or len(normals) == 0:
         return motions
-    angle = [min(float(np.degrees(np.arccos(np.clip(m.normal @ n, -1.0, 1.0)))) for n in normals) for m in motions]
+    angle = [min(angle_between_vectors_deg(m.normal, n) for n in normals) for m in motions]
     best = int(np.argmin(angle))
     if all(angle[best] < ratio * a and a > separation_deg for j, a in enumerate(angle) if j != best):
         return [motions[best]] + [m for j, m in enumerate(motions) if j != best]

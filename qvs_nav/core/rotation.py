@@ -65,3 +65,9 @@ def rotation_from_thetau(thetau: np.ndarray) -> np.ndarray:
 def angle_between_rotations_deg(R1: np.ndarray, R2: np.ndarray) -> float:
     """Angle in degrees of the rotation R1^T R2 (the geodesic distance between R1 and R2)."""
     return float(np.degrees(np.linalg.norm(thetau_from_rotation(np.asarray(R1).T @ R2))))
+
+
+def angle_between_vectors_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle in degrees between two non-zero 3-vectors."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
