@@ -152,15 +152,31 @@ def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():
     assert _final_ibvs(0.004, 30, plateau_tolerance=0.001)[20].state == "stalled"
 
 
-def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
+def _stalled_on_m0(recovery):
     """Two sets; the robot is where M_0 is satisfied and M_1 is out of view: the law gives ~0."""
     rng = np.random.default_rng(2)
     near = rng.uniform(-0.2, 0.2, (20, 2))
     far = near + [3.0, 0.0]  # M_1 projects far right, outside the image
     path = ImagePath([MatchedSet(np.arange(20), near, near), MatchedSet(np.arange(20, 40), far, far)])
-    params = ControlParams(stall_time=1.0, orientation="tilt")
+    params = ControlParams(stall_time=1.0, orientation="tilt", recovery=recovery)
     nav = Navigator(path, Camera(), dof_mask("arm6"), params)
-    obs = Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)])
+    return nav, near, Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)])
+
+
+def test_stall_is_detected_after_stall_time_and_recovered_by_advancing():
+    nav, _, obs = _stalled_on_m0("advance")
+    free_area = nav.free_area
+    interest = []
+    for k in range(30):
+        nav.step(obs, k * 0.05)
+        interest.append(nav.interest)
+    # the first stall makes M_1 the interest set, I_free unchanged
+    assert [s["t"] for s in nav.stalls] == pytest.approx([1.0], abs=0.06)
+    assert interest[18] == 0 and interest[-1] == 1 and nav.free_area == free_area
+
+
+def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
+    nav, near, obs = _stalled_on_m0("tighten")
     margins, interest = [], []
     for k in range(60):
         command = nav.step(obs, k * 0.05)

@@ -5,7 +5,7 @@ import numpy as np
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
 from qvs_nav.core.homography import estimate_homography
-from qvs_nav.core.path import subsample_chained
+from qvs_nav.core.path import subsample, subsample_chained
 from qvs_nav.core.recognition import SetRecognizer
 from qvs_nav.core.sim import truth
 from qvs_nav.core.tracking import track_klt
@@ -57,6 +57,24 @@ def test_chained_subsampling_keeps_the_points_that_continue_into_the_next_set():
     # half of each budget goes to the chain: at least 30 points of M_0 continue in M_1 (a uniform choice
     # of 60 in each would share 60 * 100/200 * 60/200 = 9 on average)
     assert len(np.intersect1d(b0, a1)) >= 30
+
+
+def test_subsampling_spreads_a_clustered_set_over_the_image():
+    rng = np.random.default_rng(4)
+    # 300 matches in a 30 px patch and 36 spread over a 600 x 420 px image, one per 100 x 70 px cell
+    cluster = rng.uniform([300, 200], [330, 230], (300, 2))
+    spread = np.array([[50 + 100 * a, 35 + 70 * b] for a in range(6) for b in range(6)], float)
+    pixels = np.vstack([cluster, spread + rng.uniform(-20, 20, spread.shape)])
+    i1 = np.arange(len(pixels))
+    a, b = subsample(i1, i1 + 1000, 60, pixels)
+    assert len(a) == 60 and np.all(np.diff(a) > 0) and np.array_equal(b, a + 1000)
+    # every cell gives one match per round: the 36 spread ones, then 24 more of the cells with
+    # the patch (a random choice would keep 60 * 300 / 336 = 54 of the patch's)
+    assert np.isin(np.arange(300, 336), a).all()
+    assert (a < 300).sum() == 24
+    # the same choice for the image turned by 180 deg about its centre
+    turned, _ = subsample(i1, i1 + 1000, 60, np.array([640.0, 480.0]) - pixels)
+    assert np.array_equal(turned, a)
 
 
 def test_klt_from_a_guess_finds_a_point_beyond_its_capture_range(renderers):

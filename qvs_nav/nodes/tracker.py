@@ -27,7 +27,7 @@ ROLE = "tracks the path's points in each camera image (KLT) and transfers the ot
 PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "threshold_px": "inlier threshold of the plane + parallax fits, pixels",
     "free_margin_px": "alpha: the margin of I_free drawn on the debug image",
-    "debug_image": "publish debug_image",
+    "debug_image": "publish debug_image (drawn only while it has a subscriber)",
     "camera": "fx, fy, cx, cy, width, height of the camera",
 }
 
@@ -94,7 +94,7 @@ class Tracker(Node):
             self.get_logger().warning(f"frame dropped: {err}", throttle_duration_sec=1.0)
             return
         self.points_pub.publish(observation_message(obs, self.path, msg.header.stamp, msg.header.frame_id))
-        if self.p["debug_image"]:
+        if self.p["debug_image"] and self.debug_pub.get_subscription_count():  # drawn for a viewer only
             self.debug_pub.publish(image_message(self.annotate(image, obs), msg.header.stamp, msg.header.frame_id))
 
     def annotate(self, image: np.ndarray, obs) -> np.ndarray:

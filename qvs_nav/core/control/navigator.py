@@ -57,9 +57,9 @@ class ControlParams:
                                       # else `stalled` (stopped)
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
-    recovery: str = "tighten"         # on a stall: "tighten" I_free by tighten_px, or "advance" to M_{i+1}
-    tighten_px: float = 60.0          # margin added to alpha at each stall on the same interest set
-    max_tightening: int = 2           # stalls tightened on one set before M_{i+1} is made the interest set
+    recovery: str = "advance"         # on a stall: "advance" to M_{i+1}, or "tighten" I_free by tighten_px
+    tighten_px: float = 60.0          # "tighten": margin added to alpha at each stall on the same interest set
+    max_tightening: int = 2           # "tighten": stalls tightened on one set before M_{i+1} is made the interest set
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
     outlier_floor: float = 0.02       # an IBVS point is dropped if the residual of its error after the 6-DOF
                                       # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
@@ -290,12 +290,14 @@ class Navigator:
         """A stall: the mean velocity over stall_time stays under stall_speed, no new interest set.
 
         The mean of the commands over the window catches both a slow creep into a local minimum
-        and chattering in place. Recovery "tighten" shrinks I_free by tighten_px at each stall,
-        so V_s pulls the points of M_i towards the image centre, over the area between psi_i and
-        psi_{i+1}, where M_{i+1} comes into view; "advance" makes M_{i+1} the interest set
-        although few of its points are in view, as "tighten" does after max_tightening stalls on
-        one set. Unlike servoing on psi_{i+1}, neither depends on the pose of psi_{i+1} (its
-        rotation about the optical axis, say). A stall on the last set starts the final IBVS.
+        and chattering in place. Recovery "advance" makes M_{i+1} the interest set although few
+        of its points are in view; "tighten" first shrinks I_free by tighten_px at each stall, so
+        V_s pulls the points of M_i towards the image centre, over the area between psi_i and
+        psi_{i+1}, where M_{i+1} comes into view, and advances after max_tightening stalls on one
+        set. Tightening makes the camera back away to fit the points in a smaller area: tracked
+        exp4 took 2.06 m with it, 1.91 m advancing (Method 2: 2.05 m). Unlike servoing on
+        psi_{i+1}, neither depends on the pose of psi_{i+1} (its rotation about the optical
+        axis, say). A stall on the last set starts the final IBVS.
         """
         p = self.params
         self._recent.append((t, v))

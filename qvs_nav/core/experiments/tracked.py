@@ -19,9 +19,10 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
                   max_per_set: int = 80, seed: int = 1) -> tuple:
     """M_0..M_{N-1} from rendered path images, and each set's plane + parallax transfer model.
 
-    Each set keeps at most max_per_set of its verified matches: a seeded random choice, which
-    favours the matches chained across consecutive sets (subsample_chained) unless the scene
-    is verified as planar, whose sets transfer through chained homographies (eq. 21) instead.
+    Each set keeps at most max_per_set of its verified matches. When the scene is verified as
+    planar, whose sets transfer through chained homographies (eq. 21), they are spread over
+    psi_i's image (subsample); otherwise a seeded random choice favours the matches chained
+    across consecutive sets (subsample_chained), which a non-planar set's transfer needs.
     Raises QvsNavError when two consecutive images share fewer than MIN_MATCHES verified matches.
     """
     rng = np.random.default_rng(seed)
@@ -33,7 +34,7 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
             raise QvsNavError(f"path images {i} and {i + 1} share only {len(i1)} verified matches")
         matches.append((i1, i2))
     if verification == "homography":
-        kept = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
+        kept = [subsample(i1, i2, max_per_set, found[i].points[i1]) for i, (i1, i2) in enumerate(matches)]
     else:
         kept = subsample_chained(matches, max_per_set, rng)
     return matched_path(found, kept, camera, threshold_px)
