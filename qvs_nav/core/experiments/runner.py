@@ -232,9 +232,10 @@ def _failure(state: str, command, observation: Observation, navigator: Navigator
             return "left the view", (f"M_{command.interest}: {predicted} points predicted, "
                                      f"{command.visible} of them in the image")
         return "lost tracking", f"M_{command.interest}: {predicted} points tracked or transferred"
+    index = navigator.interest if command is None else command.interest  # a baseline's: M_{target-1}
     if navigator.stalls:
-        return "stall", f"out of iterations after {len(navigator.stalls)} stalls on M_{navigator.interest}"
-    return "timeout", f"out of iterations on M_{navigator.interest}"
+        return "stall", f"out of iterations after {len(navigator.stalls)} stalls on M_{index}"
+    return "timeout", f"out of iterations on M_{index}"
 
 
 class Episode:
