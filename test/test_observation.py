@@ -5,7 +5,7 @@ import numpy as np
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
 from qvs_nav.core.homography import estimate_homography
-from qvs_nav.core.path import subsample, subsample_chained
+from qvs_nav.core.path import subsample_chained, subsample_spread
 from qvs_nav.core.recognition import SetRecognizer
 from qvs_nav.core.sim import truth
 from qvs_nav.core.tracking import track_klt
@@ -66,14 +66,14 @@ def test_subsampling_spreads_a_clustered_set_over_the_image():
     spread = np.array([[50 + 100 * a, 35 + 70 * b] for a in range(6) for b in range(6)], float)
     pixels = np.vstack([cluster, spread + rng.uniform(-20, 20, spread.shape)])
     i1 = np.arange(len(pixels))
-    a, b = subsample(i1, i1 + 1000, 60, pixels)
+    a, b = subsample_spread(i1, i1 + 1000, 60, pixels)
     assert len(a) == 60 and np.all(np.diff(a) > 0) and np.array_equal(b, a + 1000)
     # every cell gives one match per round: the 36 spread ones, then 24 more of the cells with
     # the patch (a random choice would keep 60 * 300 / 336 = 54 of the patch's)
     assert np.isin(np.arange(300, 336), a).all()
     assert (a < 300).sum() == 24
     # the same choice for the image turned by 180 deg about its centre
-    turned, _ = subsample(i1, i1 + 1000, 60, np.array([640.0, 480.0]) - pixels)
+    turned, _ = subsample_spread(i1, i1 + 1000, 60, np.array([640.0, 480.0]) - pixels)
     assert np.array_equal(turned, a)
 
 

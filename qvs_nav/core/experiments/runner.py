@@ -133,7 +133,7 @@ def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, 
     goal = scenario.path[-1]
     start_image = renderer.render(scenario.start) if start_image is None else start_image
     goal_image = renderer.render(goal)
-    planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set)
+    planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set, seed=settings.seed)
     taught = planned.path.poses[1:-1]
     if any(p is None for p in taught):
         raise QvsNavError("the memory has images without a taught pose; a simulated run needs them all")

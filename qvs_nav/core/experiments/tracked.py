@@ -10,7 +10,7 @@ import numpy as np
 from .. import features
 from ..camera import Camera
 from ..errors import QvsNavError
-from ..path import matched_path, subsample, subsample_chained
+from ..path import matched_path, subsample_chained, subsample_spread
 
 MIN_MATCHES = 12
 
@@ -21,7 +21,7 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
 
     Each set keeps at most max_per_set of its verified matches. When the scene is verified as
     planar, whose sets transfer through chained homographies (eq. 21), they are spread over
-    psi_i's image (subsample); otherwise a seeded random choice favours the matches chained
+    psi_i's image (subsample_spread); otherwise a seeded random choice favours the matches chained
     across consecutive sets (subsample_chained), which a non-planar set's transfer needs.
     Raises QvsNavError when two consecutive images share fewer than MIN_MATCHES verified matches.
     """
@@ -34,7 +34,7 @@ def rendered_path(images: list, camera: Camera, verification: str = "fundamental
             raise QvsNavError(f"path images {i} and {i + 1} share only {len(i1)} verified matches")
         matches.append((i1, i2))
     if verification == "homography":
-        kept = [subsample(i1, i2, max_per_set, found[i].points[i1]) for i, (i1, i2) in enumerate(matches)]
+        kept = [subsample_spread(i1, i2, max_per_set, found[i].points[i1]) for i, (i1, i2) in enumerate(matches)]
     else:
         kept = subsample_chained(matches, max_per_set, rng)
     return matched_path(found, kept, camera, threshold_px)

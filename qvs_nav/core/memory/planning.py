@@ -13,7 +13,7 @@ import numpy as np
 from .. import features
 from ..errors import LocalizationError, PlanningError, QvsNavError
 from ..homography import decompose_homography, euclidean_homography, normalized_homography
-from ..path import ImagePath, matched_path, subsample
+from ..path import ImagePath, matched_path, subsample, subsample_spread
 from .graph import Graph, link
 from .visual_memory import VisualMemory
 
@@ -125,11 +125,13 @@ def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError
                          f"{where(goal)}; the memory graph has {len(sizes)} components of sizes {sizes.tolist()}")
 
 
-def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None) -> PlannedPath:
+def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None, seed: int = 1) -> PlannedPath:
     """The image path from start to goal, each a memory id or an image (localized and inserted).
 
-    max_per_set keeps at most that many matches per set, spread over the set's first image
-    (path.subsample), for the controller; None keeps all.
+    max_per_set keeps at most that many matches per set, for the controller (None: all): in a
+    planar memory spread over the set's first image (path.subsample_spread), otherwise a seeded
+    random choice (spread sets of the object's memory lost tracked exp1 on M_6 offline, where
+    the random ones reach the goal).
     """
     n = len(memory)
     s, g = _End(memory, "start", n, start, k), _End(memory, "goal", n + 1, goal, k)
@@ -143,11 +145,15 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None)
     if len(nodes) < 2:
         raise PlanningError(f"start and goal are the same memory image ({s.node}): there is no path to follow")
     ends = {e.node: e for e in (s, g) if e.image is not None}
+    rng = np.random.default_rng(seed)
     found = [ends[v].found if v in ends else memory.features(v) for v in nodes]
     inserted = Graph(n + 2, extra)  # the new views' links: to the memory, and between them
     matches = [inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])]
     if max_per_set:
-        matches = [subsample(i1, i2, max_per_set, f.points[i1]) for f, (i1, i2) in zip(found, matches)]
+        if memory.verification == "homography":
+            matches = [subsample_spread(i1, i2, max_per_set, f.points[i1]) for f, (i1, i2) in zip(found, matches)]
+        else:
+            matches = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
     path, models = matched_path(found, matches, memory.camera, 2.0)
     path.poses = [None if v in ends else memory.images[v].pose for v in nodes]
     labels = [ends[v].label if v in ends else int(v) for v in nodes]
