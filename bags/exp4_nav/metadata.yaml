@@ -7,23 +7,23 @@ rosbag2_bagfile_information:
     method: qualitative
     scenario: exp4
   duration:
-    nanoseconds: 8804157264
+    nanoseconds: 6750868453
   files:
   - duration:
-      nanoseconds: 8804157264
-    message_count: 704
+      nanoseconds: 6750868453
+    message_count: 699
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797459412696474258
-  message_count: 704
+      nanoseconds_since_epoch: 1797471930168149720
+  message_count: 699
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797459412696474258
+    nanoseconds_since_epoch: 1797471930168149720
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 101
+  - message_count: 100
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -92,7 +92,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/CameraInfo
       type_description_hash: 
         RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-  - message_count: 100
+  - message_count: 99
     topic_metadata:
       name: /ground_truth/pose
       offered_qos_profiles:
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 97
+  - message_count: 96
     topic_metadata:
       name: /tracked_points
       offered_qos_profiles:
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/PointCloud2
       type_description_hash: 
         RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
-  - message_count: 97
+  - message_count: 96
     topic_metadata:
       name: /cmd_vel
       offered_qos_profiles:
@@ -161,7 +161,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Twist
       type_description_hash: 
         RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a
-  - message_count: 98
+  - message_count: 97
     topic_metadata:
       name: /status
       offered_qos_profiles:
