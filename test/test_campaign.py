@@ -110,9 +110,10 @@ def test_dropped_frames_give_no_command_and_the_last_one_holds(scenes):
 
 
 def test_a_lost_run_re_plans_from_the_current_view_and_reaches_the_goal(scenes):
-    """After a freeze of 2.5 s (the robot moving blind on its last command), the view jumps,
-    tracking is lost; the run relocalizes in the path images and resumes from where it is."""
-    conditions = Conditions(faults=Faults(freeze_start=4.0, freeze_duration=2.5), max_replans=3)
+    """After a freeze of 3 s (the robot moving blind on its last command), the view jumps,
+    tracking is lost; the run relocalizes in the path images and resumes from where it is.
+    (With the spread sets, freezes of 2.5 to 5 s from 3 or 4 s no longer lose the tracking.)"""
+    conditions = Conditions(faults=Faults(freeze_start=6.0, freeze_duration=3.0), max_replans=3)
     result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), features="tracked", conditions=conditions)
     assert result.replans >= 1
     assert result.success, result.reason
