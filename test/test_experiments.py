@@ -44,7 +44,7 @@ def test_qualitative_law_reaches_the_goal(name):
 
 @pytest.mark.parametrize("features", ["ideal", "tracked"])
 def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_method_1(features):
-    """Fig. 22 (measured on rendered pixels: 1.913, 2.054 and 2.39 m)."""
+    """Fig. 22 (measured on rendered pixels: 1.913, 2.054 and 2.399 m)."""
     q, m2, m1 = (result("exp4", method, features) for method in ("qualitative", "ibvs-skip", "ibvs-each"))
     assert q.success and m1.success and m2.success
     assert q.path_length < m2.path_length < m1.path_length

@@ -7,14 +7,10 @@ from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homogra
                                     homography_from_motion, normalized_homography)
 from qvs_nav.core.points import apply_homography
 from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
-from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau
+from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
 from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
-
-
-def angle_deg(a, b):
-    return np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
 
 
 def view_pairs():
@@ -39,8 +35,8 @@ def test_decomposition_recovers_rotation_translation_and_normal(scenes, pair):
     assert 1 <= len(solutions) <= 2
     best = solutions[0]
     assert angle_between_rotations_deg(best.R, R_true) < 0.1
-    assert angle_deg(best.t_over_d, t_true) < 1.0
-    assert angle_deg(best.normal, n_true) < 1.0
+    assert angle_between_vectors_deg(best.t_over_d, t_true) < 1.0
+    assert angle_between_vectors_deg(best.normal, n_true) < 1.0
     d_true = n_true @ truth.to_camera(pose1, X[:1])[0]
     assert np.linalg.norm(best.t_over_d) == pytest.approx(np.linalg.norm(t_true) / d_true, rel=1e-3)
     for s in solutions:  # every returned solution explains the homography
