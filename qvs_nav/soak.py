@@ -2,8 +2,9 @@
 between exp4's start and goal views with camera faults on.
 
 Each leg publishes the other end's view as the goal image and calls plan_path from wherever
-the robot is. A leg ends done, or failed (lost, stalled, or stopped for STOPPED_FOR seconds: the
-watchdog's stop while a new plan reaches the tracker is transient); a failed leg is a safe stop
+the robot is. A leg ends done, or failed (lost, stalled, or stopped or waiting for tracked points
+of its plan for STOPPED_FOR seconds: the watchdog's stop, and the wait while a new plan reaches
+the tracker, are transient); a failed leg is a safe stop
 when the last Twist the controller published is zero, and the next leg starts from there. When
 no path can be planned from where the robot stopped (its view cannot be localized), the soak
 carries it to the next leg's start view (`set_pose`, as an operator would) and counts a rescue.
@@ -28,8 +29,9 @@ from .live_bench import Probe, exp4_ends, group_pids
 from .nodes.common import COMMAND_QOS
 from .nodes.convert import image_message, pose_message
 
-FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) ends
-STOPPED_FOR = 10.0              # a leg only when it lasts this long: around a re-plan it is transient
+FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) and
+STILL = ("stopped", "waiting")  # "waiting" (for the tracked points of a new plan) end a leg only when
+STOPPED_FOR = 10.0              # they last this long: around a re-plan they are transient
 
 
 def rss_mb(pgid: int) -> float:
@@ -79,7 +81,7 @@ def _soak(probe: Probe, processes: dict, ends: list, poses: list, seconds: float
         if now >= next_sample:
             memory_samples.append((now - start, {n: rss_mb(p.pid) for n, p in processes.items()}))
             next_sample += sample_s
-        stopped_since = (stopped_since or now) if probe.state() == "stopped" else None
+        stopped_since = (stopped_since or now) if probe.state() in STILL else None
         if probe.state() in ("done", *FAILED) or (stopped_since and now - stopped_since > STOPPED_FOR):
             stopped_since = None
             legs.append(_end_leg(probe, now - start))

@@ -104,17 +104,31 @@ class PathPlanner(Node):
         except QvsNavError as err:
             self.get_logger().error(f"no path: {err}")
             return response
-        for node, pose in zip(planned.nodes, planned.path.poses):
-            frame = f"memory/{node}" if isinstance(node, int) else f"view/{node}"
-            response.plan.poses.append(pose_message(np.eye(4) if pose is None else pose_from_vector(pose), stamp, frame))
-        for publisher, end in zip(self.end_pubs, ends):
-            publisher.publish(image_message(self.memory.image(end) if isinstance(end, int) else end, stamp, "camera"))
-        for node in planned.nodes[1:-1]:
-            self.images_pub.publish(image_message(self.memory.image(node), stamp, f"memory/{node}"))
-        self.path_pub.publish(response.plan)
-        self.sets_pub.publish(sets_message(planned.path, stamp, "memory"))
+        messages = plan_messages(self.memory, planned, ends, stamp)
+        response.plan.poses = messages["path"].poses
+        for publisher, image in zip(self.end_pubs, (messages["start_image"], messages["goal_image"])):
+            publisher.publish(image)
+        for image in messages["images"]:
+            self.images_pub.publish(image)
+        self.path_pub.publish(messages["path"])
+        self.sets_pub.publish(messages["sets"])
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")
         return response
+
+
+def plan_messages(memory, planned, ends: tuple, stamp) -> dict:
+    """The messages of a plan, all with one stamp: `path` (nav_msgs/Path), `sets`, `start_image`,
+    `goal_image` and `images` (those of the intermediate views). `ends` are the request's start
+    and goal, each a memory id or an image."""
+    path = Path()
+    path.header.stamp, path.header.frame_id = stamp, "memory"
+    for node, pose in zip(planned.nodes, planned.path.poses):
+        frame = f"memory/{node}" if isinstance(node, int) else f"view/{node}"
+        path.poses.append(pose_message(np.eye(4) if pose is None else pose_from_vector(pose), stamp, frame))
+    start, goal = (image_message(memory.image(e) if isinstance(e, int) else e, stamp, "camera") for e in ends)
+    return {"path": path, "sets": sets_message(planned.path, stamp, "memory"), "start_image": start,
+            "goal_image": goal,
+            "images": [image_message(memory.image(node), stamp, f"memory/{node}") for node in planned.nodes[1:-1]]}
 
 
 def main(argv=None) -> int:

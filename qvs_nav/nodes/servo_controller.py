@@ -68,7 +68,8 @@ class ServoController(Node):
         if not self.replanning:
             self.replans = 0  # a new request, not this node's own re-plan: its re-plans are all there
         self.replanning, self.retry_at = False, None
-        self.get_logger().info(f"new path of {path.N} sets, method {self.params.method}")
+        self.get_logger().info(f"new path of {path.N} sets (the plan of t={from_time(msg.header.stamp):.3f}), "
+                               f"method {self.params.method}")
         self.status("waiting", "new path: waiting for tracked points")
 
     def on_points(self, msg: PointCloud2) -> None:

@@ -39,6 +39,7 @@ class Tracker(Node):
         self.camera = camera_parameter(self.p["camera"])
         self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
+        self.tracking = None  # the stamp of the plan tracked
         self.path_images = {}  # {stamp: {frame_id: Image}} of path/images
         self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
         self.debug_pub = self.create_publisher(Image, "debug_image", SENSOR_QOS)
@@ -62,10 +63,14 @@ class Tracker(Node):
         if any(p is None for p in parts) or len({from_time(p.header.stamp) for p in parts}) != 1:
             return  # wait for the four parts of one plan
         stamp = from_time(parts[0].header.stamp)
+        if stamp == self.tracking:
+            return  # that plan is tracked already (a newer plan's images come before its parts)
         images = self.path_images.get(stamp, {})
         if any(p.header.frame_id not in images for p in self.plan["path"].poses[1:-1]):
             return  # and for the images of its intermediate views
-        self.path_images = {stamp: images}  # older plans' images are not needed any more
+        # older plans' images are not needed any more; a newer plan's may have come already
+        self.path_images = {s: v for s, v in self.path_images.items() if s >= stamp}
+        self.tracking = stamp
         try:
             self.start(*parts, images)
         except (MessageError, QvsNavError) as err:
@@ -82,7 +87,7 @@ class Tracker(Node):
         models = transfer_models(image_path, self.camera, self.p["threshold_px"])
         self.path = image_path
         self.observer = TrackedObserver(image_path, models, self.camera, views, self.p["threshold_px"])
-        self.get_logger().info(f"tracking a path of {len(frames)} images")
+        self.get_logger().info(f"tracking a path of {len(frames)} images (the plan of t={from_time(path.header.stamp):.3f})")
 
     def on_image(self, msg: Image) -> None:
         if self.observer is None:

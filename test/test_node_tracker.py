@@ -1,0 +1,56 @@
+"""tracker: it follows the newest plan, whatever order that plan's messages come in."""
+import pytest
+from nav_msgs.msg import Path
+from sensor_msgs.msg import Image, PointCloud2
+
+from qvs_nav.core.memory.planning import plan
+from qvs_nav.core.memory.store import load_memory
+from qvs_nav.nodes.common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
+from qvs_nav.nodes.convert import PlanMismatchError, image_message, observation_from_message, path_from_sets, to_time
+from qvs_nav.nodes.path_planner import plan_messages
+from qvs_nav.nodes.tracker import Tracker
+from ros_harness import Harness, parameters
+
+PARTS = {"start_image": (Image, "path/start_image"), "goal_image": (Image, "path/goal_image"),
+         "path": (Path, "path"), "sets": (PointCloud2, "path/sets")}
+
+
+def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(context, planar_memory, renderers):
+    """The planner publishes a plan's parts on five topics, and DDS does not keep their order
+    across topics. The intermediate images of plan B can reach the tracker while it still holds
+    plan A's four other parts: the tracker must keep B's images and take B when its parts come
+    (it used to restart A and drop B's images, and then tracked A forever)."""
+    root, poses = planar_memory
+    memory = load_memory(root)
+    tracker = Tracker(context=context, parameter_overrides=parameters())
+    h = Harness(context, [tracker])
+    pubs = {part: h.client.create_publisher(kind, topic, LATCHED_QOS) for part, (kind, topic) in PARTS.items()}
+    images_pub = h.client.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
+    camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+    points = []
+    h.client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
+    plans = {stamp: plan_messages(memory, plan(memory, *ends, max_per_set=60), ends, to_time(stamp))
+             for stamp, ends in ((1.0, (0, 4)), (2.0, (1, 4)))}
+    assert len(plans[2.0]["images"]) > 0
+
+    def publish(messages, parts):
+        for part in parts:
+            pubs[part].publish(messages[part])
+
+    for image in plans[1.0]["images"]:
+        images_pub.publish(image)
+    publish(plans[1.0], PARTS)
+    assert h.spin_until(lambda: tracker.tracking == 1.0)
+    for image in plans[2.0]["images"]:  # B's images first ...
+        images_pub.publish(image)
+    assert h.spin_until(lambda: len(tracker.path_images.get(2.0, {})) == len(plans[2.0]["images"]))
+    publish(plans[2.0], PARTS)  # ... then its other parts
+    assert h.spin_until(lambda: tracker.tracking == 2.0)
+
+    frame = image_message(renderers["planar"].render(poses[1]), h.now, "camera")
+    assert h.spin_until(lambda: camera.publish(frame) or bool(points), 10.0)
+    cloud = points[-1]
+    observation_from_message(cloud, path_from_sets(plans[2.0]["sets"]))  # B's sets, point for point
+    with pytest.raises(PlanMismatchError):
+        observation_from_message(cloud, path_from_sets(plans[1.0]["sets"]))
+    h.close()
