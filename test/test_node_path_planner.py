@@ -9,7 +9,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 
 from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.nodes.common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import SET_FIELDS, from_time, image_message, pose_array
 from qvs_nav.nodes.memory_server import MemoryServer
 from qvs_nav.nodes.path_planner import PathPlanner
@@ -56,6 +56,25 @@ def test_plan_between_memory_images_gives_taught_poses_and_latched_sets(context,
     data = np.frombuffer(bytes(cloud.data), np.float32).reshape(-1, len(SET_FIELDS))
     sets = np.bincount(data[:, 0].astype(int))
     assert len(sets) == len(frames) - 1 and sets.min() >= 30 and sets.max() <= 60
+    h.close()
+
+
+def test_a_late_subscriber_gets_the_intermediate_images_of_the_last_plan_only(context, planar_memory):
+    """path/images is latched image by image; after three plans a subscriber that joins gets
+    the last plan's images and none of the others' (the planner's history used to keep every
+    plan's images up to its depth of 100, 300 kB each: its memory grew with each plan)."""
+    root, poses = planar_memory
+    h = PlannerHarness(context, root)
+    last = len(poses) - 1
+    plans = [h.request(start, f"memory/{last}") for start in ("memory/0", "memory/1", "memory/0")]
+    assert all(len(p.poses) >= 3 for p in plans)
+    images = []
+    h.client.create_subscription(Image, "path/images", images.append, PATH_IMAGES_QOS)
+    expected = [p.header.frame_id for p in plans[-1].poses[1:-1]]
+    assert h.spin_until(lambda: len(images) >= len(expected))
+    h.advance(0.5)  # time for any image of an older plan to come too
+    assert [m.header.frame_id for m in images] == expected
+    assert {from_time(m.header.stamp) for m in images} == {from_time(plans[-1].header.stamp)}
     h.close()
 
 

@@ -22,9 +22,14 @@ SENSOR_QOS = qos_profile_sensor_data
 LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# the images of a plan's intermediate views, one message each, all kept for late subscribers
-PATH_IMAGES_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def path_images_qos(depth: int) -> QoSProfile:
+    """The images of a plan's intermediate views, one message each, all kept for late subscribers."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+PATH_IMAGES_QOS = path_images_qos(100)  # the subscribers' (the publisher's depth is its plan's image count)
 
 
 @functools.cache

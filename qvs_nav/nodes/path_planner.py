@@ -27,7 +27,7 @@ from ..core.errors import QvsNavError
 from ..core.memory.planning import plan
 from ..core.memory.store import load_memory
 from ..core.pose import pose_from_vector
-from .common import LATCHED_QOS, LATEST_QOS, PATH_IMAGES_QOS, declare, run_node
+from .common import LATCHED_QOS, LATEST_QOS, declare, path_images_qos, run_node
 from .convert import MessageError, image_array, image_message, pose_message, sets_message
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
@@ -47,7 +47,7 @@ class PathPlanner(Node):
         self.path_pub = self.create_publisher(Path, "path", LATCHED_QOS)
         self.sets_pub = self.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
         self.end_pubs = [self.create_publisher(Image, f"path/{end}_image", LATCHED_QOS) for end in ("start", "goal")]
-        self.images_pub = self.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
+        self.images_pub = None  # made again for each plan (publish_images)
         # kept serialized: a frame is deserialized only when a plan needs it, not 30 times a second
         self.create_subscription(Image, "camera/image_raw", lambda raw: self.on_image("start", raw), LATEST_QOS,
                                  raw=True)
@@ -108,12 +108,22 @@ class PathPlanner(Node):
         response.plan.poses = messages["path"].poses
         for publisher, image in zip(self.end_pubs, (messages["start_image"], messages["goal_image"])):
             publisher.publish(image)
-        for image in messages["images"]:
-            self.images_pub.publish(image)
+        self.publish_images(messages["images"])
         self.path_pub.publish(messages["path"])
         self.sets_pub.publish(messages["sets"])
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")
         return response
+
+
+    def publish_images(self, images: list) -> None:
+        """path/images from a publisher of this plan's own, whose history holds the plan's images
+        only: a publisher kept from plan to plan keeps the images of past plans up to its depth
+        (300 kB each at 640x480; over a soak the planner grew 1.8 MB a plan)."""
+        if self.images_pub is not None:
+            self.destroy_publisher(self.images_pub)
+        self.images_pub = self.create_publisher(Image, "path/images", path_images_qos(max(1, len(images))))
+        for image in images:
+            self.images_pub.publish(image)
 
 
 def plan_messages(memory, planned, ends: tuple, stamp) -> dict:
