@@ -18,9 +18,10 @@ from ..homography import decompose_homography, estimate_homography, plane_normal
 from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
-from ..structure import depth_ratio_rho
+from ..structure import depth_in_first, depth_ratio_rho, depth_ratio_tau
 from .law import consistent_points, ibvs_term, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
+from .unicycle import goal_bearing, polar_velocity
 
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
 
@@ -63,7 +64,13 @@ class ControlParams:
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
     outlier_floor: float = 0.02       # an IBVS point is dropped if the residual of its error after the 6-DOF
                                       # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
-    homography_threshold_px: float = 2.0
+    homography_threshold_px: float = 2.0   # also the essential matrix's (unicycle.goal_bearing)
+    planar_approach: str = "polar"    # a planar robot goes to psi_N by the "polar" law, then IBVS; or "ibvs" only
+    polar_gains: tuple = (0.5, 1.5, -0.5)  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
+    polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over
+    polar_max_angle_deg: float = 60.0
+    near_translation: float = 0.1     # |t/d| to psi_{i+1} under which the IBVS keeps the depths it measured (geometry) ...
+    planar_share: float = 0.9         # ... unless this share of M_i fits one homography from psi_i to psi_{i+1}
     min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
                                       # interest set: homography.decompose_homography's None) or the "optical_axis"
@@ -77,6 +84,8 @@ class ControlParams:
             raise ValueError(f"recovery must be 'tighten' or 'advance', got {self.recovery!r}")
         if self.normal_prior not in ("previous", "optical_axis"):
             raise ValueError(f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}")
+        if self.planar_approach not in ("polar", "ibvs"):
+            raise ValueError(f"planar_approach must be 'polar' or 'ibvs', got {self.planar_approach!r}")
         if self.points_in_vs not in ("predicted", "visible"):
             raise ValueError(f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}")
 
@@ -122,6 +131,9 @@ class Navigator:
         # psi_{i+1} -> psi_i (homography.plane_normals, by_normals)
         self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
+        self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
+        self._view_depths = {}    # {i: depths Z_j/d of M_i's points in psi_{i+1}, the last measured well} (geometry)
+        self._planarity = {}      # {i: whether M_i is planar} (_planar)
 
     @property
     def free_area(self) -> tuple:
@@ -132,7 +144,7 @@ class Navigator:
                 (m - cam.cy) / cam.fy, (cam.height - 1 - m - cam.cy) / cam.fy)
 
     # ------------------------------------------------------------------ geometry
-    def geometry(self, index: int, positions: np.ndarray) -> tuple:
+    def geometry(self, index: int, positions: np.ndarray, near: bool = False) -> tuple:
         """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
 
         From the homography between psi_{i+1} and the current view, fitted to every point of the
@@ -150,6 +162,14 @@ class Navigator:
         always). None with fewer than min_geometry_points inliers: a homography of 8 points on
         three planes of a corridor, decomposed, turned the planar robot of tracked exp3 by 18
         deg before it had moved (min_geometry_points was 8).
+        near: the camera is servoed onto psi_{i+1} (IBVS) and comes near it, where the
+        translation to it, and with it the depths of eq. 5, are lost in the noise (tracked exp2:
+        the normal of the decomposition flipped between two faces of the object at every frame
+        5 cm from psi_19, the median rho between 2 and 6, the velocity its sign; the run
+        stalled). Under near_translation (|t/d|), rho_j = tau_j Z_j/d: tau_j of eq. 5 (-> 1
+        there, whatever the translation's direction) times the point's depth in psi_{i+1}
+        (structure.depth_in_first) of the last iteration at or over near_translation; a
+        deviation from eq. 5.
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -169,13 +189,45 @@ class Navigator:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
             self._normal = motion.normal
-        if np.linalg.norm(motion.t_over_d) < 1e-9:
+        translation = np.linalg.norm(motion.t_over_d)
+        if near and translation >= self.params.near_translation:
+            self._view_depths[index] = self._depths_in_next(index, positions, use, motion)
+        view = self._view_depths.get(index) if near else None
+        if view is not None and translation < self.params.near_translation:
+            with np.errstate(invalid="ignore"):
+                rho = depth_ratio_tau(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions)) * view
+        elif translation < 1e-9:
             rho = np.ones(n) / np.clip(np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None)
         else:
             with np.errstate(invalid="ignore"):
                 rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
         rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
         return motion.R.T, rho
+
+    def _depths_in_next(self, index, positions, use, motion):
+        """Z_j/d of M_index's points in psi_{i+1} (structure.depth_in_first), or None for a
+        planar set (_planar): there eq. 5 stays good to the end (tracked exp4: 3.0 mm final
+        error over 10 perturbed starts, and 17.6 mm with the depths kept)."""
+        S = self.path.sets[index]
+        if self._planar(index):
+            return None
+        with np.errstate(invalid="ignore"):
+            depths = depth_in_first(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
+        good = np.isfinite(depths) & (depths > 1e-3) & use
+        return np.where(good, depths, np.median(depths[good])) if good.any() else None
+
+    def _planar(self, index: int) -> bool:
+        """Whether planar_share of M_index's matches fit one homography between psi_index and
+        psi_{index+1}: the path's own pair, whose baseline shows the parallax that the current
+        view loses near psi_{index+1} (there every point fits the homography to it)."""
+        if index not in self._planarity:
+            S = self.path.sets[index]
+            try:
+                share = estimate_homography(S.in_next, S.in_first, self._threshold)[1].mean()
+            except QvsNavError:
+                share = 0.0
+            self._planarity[index] = share >= self.params.planar_share
+        return self._planarity[index]
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
@@ -340,7 +392,7 @@ class Navigator:
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
-        _, rho = self.geometry(index, positions)
+        _, rho = self.geometry(index, positions, near=True)
         inverse_depth = 1.0 / (rho * p.plane_distance)
         used = visible.copy()
         used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
@@ -351,6 +403,10 @@ class Navigator:
         distances = np.linalg.norm(error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
                   "outliers": int(visible.sum() - used.sum())}
+        if goal and self._steering(errors["median"]):
+            steer = self._polar_velocity(S.in_next[visible], positions[visible])
+            if steer is not None:
+                return Command(steer, state, index, int(visible.sum()), errors)
         if goal:
             # with too few of the points in view the task cannot end done, but a motion that no
             # longer reduces the error still stops (stalled), not servo forever
@@ -365,6 +421,30 @@ class Navigator:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
+
+    def _steering(self, median_error: float) -> bool:
+        """Whether the polar law still steers a planar robot to psi_N (unicycle.py): until the
+        median point error first falls under polar_handover, then the IBVS ends the task."""
+        p = self.params
+        planar = self.dof_mask.sum() == 2 and self.dof_mask[2] and self.dof_mask[4]  # v_z and w_y
+        if self._handed_over or p.planar_approach != "polar" or not planar:
+            return False
+        if median_error < p.polar_handover:
+            self._handed_over = True
+            self._final.clear()  # the end conditions watch the IBVS from here
+        return not self._handed_over
+
+    def _polar_velocity(self, goal: np.ndarray, current: np.ndarray):
+        """The polar law's velocity from the bearing of psi_N; None (the IBVS's this iteration)
+        when the essential matrix is not found, or puts psi_N or its optical axis more than
+        polar_max_angle_deg off the optical axis, where psi_N's points could not be in view."""
+        try:
+            alpha, psi = goal_bearing(goal, current, self._threshold)
+        except QvsNavError:
+            return None
+        if max(abs(alpha), abs(psi)) > np.radians(self.params.polar_max_angle_deg):
+            return None
+        return polar_velocity(alpha, psi, self.params.polar_gains)
 
     def _sees_the_goal(self, positions: np.ndarray, visible: np.ndarray) -> bool:
         """Whether enough of M_{N-1} is in view for the final IBVS to end done: final_share of its
@@ -420,21 +500,25 @@ class Navigator:
         has three about 75 px off; a wrong match a fundamental matrix verifies lies anywhere on
         its epipolar line), and they must not decide. The motion has
         converged when, over stall_time, that error fell by less than final_progress of itself
-        and the mean velocity stayed under stall_speed: done if the error is under
-        plateau_tolerance, else stalled. An error that has not fallen by final_progress over
-        5 stall_time, however the robot moves, is stalled too. A stalled robot is stopped.
+        and the mean velocity stayed under stall_speed; so it has too when the error has not
+        fallen by final_progress over 5 stall_time, however the robot moves. Then done if the
+        error is under plateau_tolerance, else stalled (and stopped). The error that decides is
+        the median over the last quarter of stall_time, not one frame's: a frame whose tracking
+        slipped made tracked exp1 from a perturbed start stalled at 5.7 px, 2 cm from psi_19,
+        after frames at 1.5 px.
         """
         p = self.params
         self._final.append((t, error, velocity))
         while self._final[0][0] < t - 5 * p.stall_time:
             self._final.popleft()
         recent = [(s, e, v) for s, e, v in self._final if s >= t - p.stall_time]
-        if t - recent[0][0] >= 0.95 * p.stall_time and recent[0][1] - error <= p.final_progress * recent[0][1] \
+        now = float(np.median([e for s, e, _ in recent if s >= t - p.stall_time / 4]))
+        if t - recent[0][0] >= 0.95 * p.stall_time and recent[0][1] - now <= p.final_progress * recent[0][1] \
                 and np.linalg.norm(np.mean([v for _, _, v in recent], axis=0)) < p.stall_speed:
-            return "done" if error < p.plateau_tolerance else "stalled"
+            return "done" if now < p.plateau_tolerance else "stalled"
         first_t, first_error, _ = self._final[0]
-        if t - first_t >= 0.95 * 5 * p.stall_time and first_error - error <= p.final_progress * first_error:
-            return "stalled"
+        if t - first_t >= 0.95 * 5 * p.stall_time and first_error - now <= p.final_progress * first_error:
+            return "done" if now < p.plateau_tolerance else "stalled"
         return None
 
     def _stop(self, state, index, counts) -> Command:

@@ -1,0 +1,55 @@
+"""The polar law of a planar robot's approach to psi_N (core/control/unicycle.py), against the
+exact geometry of simulated views."""
+import numpy as np
+
+from qvs_nav.core.control.law import saturate
+from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
+from qvs_nav.core.points import dehomogenize
+from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.sim import truth
+from qvs_nav.core.sim.robot import integrate
+
+POINTS = np.random.default_rng(4).uniform([-1.0, -0.5, 1.0], [1.0, 0.5, 3.0], (60, 3))  # ahead of psi_N (at 0)
+
+
+def project(pose):
+    return dehomogenize(truth.to_camera(pose, POINTS))
+
+
+def planar_pose(x, z, heading_deg):
+    """Camera pose on the floor plane: at (x, 0, z), optical axis turned by heading about y."""
+    return pose_from_vector([x, 0.0, z, 0.0, np.radians(heading_deg), 0.0])
+
+
+def test_the_bearing_of_the_goal_view_is_that_of_the_true_poses():
+    """alpha (direction of psi_N's centre) and psi (of its optical axis), from the current
+    optical axis, by the essential matrix of exact projections: to 0.1 deg of the poses'."""
+    goal = np.eye(4)
+    for x, z, heading in ((-0.3, -2.0, -20.0), (0.4, -1.0, 10.0), (0.05, -0.5, 3.0)):
+        current = planar_pose(x, z, heading)
+        relative = np.linalg.inv(current) @ goal  # psi_N in the current frame
+        t, axis = relative[:3, 3], relative[:3, 2]
+        alpha, psi = goal_bearing(project(goal), project(current), 1e-3)
+        assert abs(np.degrees(alpha - np.arctan2(t[0], t[2]))) < 0.1
+        assert abs(np.degrees(psi - np.arctan2(axis[0], axis[2]))) < 0.1
+
+
+def test_the_polar_law_brings_a_planar_robot_onto_the_goal_views_axis():
+    """From 30 cm to the side of psi_N's axis, 2.5 m back, the heading 20 deg off, the robot
+    under the saturated polar law, with the bearings from exact projections, reaches psi_N's
+    axis: when the median point error is down to polar_handover (0.03) it is within 3 cm of the
+    axis and 2 deg of psi_N's heading (1.1 cm and 1.0 deg measured). The IBVS from there has an
+    offset it can remove. A positive w_y turns the optical axis towards +x, as integrate does."""
+    goal, pose = np.eye(4), planar_pose(-0.3, -2.5, -20.0)
+    desired = project(goal)
+    for _ in range(2000):
+        error = np.median(np.linalg.norm(project(pose) - desired, axis=1))
+        if error < 0.03:
+            break
+        v = saturate(polar_velocity(*goal_bearing(desired, project(pose), 1e-3), (0.5, 1.5, -0.5)),
+                     (0.2, 0.2, 0.2, 0.6, 0.6, 0.6))
+        pose = integrate(pose, v, 0.05, "planar")
+    else:
+        raise AssertionError("the median point error never fell under 0.03")
+    heading = np.degrees(np.arctan2(pose[0, 2], pose[2, 2]))
+    assert abs(pose[0, 3]) < 0.03 and abs(heading) < 2.0, (pose[0, 3], heading)
