@@ -10,7 +10,7 @@ from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.structure import depth_in_first, depth_ratio_rho, depth_ratio_tau
+from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
 
 
 def view_pairs():
@@ -81,7 +81,7 @@ def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
     assert ambiguous >= 1
 
 
-def test_depth_ratios_tau_rho_and_the_first_views_depths_within_one_percent(scenes):
+def test_depth_ratios_tau_and_rho_within_one_percent(scenes):
     """Eq. 5 with (R, t/d) decomposed from the homography of the front face; points of every face."""
     scene, cam = scenes["object"], scenes["object"].camera
     pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])
@@ -101,7 +101,6 @@ def test_depth_ratios_tau_rho_and_the_first_views_depths_within_one_percent(scen
     assert len(X) > 50
     np.testing.assert_allclose(tau, Z2 / Z1, rtol=0.01)
     np.testing.assert_allclose(rho, Z2 / d1, rtol=0.01)
-    np.testing.assert_allclose(depth_in_first(motion.R, motion.t_over_d, m1, m2), Z1 / d1, rtol=0.01)
 
 
 def test_depth_ratio_undefined_without_translation():

@@ -409,33 +409,3 @@ def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
         noisy = now + rng.normal(0.0, 0.5 / camera.fx, now.shape)
         R, _ = Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)
         assert angle_between_rotations_deg(R, true_R) < 5.0
-
-
-def test_near_the_next_image_the_ibvs_keeps_the_depths_it_measured_farther():
-    """Eq. 5's rho_j = Z_j/d in the current view, from the homography to psi_1, is a ratio of
-    two vanishing translations as the camera nears psi_1: with 0.5 px of noise, 1 cm from it,
-    its median error over the points is 16 % (25 % at worst over 10 draws; tracked exp2's
-    final IBVS chattered on it). geometry(near=True), as the IBVS uses it, takes under
-    near_translation tau_j (eq. 5, -> 1 there) times the point's depth in psi_1 measured at
-    the last iteration farther away: within 2 % from 30 cm to 1 cm away as the camera comes
-    in (1.4 % at worst measured). A non-planar set: 40 points on one plane, whose distance d from
-    psi_1 is the unit, 20 on another."""
-    normal = [0.1, 0.2, -1.0]
-    X = np.vstack([_plane_points([0, 0, 1.2], normal), _plane_points([0.05, 0.02, 1.25], normal),
-                   _plane_points([0.1, 0.0, 1.0], [-0.7, 0.1, -0.7])])
-    P0, P1 = pose_from_vector([0.15, -0.05, -0.25, 0.05, -0.1, 0.02]), np.eye(4)
-    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
-    path, camera = ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1]), Camera()
-    d = 1.2 * abs(normal[2]) / np.linalg.norm(normal)
-    rng = np.random.default_rng(0)
-    eq5_errors = []
-    for _ in range(10):
-        navigator = Navigator(path, camera, dof_mask("arm6"))
-        for distance in (0.3, 0.1, 0.03, 0.01):  # |t/d| 0.25, 0.08, 0.025, 0.008
-            C = pose_from_vector([0.6 * distance, -0.3 * distance, -0.7 * distance, 0.01, 0.02, 0.0])
-            true = truth.to_camera(C, X)[:, 2] / d
-            noisy = project(C) + rng.normal(0.0, 0.5 / camera.fx, (len(X), 2))
-            error = np.median(np.abs(navigator.geometry(0, noisy, near=True)[1] / true - 1.0))
-            assert error < 0.02, (distance, error)
-        eq5_errors.append(np.median(np.abs(Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)[1] / true - 1.0)))
-    assert np.median(eq5_errors) > 0.05, np.round(eq5_errors, 3)  # eq. 5 alone, 1 cm away

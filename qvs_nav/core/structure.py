@@ -29,20 +29,8 @@ def depth_ratio_rho(R: np.ndarray, t_over_d1: np.ndarray, m1, m2) -> np.ndarray:
     d1 is the distance from camera 1 to the reference plane, so t_over_d1 is the t/d of the
     homography decomposition; rho is the depth of each point in view 2 in units of d1.
     """
-    tau, first = _depths(R, t_over_d1, m1, m2)
-    return tau * first
-
-
-def depth_in_first(R: np.ndarray, t_over_d1: np.ndarray, m1, m2) -> np.ndarray:
-    """Z1/d1 = ||t/d1|| / ||t/Z1|| (eq. 5): the depth of each point in view 1 in units of d1,
-    rho_j / tau_j."""
-    return _depths(R, t_over_d1, m1, m2)[1]
-
-
-def _depths(R, t_over_d1, m1, m2) -> tuple:
-    """(tau_j, Z1/d1) of eq. 5."""
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     tau = depth_ratio_tau(R, t_over_d1, m1, m2)
     t_over_z1 = tau[:, None] * m2h - m1h @ np.asarray(R).T
     with np.errstate(divide="ignore", invalid="ignore"):
-        return tau, np.linalg.norm(t_over_d1) / np.linalg.norm(t_over_z1, axis=1)
+        return tau * np.linalg.norm(t_over_d1) / np.linalg.norm(t_over_z1, axis=1)

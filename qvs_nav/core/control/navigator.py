@@ -18,7 +18,7 @@ from ..homography import decompose_homography, estimate_homography, plane_normal
 from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
-from ..structure import depth_in_first, depth_ratio_rho, depth_ratio_tau
+from ..structure import depth_ratio_rho
 from .law import consistent_points, ibvs_term, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
 from .unicycle import goal_bearing, polar_velocity
@@ -69,8 +69,6 @@ class ControlParams:
     polar_gains: tuple = (0.5, 1.5, -0.5)  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
     polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over
     polar_max_angle_deg: float = 60.0
-    near_translation: float = 0.1     # |t/d| to psi_{i+1} under which the IBVS keeps the depths it measured (geometry) ...
-    planar_share: float = 0.9         # ... unless this share of M_i fits one homography from psi_i to psi_{i+1}
     min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
                                       # interest set: homography.decompose_homography's None) or the "optical_axis"
@@ -132,8 +130,6 @@ class Navigator:
         self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
         self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
-        self._view_depths = {}    # {i: depths Z_j/d of M_i's points in psi_{i+1}, the last measured well} (geometry)
-        self._planarity = {}      # {i: whether M_i is planar} (_planar)
 
     @property
     def free_area(self) -> tuple:
@@ -144,7 +140,7 @@ class Navigator:
                 (m - cam.cy) / cam.fy, (cam.height - 1 - m - cam.cy) / cam.fy)
 
     # ------------------------------------------------------------------ geometry
-    def geometry(self, index: int, positions: np.ndarray, near: bool = False) -> tuple:
+    def geometry(self, index: int, positions: np.ndarray) -> tuple:
         """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
 
         From the homography between psi_{i+1} and the current view, fitted to every point of the
@@ -162,14 +158,6 @@ class Navigator:
         always). None with fewer than min_geometry_points inliers: a homography of 8 points on
         three planes of a corridor, decomposed, turned the planar robot of tracked exp3 by 18
         deg before it had moved (min_geometry_points was 8).
-        near: the camera is servoed onto psi_{i+1} (IBVS) and comes near it, where the
-        translation to it, and with it the depths of eq. 5, are lost in the noise (tracked exp2:
-        the normal of the decomposition flipped between two faces of the object at every frame
-        5 cm from psi_19, the median rho between 2 and 6, the velocity its sign; the run
-        stalled). Under near_translation (|t/d|), rho_j = tau_j Z_j/d: tau_j of eq. 5 (-> 1
-        there, whatever the translation's direction) times the point's depth in psi_{i+1}
-        (structure.depth_in_first) of the last iteration at or over near_translation; a
-        deviation from eq. 5.
         Returns (R or None, rho (n,)).
         """
         S = self.path.sets[index]
@@ -189,45 +177,13 @@ class Navigator:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
             self._normal = motion.normal
-        translation = np.linalg.norm(motion.t_over_d)
-        if near and translation >= self.params.near_translation:
-            self._view_depths[index] = self._depths_in_next(index, positions, use, motion)
-        view = self._view_depths.get(index) if near else None
-        if view is not None and translation < self.params.near_translation:
-            with np.errstate(invalid="ignore"):
-                rho = depth_ratio_tau(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions)) * view
-        elif translation < 1e-9:
+        if np.linalg.norm(motion.t_over_d) < 1e-9:
             rho = np.ones(n) / np.clip(np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None)
         else:
             with np.errstate(invalid="ignore"):
                 rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
         rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
         return motion.R.T, rho
-
-    def _depths_in_next(self, index, positions, use, motion):
-        """Z_j/d of M_index's points in psi_{i+1} (structure.depth_in_first), or None for a
-        planar set (_planar): there eq. 5 stays good to the end (tracked exp4: 3.0 mm final
-        error over 10 perturbed starts, and 17.6 mm with the depths kept)."""
-        S = self.path.sets[index]
-        if self._planar(index):
-            return None
-        with np.errstate(invalid="ignore"):
-            depths = depth_in_first(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
-        good = np.isfinite(depths) & (depths > 1e-3) & use
-        return np.where(good, depths, np.median(depths[good])) if good.any() else None
-
-    def _planar(self, index: int) -> bool:
-        """Whether planar_share of M_index's matches fit one homography between psi_index and
-        psi_{index+1}: the path's own pair, whose baseline shows the parallax that the current
-        view loses near psi_{index+1} (there every point fits the homography to it)."""
-        if index not in self._planarity:
-            S = self.path.sets[index]
-            try:
-                share = estimate_homography(S.in_next, S.in_first, self._threshold)[1].mean()
-            except QvsNavError:
-                share = 0.0
-            self._planarity[index] = share >= self.params.planar_share
-        return self._planarity[index]
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
@@ -392,7 +348,7 @@ class Navigator:
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
-        _, rho = self.geometry(index, positions, near=True)
+        _, rho = self.geometry(index, positions)
         inverse_depth = 1.0 / (rho * p.plane_distance)
         used = visible.copy()
         used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
@@ -424,10 +380,11 @@ class Navigator:
 
     def _steering(self, median_error: float) -> bool:
         """Whether the polar law still steers a planar robot to psi_N (unicycle.py): until the
-        median point error first falls under polar_handover, then the IBVS ends the task."""
+        median point error first falls under polar_handover, then the IBVS ends the task. The
+        qualitative method's only: the baselines are IBVS methods."""
         p = self.params
         planar = self.dof_mask.sum() == 2 and self.dof_mask[2] and self.dof_mask[4]  # v_z and w_y
-        if self._handed_over or p.planar_approach != "polar" or not planar:
+        if self._handed_over or p.planar_approach != "polar" or p.method != "qualitative" or not planar:
             return False
         if median_error < p.polar_handover:
             self._handed_over = True
