@@ -105,7 +105,7 @@ class PathPlanner(Node):
             self.get_logger().error(f"no path: {err}")
             return response
         messages = plan_messages(self.memory, planned, ends, stamp)
-        response.plan.poses = messages["path"].poses
+        response.plan = messages["path"]
         for publisher, image in zip(self.end_pubs, (messages["start_image"], messages["goal_image"])):
             publisher.publish(image)
         self.publish_images(messages["images"])
@@ -113,7 +113,6 @@ class PathPlanner(Node):
         self.sets_pub.publish(messages["sets"])
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")
         return response
-
 
     def publish_images(self, images: list) -> None:
         """path/images from a publisher of this plan's own, whose history holds the plan's images
