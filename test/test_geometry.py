@@ -10,7 +10,7 @@ from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.structure import depth_ratio_rho, depth_ratio_tau
+from qvs_nav.core.structure import depth_in_view1, depth_in_view2, depth_ratio_rho, depth_ratio_tau
 
 
 def view_pairs():
@@ -101,6 +101,9 @@ def test_depth_ratios_tau_and_rho_within_one_percent(scenes):
     assert len(X) > 50
     np.testing.assert_allclose(tau, Z2 / Z1, rtol=0.01)
     np.testing.assert_allclose(rho, Z2 / d1, rtol=0.01)
+    np.testing.assert_allclose(depth_in_view1(motion.R, motion.t_over_d, m1, m2), Z1 / d1, rtol=0.01)
+    # the depths in view 1, carried into view 2 by the decomposed motion, are view 2's
+    np.testing.assert_allclose(depth_in_view2(motion.R, motion.t_over_d, m1, Z1 / d1), Z2 / d1, rtol=0.01)
 
 
 def test_depth_ratio_undefined_without_translation():

@@ -349,8 +349,8 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     previous_prior = decompose_homography(H, path.sets[1].in_next, project(C, XB), nav._normal)[0]  # M_0's plane
     assert angle_between_rotations_deg(previous_prior.R.T, true_R) > 10.0
     assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
-    R, _ = nav.geometry(1, project(C, XB))
-    assert angle_between_rotations_deg(R, true_R) < 1e-3
+    motion, _ = nav.geometry(1, project(C, XB))
+    assert angle_between_rotations_deg(motion.R.T, true_R) < 1e-3
 
 
 def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_view():
@@ -403,9 +403,42 @@ def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
     in_next, now = path.sets[0].in_next, project(C)
     H, _ = estimate_homography(in_next, now, 2.0 / camera.fx)
     assert angle_between_rotations_deg(decompose_homography(H, in_next, now, None)[0].R.T, true_R) > 15.0
-    assert angle_between_rotations_deg(Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0], true_R) < 1e-3
+    assert angle_between_rotations_deg(Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0].R.T, true_R) < 1e-3
     rng = np.random.default_rng(1)
     for _ in range(10):
         noisy = now + rng.normal(0.0, 0.5 / camera.fx, now.shape)
-        R, _ = Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)
-        assert angle_between_rotations_deg(R, true_R) < 5.0
+        motion, _ = Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)
+        assert angle_between_rotations_deg(motion.R.T, true_R) < 5.0
+
+
+def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5s():
+    """Eq. 5's rho_j is a ratio of two vectors that vanish at psi_N. Two planes of points (a
+    non-planar set), 0.5 px of noise: 10 frames 0.5-0.6 m before psi_1 (||t/d|| over 0.3), then
+    20 frames 2 cm from it. There the carried depths hold their scale (rho_j / Z_j, 1/d, the
+    same to 1 % in every frame) and each point's depth is within 35 % of the truth relative to
+    the others (the far frames' own error; their median over 10 frames); eq. 5's of the same
+    frames move their scale by more than 20 % and put a point off by more than 3 times."""
+    X = np.vstack([_plane_points([0.0, 0.0, 1.5], [0.0, 0.1, -1.0]), _plane_points([0.05, 0.05, 1.2], [0.4, 0.0, -1.0])])
+    P0, P1 = pose_from_vector([0.1, 0.05, -0.6, 0.02, 0.05, 0.0]), np.eye(4)
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    camera = Camera()
+    path = ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1])
+    near = pose_from_vector([0.015, -0.01, -0.01, 0.005, -0.004, 0.003])
+    true_depth = truth.to_camera(near, X)[:, 2]
+    spread = {}
+    for frames in (10, 0):
+        rng = np.random.default_rng(2)
+        nav = Navigator(path, camera, dof_mask("camera5"), ControlParams(goal_depth_frames=frames))
+        for k in range(30):
+            pose = pose_from_vector([0.08, 0.04, -0.6 + 0.01 * k, 0.02, 0.04, 0.0]) if k < 10 else near
+            positions = project(pose) + rng.normal(0.0, 0.5 / camera.fx, (len(X), 2))
+            motion, rho = nav.geometry(0, positions)
+            if k < 10:
+                assert np.linalg.norm(motion.t_over_d) > ControlParams().goal_depth_baseline
+            rho = nav._goal_depths(motion, rho, positions)
+            if k >= 10:
+                ratio = rho / true_depth
+                spread.setdefault(frames, []).append((np.median(ratio), np.max(np.abs(np.log(ratio / np.median(ratio))))))
+    carried, eq5 = np.array(spread[10]), np.array(spread[0])
+    assert np.ptp(carried[:, 0]) < 0.01 * np.median(carried[:, 0]) and carried[:, 1].max() < np.log(1.35)
+    assert np.ptp(eq5[:, 0]) > 0.2 * np.median(eq5[:, 0]) and eq5[:, 1].max() > np.log(3.0)

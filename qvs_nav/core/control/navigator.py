@@ -7,6 +7,7 @@ Method 1, `ibvs-each`: IBVS converging on each psi_j in turn. Method 2, `ibvs-sk
 et al. 2002): IBVS on psi_j, switching to psi_{j+1} as soon as enough of M_j is visible.
 The navigator is a pure state machine: positions in, velocity out, time as an argument.
 """
+import warnings
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -18,7 +19,7 @@ from ..homography import decompose_homography, estimate_homography, plane_normal
 from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
-from ..structure import depth_ratio_rho
+from ..structure import depth_in_view1, depth_in_view2, depth_ratio_rho
 from .law import consistent_points, ibvs_term, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
 from .unicycle import goal_bearing, polar_velocity
@@ -69,6 +70,8 @@ class ControlParams:
     polar_gains: tuple = (0.5, 1.5, -0.5)  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
     polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over
     polar_max_angle_deg: float = 60.0
+    goal_depth_baseline: float = 0.3  # ||t/d|| to psi_N under which its points' depths are carried (_goal_depths) ...
+    goal_depth_frames: int = 300      # ... from eq. 5's of at most this many frames before (0: eq. 5 always)
     min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
                                       # interest set: homography.decompose_homography's None) or the "optical_axis"
@@ -106,6 +109,17 @@ class Command:
     objectives: dict = field(default_factory=dict)
 
 
+def _median_depths(samples: np.ndarray) -> np.ndarray:
+    """Per point, the median of its depths over the samples (frames, points), each sample first
+    divided by its own median, times the median of those: a sample's scale is its reference
+    plane's distance d, which changes when the homography's inliers move to another face of
+    the object, and must not mix into the depths of the points relative to each other."""
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a point without a depth in any sample
+        scale = np.nanmedian(samples, axis=1)
+        return np.nanmedian(samples / scale[:, None], axis=0) * np.nanmedian(scale)
+
+
 class Navigator:
     """The control side of the loop for one image path."""
 
@@ -130,6 +144,8 @@ class Navigator:
         self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
         self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
         self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
+        self._goal_samples = deque(maxlen=self.params.goal_depth_frames)  # Z*_j/d of M_{N-1} (_goal_depths)
+        self._goal_depth = None    # their median, once near psi_N
 
     @property
     def free_area(self) -> tuple:
@@ -158,7 +174,8 @@ class Navigator:
         always). None with fewer than min_geometry_points inliers: a homography of 8 points on
         three planes of a corridor, decomposed, turned the planar robot of tracked exp3 by 18
         deg before it had moved (min_geometry_points was 8).
-        Returns (R or None, rho (n,)).
+        Returns (the motion psi_{i+1} -> current view or None, rho (n,)); the rotation from
+        the current frame to psi_{i+1}'s is motion.R.T.
         """
         S = self.path.sets[index]
         n = len(S)
@@ -183,7 +200,7 @@ class Navigator:
             with np.errstate(invalid="ignore"):
                 rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
         rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
-        return motion.R.T, rho
+        return motion, rho
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
@@ -264,7 +281,8 @@ class Navigator:
             return self._stop("lost", i, counts)
         S = self.path.sets[i]
         positions = obs.positions[i]
-        rotation, rho = self.geometry(i, positions)
+        motion, rho = self.geometry(i, positions)
+        rotation = None if motion is None else motion.R.T
         inverse_depth = 1.0 / (rho[use] * p.plane_distance)
         vs = visibility_term(positions[use], inverse_depth, self.free_area, p.k)
         if p.balance_vs:
@@ -348,7 +366,9 @@ class Navigator:
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
-        _, rho = self.geometry(index, positions)
+        motion, rho = self.geometry(index, positions)
+        if goal:
+            rho = self._goal_depths(motion, rho, positions)
         inverse_depth = 1.0 / (rho * p.plane_distance)
         used = visible.copy()
         used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
@@ -377,6 +397,41 @@ class Navigator:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
+
+    def _goal_depths(self, motion, rho: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """rho_j of M_{N-1}'s points near psi_N carried from their depths in psi_N, a deviation
+        from eq. 5: once the decomposition's ||t/d|| first falls under goal_depth_baseline,
+        rho_j = (R Z*_j/d m*_j + t/d)_z (structure.depth_in_view2) with the current motion, and
+        Z*_j/d the median of eq. 5's (structure.depth_in_view1) over the frames of the IBVS on
+        psi_N before, farther from it (the last goal_depth_frames; _median_depths). Eq. 5's own
+        rho_j until then, and for a point it never gave a depth.
+
+        Eq. 5 is tau_j ||t/d|| / ||t/Z1_j||, a ratio of two vectors that vanish at psi_N, where
+        the pixel noise decides it: on tracked exp2 from a perturbed start, the median of
+        rho_j / Z_j (1/d, which should hold still) jumped between 0.9 and 10 from frame to frame
+        within 5 cm of psi_19, and the 5-DOF camera, whose translations and rotations trade
+        places with the depths' scale, chattered until it stalled 3.7 cm away (carried: done,
+        2 cm away). Carried depths err by the error of t/d, which vanishes with t, and by the
+        median's, which over the farther frames is small: the depths relative to each other
+        are what tells a translation from a rotation. With goal_depth_frames 0, eq. 5 always.
+        """
+        p = self.params
+        if p.goal_depth_frames == 0:
+            return rho
+        S = self.path.sets[-1]
+        translation = 0.0 if motion is None else float(np.linalg.norm(motion.t_over_d))
+        if self._goal_depth is None:
+            if translation >= p.goal_depth_baseline:
+                with np.errstate(invalid="ignore"):
+                    depth = depth_in_view1(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
+                self._goal_samples.append(np.where(placed(positions), depth, np.nan))
+                return rho
+            if not self._goal_samples:
+                return rho
+            self._goal_depth = _median_depths(np.array(self._goal_samples))
+        depth = self._goal_depth
+        carried = depth if motion is None else depth_in_view2(motion.R, motion.t_over_d, S.in_next, depth)
+        return np.where(np.isfinite(carried) & (carried > 1e-3), carried, rho)
 
     def _steering(self, median_error: float) -> bool:
         """Whether the polar law still steers a planar robot to psi_N (unicycle.py): until the
