@@ -60,6 +60,7 @@ class Templates:
     values: np.ndarray   # (n, P) template grey levels on the patch grid
     gain: np.ndarray     # (n, k, P) H^-1 SD^T: maps the patch error to the k warp parameters' step
     usable: np.ndarray   # (n,) enough texture for a well-posed alignment
+    standard: np.ndarray  # (n, P) the values at zero mean and unit deviation (residual)
 
 
 class AffineRefiner:
@@ -83,18 +84,25 @@ class AffineRefiner:
     def empty(self) -> Templates:
         """No templates, to start a tracker with."""
         p, k = len(self.u), 6 if self.model == "affine" else 4
-        return Templates(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool))
+        return Templates(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool),
+                         np.zeros((0, p), np.float32))
 
-    def _sample(self, image: np.ndarray, affine: np.ndarray, offsets: np.ndarray) -> tuple:
-        """Grey levels at A u + c for each point's warp (n, 2, 3): (values (n, P), inside mask (n,))."""
+    def _sample(self, image: np.ndarray, affine: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3)."""
         ux, uy = offsets[None, :, 0], offsets[None, :, 1]
         a = affine.astype(np.float32)
         map_x = a[:, 0, 0:1] * ux + a[:, 0, 1:2] * uy + a[:, 0, 2:3]
         map_y = a[:, 1, 0:1] * ux + a[:, 1, 1:2] * uy + a[:, 1, 2:3]
-        values = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+
+    def _inside(self, image: np.ndarray, affine: np.ndarray) -> np.ndarray:
+        """Whether each warped patch lies in the image: its corners do (an affine map keeps the
+        patch a parallelogram)."""
+        r = self.radius
+        corners = np.array([[-r, -r, 1], [r, -r, 1], [r, r, 1], [-r, r, 1]], float)
+        mapped = affine @ corners.T  # (n, 2, 4)
         h, w = image.shape[:2]
-        inside = ((map_x >= 0) & (map_x <= w - 1) & (map_y >= 0) & (map_y <= h - 1)).all(axis=1)
-        return values.astype(np.float32), inside
+        return ((mapped[:, 0] >= 0) & (mapped[:, 0] <= w - 1) & (mapped[:, 1] >= 0) & (mapped[:, 1] <= h - 1)).all(axis=1)
 
     def templates(self, image: np.ndarray, points: np.ndarray) -> Templates:
         """Template patches around (n, 2) points of `image`, and their steepest-descent images."""
@@ -104,7 +112,7 @@ class AffineRefiner:
         wide = np.stack([gx.ravel(), gy.ravel()], axis=1)
         affine = _identity_warps(points)
         side = len(grid)
-        patch = self._sample(image, affine, wide)[0].reshape(n, side, side)
+        patch = self._sample(image, affine, wide).reshape(n, side, side)
         tx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2]).reshape(n, -1)
         ty = 0.5 * (patch[:, 2:, 1:-1] - patch[:, :-2, 1:-1]).reshape(n, -1)
         ux, uy = self.u[:, 0], self.u[:, 1]
@@ -117,7 +125,8 @@ class AffineRefiner:
         usable = np.linalg.cond(hessian) < 1e7
         hessian[~usable] = np.eye(hessian.shape[1])
         gain = (np.linalg.inv(hessian) @ steepest_t).astype(np.float32)
-        return Templates(patch[:, 1:-1, 1:-1].reshape(n, -1), gain, usable)
+        values = patch[:, 1:-1, 1:-1].reshape(n, -1)
+        return Templates(values, gain, usable, _standardize(values))
 
     def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
         """Align each template in `image` from the warps (n, 2, 3): (warps, normalized residual, inside)."""
@@ -129,7 +138,9 @@ class AffineRefiner:
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 break
-            warped, _ = self._sample(image, affine[idx], self.u)
+            if idx.size == len(active):
+                idx = slice(None)  # every point: views, not copies of the templates
+            warped = self._sample(image, affine[idx], self.u)
             w_mean = warped.mean(axis=1, keepdims=True)
             w_std = warped.std(axis=1, keepdims=True) + 1e-6
             error = (warped - w_mean) * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
@@ -143,8 +154,8 @@ class AffineRefiner:
 
     def residual(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
         """RMS difference of the zero-mean, unit-variance patch and template: (residual (n,), inside (n,))."""
-        warped, inside = self._sample(image, affine, self.u)
-        return np.sqrt(np.mean((_standardize(warped) - _standardize(templates.values)) ** 2, axis=1)), inside
+        warped = _standardize(self._sample(image, affine, self.u))
+        return np.sqrt(np.mean((warped - templates.standard) ** 2, axis=1)), self._inside(image, affine)
 
 
 def _identity_warps(points: np.ndarray) -> np.ndarray:
@@ -255,6 +266,9 @@ class PointTracker:
         return (change < self.max_deformation) & (singular[:, 0] < self.max_anisotropy * singular[:, 1])
 
     def _keep(self, kept: np.ndarray, affine: np.ndarray) -> None:
+        if kept.all():  # no copy of the templates
+            self.points, self._affine = affine[:, :, 2].astype(np.float32), affine
+            return
         self.ids = self.ids[kept]
         self.points = affine[kept, :, 2].astype(np.float32)
         self._affine = affine[kept]
@@ -262,9 +276,9 @@ class PointTracker:
 
 
 def _select_templates(t: Templates, keep: np.ndarray) -> Templates:
-    return Templates(t.values[keep], t.gain[keep], t.usable[keep])
+    return Templates(t.values[keep], t.gain[keep], t.usable[keep], t.standard[keep])
 
 
 def _concat_templates(a: Templates, b: Templates) -> Templates:
-    return Templates(np.concatenate([a.values, b.values]), np.concatenate([a.gain, b.gain]),
-                     np.concatenate([a.usable, b.usable]))
+    return Templates(*(np.concatenate([x, y]) for x, y in zip((a.values, a.gain, a.usable, a.standard),
+                                                               (b.values, b.gain, b.usable, b.standard))))
