@@ -89,11 +89,11 @@ class AffineRefiner:
 
     def _sample(self, image: np.ndarray, affine: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3)."""
-        ux, uy = offsets[None, :, 0], offsets[None, :, 1]
+        n = len(affine)
         a = affine.astype(np.float32)
-        map_x = a[:, 0, 0:1] * ux + a[:, 0, 1:2] * uy + a[:, 0, 2:3]
-        map_y = a[:, 1, 0:1] * ux + a[:, 1, 1:2] * uy + a[:, 1, 2:3]
-        return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+        grid = np.vstack([offsets.T, np.ones((1, len(offsets)), np.float32)])  # (3, P)
+        maps = np.concatenate([a[:, 0], a[:, 1]]) @ grid  # x rows of every warp, then y rows: one product
+        return cv2.remap(image, maps[:n], maps[n:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
 
     def _inside(self, image: np.ndarray, affine: np.ndarray) -> np.ndarray:
         """Whether each warped patch lies in the image: its corners do (an affine map keeps the
@@ -171,20 +171,12 @@ def _standardize(patches: np.ndarray) -> np.ndarray:
 
 
 def _compose_inverse(affine: np.ndarray, dp: np.ndarray) -> np.ndarray:
-    """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update)."""
-    n = len(affine)
-    delta = np.zeros((n, 3, 3))
-    delta[:, 0, 0] = 1.0 + dp[:, 0]
-    delta[:, 0, 1] = dp[:, 1]
-    delta[:, 1, 0] = dp[:, 2]
-    delta[:, 1, 1] = 1.0 + dp[:, 3]
-    delta[:, 0, 2] = dp[:, 4]
-    delta[:, 1, 2] = dp[:, 5]
-    delta[:, 2, 2] = 1.0
-    full = np.zeros((n, 3, 3))
-    full[:, :2] = affine
-    full[:, 2, 2] = 1.0
-    return (full @ np.linalg.inv(delta))[:, :2]
+    """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update):
+    with W(p) x = A x + t and W(dp) x = D x + s, the composition is A D^-1 x + t - A D^-1 s."""
+    a, b, c, d = 1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3]
+    D_inv = np.stack([np.stack([d, -b], axis=1), np.stack([-c, a], axis=1)], axis=1) / (a * d - b * c)[:, None, None]
+    A = affine[:, :, :2] @ D_inv
+    return np.concatenate([A, affine[:, :, 2:3] - A @ dp[:, 4:6, None]], axis=2)
 
 
 class PointTracker:
