@@ -7,20 +7,20 @@ rosbag2_bagfile_information:
     method: qualitative
     scenario: exp4
   duration:
-    nanoseconds: 6750868453
+    nanoseconds: 9246521625
   files:
   - duration:
-      nanoseconds: 6750868453
-    message_count: 699
+      nanoseconds: 9246521625
+    message_count: 696
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797471930168149720
-  message_count: 699
+      nanoseconds_since_epoch: 1797494796017928815
+  message_count: 696
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797471930168149720
+    nanoseconds_since_epoch: 1797494796017928815
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 100
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 96
+  - message_count: 95
     topic_metadata:
       name: /tracked_points
       offered_qos_profiles:
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/PointCloud2
       type_description_hash: 
         RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
-  - message_count: 96
+  - message_count: 95
     topic_metadata:
       name: /cmd_vel
       offered_qos_profiles:
@@ -161,7 +161,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Twist
       type_description_hash: 
         RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a
-  - message_count: 97
+  - message_count: 96
     topic_metadata:
       name: /status
       offered_qos_profiles:
