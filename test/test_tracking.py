@@ -9,7 +9,7 @@ from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.scene import parse_scene
-from qvs_nav.core.tracking import PointTracker, track_klt
+from qvs_nav.core.tracking import PointTracker, _compose_inverse, track_klt
 
 
 def surface_corners(scene, pose, image, radius=5):
@@ -111,3 +111,16 @@ def test_klt_forward_backward_rejects_a_point_in_a_blank_area(renderers):
     # (20, 460) sees the uniform background left of the L: no texture to track
     _, kept = track_klt(a, b, np.array([[20.0, 460.0]]))
     assert not kept[0]
+
+
+def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
+    """_compose_inverse(p, dp) maps x to W(p)(W(dp)^-1 x), here with W(dp)^-1 by the 3x3 matrix
+    inverse, for warps and steps as large as the refinement's first iterations."""
+    rng = np.random.default_rng(4)
+    affine = np.concatenate([np.eye(2) + rng.normal(0, 0.1, (20, 2, 2)), rng.uniform(0, 600, (20, 2, 1))], axis=2)
+    dp = rng.normal(0, 0.05, (20, 6)) * [1, 1, 1, 1, 20, 20]
+    x = np.array([3.0, -5.0, 1.0])
+    for warp, step, composed in zip(affine, dp, _compose_inverse(affine, dp)):
+        W_dp = np.array([[1 + step[0], step[1], step[4]], [step[2], 1 + step[3], step[5]], [0, 0, 1]])
+        expected = warp @ np.linalg.solve(W_dp, x)
+        np.testing.assert_allclose(composed @ x, expected, atol=1e-9)
