@@ -81,7 +81,7 @@ def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
     assert ambiguous >= 1
 
 
-def test_depth_ratios_tau_and_rho_within_one_percent(scenes):
+def test_depth_ratios_tau_rho_and_the_depths_in_each_view_within_one_percent(scenes):
     """Eq. 5 with (R, t/d) decomposed from the homography of the front face; points of every face."""
     scene, cam = scenes["object"], scenes["object"].camera
     pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])

@@ -29,17 +29,23 @@ def depth_ratio_rho(R: np.ndarray, t_over_d1: np.ndarray, m1, m2) -> np.ndarray:
     d1 is the distance from camera 1 to the reference plane, so t_over_d1 is the t/d of the
     homography decomposition; rho is the depth of each point in view 2 in units of d1.
     """
-    return depth_ratio_tau(R, t_over_d1, m1, m2) * depth_in_view1(R, t_over_d1, m1, m2)
+    tau, depth1 = _depths(R, t_over_d1, m1, m2)
+    return tau * depth1
 
 
 def depth_in_view1(R: np.ndarray, t_over_d1: np.ndarray, m1, m2) -> np.ndarray:
     """Z1/d1 = ||t/d1|| / ||t/Z1||, the factor of eq. 5's rho_j besides tau_j: the depth of
     each point in view 1 in units of d1."""
+    return _depths(R, t_over_d1, m1, m2)[1]
+
+
+def _depths(R, t_over_d1, m1, m2) -> tuple:
+    """(tau_j, Z1/d1) of eq. 5, tau computed once for both."""
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     tau = depth_ratio_tau(R, t_over_d1, m1, m2)
     t_over_z1 = tau[:, None] * m2h - m1h @ np.asarray(R).T
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.linalg.norm(t_over_d1) / np.linalg.norm(t_over_z1, axis=1)
+        return tau, np.linalg.norm(t_over_d1) / np.linalg.norm(t_over_z1, axis=1)
 
 
 def depth_in_view2(R: np.ndarray, t_over_d1: np.ndarray, m1, depth1: np.ndarray) -> np.ndarray:

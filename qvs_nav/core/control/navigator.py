@@ -157,7 +157,7 @@ class Navigator:
 
     # ------------------------------------------------------------------ geometry
     def geometry(self, index: int, positions: np.ndarray) -> tuple:
-        """The rotation from the current frame to psi_{index+1}'s and rho_j (eq. 5) of M_index.
+        """The motion between psi_{index+1} and the current view, and rho_j (eq. 5) of M_index.
 
         From the homography between psi_{i+1} and the current view, fitted to every point of the
         set whose current position is known, tracked or predicted by transfer, in view or not,
