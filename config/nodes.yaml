@@ -28,7 +28,7 @@ sim_camera_robot:
 memory_server:
   ros__parameters: {memory: ''}
 path_planner:
-  ros__parameters: {memory: '', k: 5, max_per_set: 60, seed: 1}
+  ros__parameters: {memory: '', k: 5, max_per_set: 60, max_per_parallax_set: 120, seed: 1}
 tracker:
   ros__parameters:
     threshold_px: 2.0

@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.control.navigator import ControlParams
-from qvs_nav.core.experiments.runner import run
+from qvs_nav.core.experiments.runner import RunSettings, run
 from qvs_nav.core.experiments.scenarios import load_scenarios
-from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.memory.store import load_memory
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.sim.scene import load_scene
 from qvs_nav.resources import config_dir, scene_path
 
@@ -140,6 +142,25 @@ def test_the_corridor_on_rendered_pixels_reaches_the_goal_away_from_the_detours(
     traj = np.array(r.trajectory)[:, 1:4]
     for index in (2, 4):
         assert np.min(np.linalg.norm(traj - np.array(r.path_poses[index][:3]), axis=1)) > 0.2
+
+
+def test_the_corridor_reaches_the_goal_on_the_path_its_memory_plans(scenes, renderers, tmp_path):
+    """The demo's corridor: the path a memory taught along the corridor plans (psi_0 the start
+    view, five memory images, psi_N the goal view), on rendered pixels. Each non-planar set keeps
+    max_per_parallax_set (120) of its matches: with 60 at random, the plane + parallax transfer
+    had too few of its own points on M_4's reference plane, and 2 of 5 seeds were lost on M_4.
+    8 cm as on the scenario's own path (above)."""
+    route = scenes["corridor"].trajectories["teach"]
+    frames = ((renderers["corridor"].render(p), float(i), pose_to_vector(p)) for i, p in enumerate(route.poses()))
+    build_memory_dir(tmp_path / "mem", frames, scenes["corridor"].camera, BuildParams(verification=route.verification))
+    scenario = SCENARIOS["exp3"]
+    r = run(scenario, scenes["corridor"], ControlParams(), RunSettings(), features="tracked",
+            memory=load_memory(tmp_path / "mem"))
+    assert r.success, r.summary()
+    taught = np.array([pose_to_vector(p) for p in route.poses()])
+    for pose in r.path_poses[1:-1]:  # the memory's images, not the scenario's path
+        assert np.min(np.linalg.norm(taught - np.array(pose), axis=1)) < 1e-9
+    assert r.final_translation_error < 0.08 and r.final_rotation_error_deg < 1.5
 
 
 def test_planar_robot_commands_only_its_two_degrees_of_freedom():

@@ -34,7 +34,8 @@ ROLE = "plans the image path through the visual memory (service plan_path, nav_m
 PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "memory": "memory directory (empty: the one named on memory/summary)",
     "k": "memory images a new view is linked to (at most)",
-    "max_per_set": "matches kept per set M_i (0: all); a planar memory's spread over its first image",
+    "max_per_set": "matches kept per set M_i of a planar memory, spread over its first image (0: all)",
+    "max_per_parallax_set": "matches kept per set M_i of a non-planar memory, a random choice (0: all)",
     "seed": "seed of the random choice of the kept matches (a non-planar memory)",
 }
 
@@ -100,7 +101,8 @@ class PathPlanner(Node):
             if self.memory is None:
                 raise QvsNavError("no memory loaded (memory_server has not announced one)")
             ends = self._end("start", request.start), self._end("goal", request.goal)
-            planned = plan(self.memory, *ends, self.p["k"], self.p["max_per_set"] or None, self.p["seed"])
+            planned = plan(self.memory, *ends, self.p["k"], self.p["max_per_set"] or None, self.p["seed"],
+                           self.p["max_per_parallax_set"] or None)
         except QvsNavError as err:
             self.get_logger().error(f"no path: {err}")
             return response

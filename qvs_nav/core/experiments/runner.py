@@ -41,7 +41,8 @@ class RunSettings:
     dt: float = 0.05                # s per iteration
     max_iterations: int = 3000
     points: int = 4000              # 3-D points sampled on the scene's planes (ideal features)
-    max_per_set: int = 60           # points kept in each M_i (ideal or tracked)
+    max_per_set: int = 60           # points kept in each M_i (ideal or tracked; a planar memory's plan)
+    max_per_parallax_set: int = 120  # points kept in each M_i of a non-planar memory's plan (planning.plan)
     margin_px: float = 10.0         # a point of M_i is inside both path images by this much
     seed: int = 1
 
@@ -133,7 +134,8 @@ def planned_route(scenario: Scenario, memory: VisualMemory, renderer: Renderer, 
     goal = scenario.path[-1]
     start_image = renderer.render(scenario.start) if start_image is None else start_image
     goal_image = renderer.render(goal)
-    planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set, seed=settings.seed)
+    planned = plan(memory, start_image, goal_image, max_per_set=settings.max_per_set, seed=settings.seed,
+                   max_per_parallax_set=settings.max_per_parallax_set)
     taught = planned.path.poses[1:-1]
     if any(p is None for p in taught):
         raise QvsNavError("the memory has images without a taught pose; a simulated run needs them all")

@@ -125,13 +125,18 @@ def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError
                          f"{where(goal)}; the memory graph has {len(sizes)} components of sizes {sizes.tolist()}")
 
 
-def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None, seed: int = 1) -> PlannedPath:
+def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None, seed: int = 1,
+         max_per_parallax_set: int = None) -> PlannedPath:
     """The image path from start to goal, each a memory id or an image (localized and inserted).
 
-    max_per_set keeps at most that many matches per set, for the controller (None: all): in a
-    planar memory spread over the set's first image (path.subsample_spread), otherwise a seeded
-    random choice (spread sets of the object's memory lost tracked exp1 on M_6 offline, where
-    the random ones reach the goal).
+    The controller gets at most max_per_set matches per set of a planar memory, spread over the
+    set's first image (path.subsample_spread), and at most max_per_parallax_set of a non-planar
+    memory, a seeded random choice (None: all). A non-planar set is transferred by plane +
+    parallax (eqs. 1-4) fitted to its own tracked points, on its reference plane and off it,
+    which 60 random matches over the corridor's walls, floor and ceiling leave too few of: the
+    corridor memory's path was lost on M_4 with 60, on 2 of 5 seeds; with 120 all 5 reach the
+    goal. (Spread sets of the object's memory lost tracked exp1 on M_6 offline, where the
+    random ones reach the goal.)
     """
     n = len(memory)
     s, g = _End(memory, "start", n, start, k), _End(memory, "goal", n + 1, goal, k)
@@ -149,11 +154,10 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None,
     found = [ends[v].found if v in ends else memory.features(v) for v in nodes]
     inserted = Graph(n + 2, extra)  # the new views' links: to the memory, and between them
     matches = [inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])]
-    if max_per_set:
-        if memory.verification == "homography":
-            matches = [subsample_spread(i1, i2, max_per_set, f.points[i1]) for f, (i1, i2) in zip(found, matches)]
-        else:
-            matches = [subsample(i1, i2, max_per_set, rng) for i1, i2 in matches]
+    if memory.verification == "homography" and max_per_set:
+        matches = [subsample_spread(i1, i2, max_per_set, f.points[i1]) for f, (i1, i2) in zip(found, matches)]
+    elif memory.verification != "homography" and max_per_parallax_set:
+        matches = [subsample(i1, i2, max_per_parallax_set, rng) for i1, i2 in matches]
     path, models = matched_path(found, matches, memory.camera, 2.0)
     path.poses = [None if v in ends else memory.images[v].pose for v in nodes]
     labels = [ends[v].label if v in ends else int(v) for v in nodes]
