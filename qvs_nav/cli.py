@@ -247,9 +247,10 @@ def cmd_demo(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from .replay import replay
+    from .replay import TOLERANCE, replay
 
-    result = replay(args.bag, args.check, progress=not args.quiet)
+    tolerance = TOLERANCE if args.tolerance is None else args.tolerance
+    result = replay(args.bag, args.check, tolerance, progress=not args.quiet)
     print(f"replayed {result.frames} frames, {result.commands} commands in {result.wall_seconds:.1f} s "
           f"({result.speedup:.1f}x real time); largest difference {result.max_difference:.3g}")
     if args.json:
@@ -352,7 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay = sub.add_parser("replay", help="feed a recorded run through the tracker and the controller again")
     replay.add_argument("bag", type=Path, help="a bag recorded by qvs-nav demo (directory with metadata.yaml)")
     replay.add_argument("--check", action="store_true",
-                        help="exit 1 unless every replayed Twist equals the recorded one within 1e-9")
+                        help="exit 1 unless every replayed Twist equals the recorded one within --tolerance")
+    replay.add_argument("--tolerance", type=float,
+                        help="largest difference accepted on a Twist component (default 1e-9, exact on the machine that recorded the bag)")
     replay.add_argument("--json", type=Path, help="the replay's figures as JSON")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.set_defaults(run=cmd_replay)

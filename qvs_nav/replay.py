@@ -6,8 +6,12 @@ bag; then, frame by frame, the bag's /clock and the camera image the live tracke
 with recorded tracked points), waiting each time for the tracker's points and until the
 controller has answered with as many commands as it did live. The commands are assigned to
 the frame they answer (schedule); with `check`, each replayed Twist must equal the recorded
-one within `tolerance` on every component (same code, same inputs: the nodes are
-deterministic), and the first frame where they do not is reported.
+one within `tolerance` on every component, and the first frame where they do not is reported.
+The nodes are deterministic on one machine (same code, same inputs: the same commands to the
+last bit), not across machines: floating-point kernels (SIMD paths, the C library's) round
+differently, and the tracker's and controller's state carry it on from frame to frame;
+bags/exp4_nav, recorded on an earlier machine of this project, replays on an AMD EPYC with
+differences of 1.6e-6 at 2.2 s, growing to 6.7e-4 by the last frame at 4.7 s (measured).
 """
 import time
 from dataclasses import dataclass, field
@@ -17,6 +21,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from tqdm import tqdm
+
+TOLERANCE = 1e-9  # on each Twist component: a bag replayed on the machine that recorded it
 
 from .bags import BagError, message_class, messages, navigation_topics, type_name
 from .nodes.common import COMMAND_QOS, SENSOR_QOS
@@ -64,7 +70,12 @@ def schedule(records: list) -> list:
 
     The controller publishes a status right after each Twist (only a new plan's `waiting`
     status has none), stamped as the image the Twist answers: the i-th Twist goes with the i-th
-    such status, which gives its frame whatever order the two topics were recorded in."""
+    such status, which gives its frame whatever order the two topics were recorded in.
+
+    The first plan's messages all come before the first frame: the live tracker tracked no
+    frame before it had the whole plan, but the recorder may get a part after frames (the
+    demo's bag had path/start_image after four tracked frames). A later plan's stay where
+    they were recorded: frames between its first and last part were tracked on the plan before."""
     items, frames, clocks, tracked, commands, statuses = [], {}, {}, set(), [], []
     for topic, _, msg in records:
         if topic == "/clock":
@@ -88,7 +99,10 @@ def schedule(records: list) -> list:
     for frame in frames.values():
         frame.clock = clocks.get(frame.stamp)
         frame.tracked = frame.stamp in tracked and frame.clock is not None
-    return [i for i in items if i[0] == "plan" or i[1].tracked]
+    items = [i for i in items if i[0] == "plan" or i[1].tracked]
+    first = next((from_time(i[2].header.stamp) for i in items if i[0] == "plan" and i[1] == "/path"), None)
+    of_first = [i[0] == "plan" and i[1] in PLAN_TOPICS and from_time(i[2].header.stamp) == first for i in items]
+    return [i for i, f in zip(items, of_first) if f] + [i for i, f in zip(items, of_first) if not f]
 
 
 class _Feeder:
@@ -108,7 +122,7 @@ class _Feeder:
         self.publishers[topic].publish(msg)
 
 
-def replay(bag, check: bool = False, tolerance: float = 1e-9, timeout: float = 10.0,
+def replay(bag, check: bool = False, tolerance: float = TOLERANCE, timeout: float = 10.0,
            progress: bool = True) -> ReplayResult:
     """Replay `bag` through the tracker and the controller (the bag has all they need: the plan
     with its images, the frames and their clock)."""
@@ -128,7 +142,9 @@ def replay(bag, check: bool = False, tolerance: float = 1e-9, timeout: float = 1
         executor = SingleThreadedExecutor(context=context)
         for n in nodes + [feeder.node]:
             executor.add_node(n)
-        result = _run(items, feeder, executor, check, tolerance, timeout, progress)
+        tracker, controller = nodes
+        ready = lambda plan: tracker.tracking == plan and controller.navigator is not None  # noqa: E731
+        result = _run(items, feeder, executor, check, tolerance, timeout, progress, ready)
         for n in nodes + [feeder.node]:
             n.destroy_node()
         return result
@@ -143,16 +159,23 @@ def _spin_until(executor, condition, timeout: float) -> bool:
     return bool(condition())
 
 
-def _run(items, feeder, executor, check, tolerance, timeout, progress) -> ReplayResult:
+def _run(items, feeder, executor, check, tolerance, timeout, progress, ready) -> ReplayResult:
+    """Feed the items; a frame after plan messages waits until the nodes are `ready(stamp)`, the
+    plan of that stamp taken: a frame that reaches the tracker before its plan is dropped there,
+    unanswered."""
     frames = [i[1] for i in items if i[0] == "frame"]
     _spin_until(executor, lambda: all(p.get_subscription_count() for p in feeder.publishers.values()), timeout)
-    started, expected = time.monotonic(), 0
+    started, expected, plan = time.monotonic(), 0, None
     result = ReplayResult(len(frames), sum(len(f.commands) for f in frames), 0.0)
     for item in tqdm(items, desc="replay", unit="msg", disable=not progress, leave=False):
         if item[0] == "plan":
             feeder.publish(item[1], item[2])
             _spin_until(executor, lambda: False, 0.05)  # the latched plan reaches the nodes first
+            plan = from_time(item[2].header.stamp) if item[1] == "/path" else plan
             continue
+        if plan is not None:
+            _spin_until(executor, lambda: ready(plan), timeout)
+            plan = None
         frame = item[1]
         feeder.publish("/clock", frame.clock)
         feeder.publish("/camera/image_raw", frame.image)

@@ -23,12 +23,17 @@ from qvs_nav.core.memory.store import load_memory
 from qvs_nav.core.sim.scene import load_scene
 from qvs_nav.memory_commands import build_from_bag
 from qvs_nav.nodes.convert import from_time, image_array, twist_array
-from qvs_nav.replay import replay
+from qvs_nav.replay import _topics, replay, schedule
 from qvs_nav.resources import scene_path
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 TEACH, NAV = BAGS / "planar_teach", BAGS / "exp4_nav"
 REMAKE = "the reference bags are remade with `make bags` (bags/README.md) when a change is intended"
+# The reference bag replays to the last bit on the machine that recorded it (test_demo checks
+# that on a bag recorded in the test), not on another: rounding differences there grew to
+# 6.7e-4 over its 95 frames (replay.py). 1e-2 is 15 times that and a tenth of the commands
+# (about 0.1 m/s, rad/s), so a change of what the nodes do fails, another CPU does not.
+ACROSS_MACHINES = 1e-2
 
 
 @pytest.fixture(scope="module")
@@ -41,11 +46,26 @@ def bag_memory(tmp_path_factory):
 
 
 def test_the_recorded_navigation_replays_to_the_same_commands():
-    result = replay(NAV, check=True, progress=False)
+    result = replay(NAV, check=True, tolerance=ACROSS_MACHINES, progress=False)
     assert result.first_divergence is None, f"{result.divergence}; {REMAKE}"
     # the first 100 frames were recorded; those the live tracker skipped (depth-1 subscription,
     # a loaded machine) have no tracked points and are not replayed
-    assert result.frames >= 85 and result.commands >= result.frames - 1 and result.max_difference <= 1e-9
+    assert result.frames >= 85 and result.commands >= result.frames - 1 and result.max_difference <= ACROSS_MACHINES
+
+
+def test_the_first_plan_is_replayed_before_frames_the_recorder_got_first():
+    """The recorder may get a part of the plan after tracked frames (the demo's bag had
+    path/start_image after four); live, the tracker tracked nothing before the whole plan."""
+    records, _ = messages(NAV, _topics())
+    start = next(r for r in records if r[0] == "/path/start_image")
+    frames = [k for k, r in enumerate(records) if r[0] == "/camera/image_raw"]
+    late = [r for r in records if r is not start]
+    late.insert(frames[6], start)
+    kinds = [(i[0], i[1] if i[0] == "plan" else None) for i in schedule(late)]
+    recorded = [(i[0], i[1] if i[0] == "plan" else None) for i in schedule(records)]
+    first, first_recorded = kinds.index(("frame", None)), recorded.index(("frame", None))
+    assert ("plan", "/path/start_image") in kinds[:first]
+    assert sorted(kinds[:first]) == sorted(recorded[:first_recorded]) and kinds[first:] == recorded[first_recorded:]
 
 
 def test_a_memory_built_from_the_teach_bag_plans_the_recorded_path(bag_memory):
@@ -84,22 +104,23 @@ def _keep_custom_data(source: Path, target: Path) -> None:
 def test_a_bag_from_another_writer_configuration_replays_and_a_changed_command_is_caught(tmp_path):
     plain = tmp_path / "plain"
     _copy(NAV, plain)
-    assert replay(plain, check=True, progress=False).first_divergence is None
+    assert replay(plain, check=True, tolerance=ACROSS_MACHINES, progress=False).first_divergence is None
 
-    def nudge(topic, index, raw):  # the 41st recorded command, off by 1e-6 in x
+    def nudge(topic, index, raw):  # the 41st recorded command, off by 5 tolerances in x
         if topic != "/cmd_vel" or index != 40:
             return None
         msg = deserialize_message(raw, Twist)
-        msg.linear.x += 1e-6
+        msg.linear.x += 5 * ACROSS_MACHINES
         return serialize_message(msg)
 
     changed = tmp_path / "changed"
     _copy(NAV, changed, nudge)
-    result = replay(changed, check=True, progress=False)
+    result = replay(changed, check=True, tolerance=ACROSS_MACHINES, progress=False)
     records, _ = messages(NAV, {"/tracked_points": "sensor_msgs/msg/PointCloud2"})
     stamps = [from_time(m.header.stamp) for _, _, m in records]
     assert result.first_divergence == pytest.approx(stamps[40], abs=1e-9)
-    assert result.max_difference == pytest.approx(1e-6, rel=1e-3)
+    # another machine's rounding (at most 6.7e-4 here, above) adds to the nudge at most that
+    assert result.max_difference == pytest.approx(5 * ACROSS_MACHINES, rel=2e-2)
 
 
 def test_the_independent_mcap_reader_decodes_an_image_and_a_twist():

@@ -1,5 +1,6 @@
 """`qvs-nav demo`: teach, then the five nodes as separate processes drive exp4 to the goal, and
-the run is recorded into a bag that an independent MCAP reader decodes."""
+the run is recorded into a bag that an independent MCAP reader decodes and that replays to the
+same commands, to the last bit, on the machine that recorded it."""
 from collections import Counter
 from pathlib import Path
 
@@ -7,6 +8,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from qvs_nav.demo import run_demo
+from qvs_nav.replay import replay
 
 
 def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
@@ -25,6 +27,11 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
     # every command of the run is in the bag, and at least as many camera frames
     assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
     assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]
+    # the nodes are deterministic: the tracker and the controller in this process, fed the
+    # recorded frames, command what the live processes did (replay's tolerance: 1e-9)
+    replayed = replay(Path(outcome["bag"]), check=True, progress=False)
+    assert replayed.first_divergence is None, replayed.divergence
+    assert replayed.commands >= outcome["iterations"] - 2
 
 
 def _processes_mentioning(text: str) -> list:
