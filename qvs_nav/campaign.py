@@ -105,11 +105,12 @@ def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, s
                                           "replan_interval": conditions.replan_interval}}
         outcome = navigate(scenario, memory, method, out / f"run_{index}", timeout, False, overrides=overrides)
         failure = "" if outcome["success"] else ROS_FAILURES.get(outcome["end_state"], "timeout")
-        rows.append({"run": index, "success": outcome["success"], "failure": failure,
-                     "reason": "" if outcome["success"] else outcome["status"],
-                     **{k: outcome[k] for k in ("iterations", "path_length", "final_translation_error",
-                                                "final_rotation_error_deg", "final_speed", "replans")},
-                     "start": pose_to_vector(scenario.start).tolist()})
+        rows.append(campaign.judged({
+            "run": index, "success": outcome["success"], "failure": failure,
+            "reason": "" if outcome["success"] else outcome["status"],
+            **{k: outcome[k] for k in ("iterations", "path_length", "final_translation_error",
+                                       "final_rotation_error_deg", "final_speed", "replans")},
+            "start": pose_to_vector(scenario.start).tolist()}))
         _update(bar, rows)
     bar.close()
     return {"scenario": name, "method": method, "features": "tracked (ros)", "seed": seed,

@@ -5,6 +5,7 @@ import pytest
 
 from qvs_nav.campaign import run_campaign
 from qvs_nav.core.control.navigator import ControlParams
+from qvs_nav.core.experiments import campaign
 from qvs_nav.core.experiments.campaign import StartSpread, parse_conditions, perturbed_start
 from qvs_nav.core.experiments.runner import Conditions, Episode, Route, RunSettings, run
 from qvs_nav.core.experiments.scenarios import load_scenarios
@@ -150,6 +151,18 @@ def test_a_re_plan_restarts_from_the_path_image_most_like_the_current_view(scene
     assert np.array_equal(route.poses[-1], scenario.path[-1])
 
 
+def test_a_run_ended_done_away_from_psi_n_is_a_failure_by_the_simulator_s_truth():
+    """exp1's run 71 without faults: the controller's end test met 1.54 m and 85 deg from psi_19."""
+    row = {"run": 71, "success": True, "failure": "", "reason": "", "final_translation_error": 1.5427,
+           "final_rotation_error_deg": 85.3, "final_speed": 0.0, "replans": 0, "path_length": 5.7, "iterations": 784}
+    near = {**row, "final_translation_error": 0.085, "final_rotation_error_deg": 2.0}
+    judged = [campaign.judged(r) for r in (row, near, {**near, "final_rotation_error_deg": 12.0})]
+    assert [r["success"] for r in judged] == [False, True, False]
+    assert judged[0]["failure"] == "done away" and "1.543 m and 85.3 deg" in judged[0]["reason"]
+    s = campaign.summarize(judged)
+    assert s["success_rate"] == 1 / 3 and s["failures"]["done away"] == 2 and s["safe_stops"] == 2
+
+
 def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_faults():
     """The campaign's targets on 2 randomized starts each, tracked features: every run without
     faults and every run under the combined faults reaches the goal (the targets are 100 % and
@@ -158,6 +171,6 @@ def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_
         c = run_campaign("exp4", "qualitative", 2, 1, parse_conditions(faults), StartSpread(), jobs=2, progress=False)
         assert c["runs"] == 2 and c["success_rate"] == 1.0, (faults, [r["reason"] for r in c["rows"]])
         assert all(r["final_translation_error"] < 0.02 and r["final_speed"] == 0.0 for r in c["rows"])
-        assert c["failures"] == {"lost tracking": 0, "left the view": 0, "stall": 0, "timeout": 0}
+        assert c["failures"] == {"lost tracking": 0, "left the view": 0, "stall": 0, "timeout": 0, "done away": 0}
         if faults == "combined":
             assert all(0.1 < r["frames_lost"] / r["iterations"] < 0.3 for r in c["rows"])  # 20 % dropped

@@ -20,7 +20,12 @@ from ..sim.robot import dof_mask
 from .runner import Conditions, RunResult
 from .scenarios import Scenario
 
-FAILURES = ("lost tracking", "left the view", "stall", "timeout")
+FAILURES = ("lost tracking", "left the view", "stall", "timeout", "done away")
+# A run the controller ends `done` is judged by the simulator's truth: over 10 cm or 10 deg from
+# psi_N it failed, "done away" (its end test met in a wrong place). The successes of the
+# no-fault campaigns end within 8.5 cm (exp3's planar robot, its lateral offset) and 2 deg (a
+# 5-DOF camera keeps the roll its route gave it); exp1's run 71 ended done 1.54 m and 85 deg away.
+GOAL_RADIUS_M, GOAL_ANGLE_DEG = 0.1, 10.0
 
 # The issue's combined faults: noise sigma 3, 20 % dropped frames, 30 % of the image occluded
 # for a second (from t = 2 s), gain 0.7-1.3, 50 +- 20 ms from image to command.
@@ -123,6 +128,16 @@ def run_row(index: int, result: RunResult, start: np.ndarray) -> dict:
             "final_rotation_error_deg", "replans", "frames_lost", "final_speed", "min_visible_points")
     row = {"run": index, **{k: getattr(result, k) for k in keys}}
     row.update(stalls=len(result.stalls), start=pose_to_vector(start).tolist())
+    return judged(row)
+
+
+def judged(row: dict) -> dict:
+    """The row with the simulator's truth as the last word: `done` beyond GOAL_RADIUS_M or
+    GOAL_ANGLE_DEG of psi_N is a failure, "done away"."""
+    error, angle = row["final_translation_error"], row["final_rotation_error_deg"]
+    if row["success"] and (error > GOAL_RADIUS_M or angle > GOAL_ANGLE_DEG):
+        return {**row, "success": False, "failure": "done away",
+                "reason": f"the end test was met {error:.3f} m and {angle:.1f} deg from psi_N (the simulator's truth)"}
     return row
 
 
