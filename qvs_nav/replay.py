@@ -22,14 +22,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from tqdm import tqdm
 
-TOLERANCE = 1e-9  # on each Twist component: a bag replayed on the machine that recorded it
-
 from .bags import BagError, message_class, messages, navigation_topics, type_name
 from .nodes.common import COMMAND_QOS, SENSOR_QOS
 from .nodes.convert import from_time, twist_array
 from .nodes.servo_controller import ServoController
 from .nodes.tracker import Tracker
 
+TOLERANCE = 1e-9  # on each Twist component: a bag replayed on the machine that recorded it
 PLAN_TOPICS = ("/path/images", "/path", "/path/sets", "/path/start_image", "/path/goal_image")
 FRAME_TOPICS = ("/clock", "/camera/image_raw")
 RECORD_TOPICS = ("/tracked_points", "/cmd_vel", "/status")  # what the live nodes answered
