@@ -142,7 +142,7 @@ def replay(bag, check: bool = False, tolerance: float = TOLERANCE, timeout: floa
         for n in nodes + [feeder.node]:
             executor.add_node(n)
         tracker, controller = nodes
-        ready = lambda plan: tracker.tracking == plan and controller.navigator is not None  # noqa: E731
+        ready = lambda: tracker.observer is not None and controller.navigator is not None  # noqa: E731
         result = _run(items, feeder, executor, check, tolerance, timeout, progress, ready)
         for n in nodes + [feeder.node]:
             n.destroy_node()
@@ -159,22 +159,21 @@ def _spin_until(executor, condition, timeout: float) -> bool:
 
 
 def _run(items, feeder, executor, check, tolerance, timeout, progress, ready) -> ReplayResult:
-    """Feed the items; a frame after plan messages waits until the nodes are `ready(stamp)`, the
-    plan of that stamp taken: a frame that reaches the tracker before its plan is dropped there,
-    unanswered."""
+    """Feed the items; the first frame waits until the nodes are `ready`, the first plan taken
+    (schedule puts all of it first): a frame that reaches the tracker before any plan is dropped
+    there, unanswered. A later plan's parts may come between frames (schedule): no wait there."""
     frames = [i[1] for i in items if i[0] == "frame"]
     _spin_until(executor, lambda: all(p.get_subscription_count() for p in feeder.publishers.values()), timeout)
-    started, expected, plan = time.monotonic(), 0, None
+    started, expected, first = time.monotonic(), 0, True
     result = ReplayResult(len(frames), sum(len(f.commands) for f in frames), 0.0)
     for item in tqdm(items, desc="replay", unit="msg", disable=not progress, leave=False):
         if item[0] == "plan":
             feeder.publish(item[1], item[2])
             _spin_until(executor, lambda: False, 0.05)  # the latched plan reaches the nodes first
-            plan = from_time(item[2].header.stamp) if item[1] == "/path" else plan
             continue
-        if plan is not None:
-            _spin_until(executor, lambda: ready(plan), timeout)
-            plan = None
+        if first:
+            _spin_until(executor, ready, timeout)
+            first = False
         frame = item[1]
         feeder.publish("/clock", frame.clock)
         feeder.publish("/camera/image_raw", frame.image)
