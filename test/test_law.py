@@ -264,19 +264,23 @@ def test_unknown_choices_are_rejected():
 def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05):
     """Method 1 on a one-set path to psi_N = the identity pose, 30 points on the planes Z = 1 and
     Z = 1.5 (on one plane a lateral offset and a tilt look alike to first order), the camera
-    moved by each command's twist exponential (exact projections, no delay)."""
+    moved by each command's twist exponential (exact projections, no delay). Returns the last
+    command, the last pose and, per iteration, the pose of the camera the IBVS servoed: the
+    virtual one, turned by phi, for a camera that cannot roll."""
     X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat([1.0, 1.5], 15)])
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
     nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each"))
-    pose = pose_from_vector(start)
+    pose, servoed = pose_from_vector(start), []
     for k in range(steps):
         command = nav.step(Observation([project(pose)], [np.ones(30, bool)]), k * dt)
+        roll = 0.0 if nav._virtual_roll is None else nav._virtual_roll.angle
+        servoed.append(pose @ pose_from_vector([0, 0, 0, 0, 0, roll]))
         if command.state != "ibvs":
             break
         pose = pose @ twist_exponential(command.velocity, dt)
-    return command, pose
+    return command, pose, servoed
 
 
 def roll_deg(pose: np.ndarray) -> float:
@@ -286,33 +290,47 @@ def roll_deg(pose: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])))
 
 
-def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has(monkeypatch):
+def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has():
     """camera5 (no rotation about the optical axis) from a start off psi_N in position, tilt and by
-    4 deg of roll: eq. 6 literally, the least squares over the five columns, cannot remove the
-    roll's error (an RMS of 0.013 here) and stalls; from there the 6-DOF IBVS velocity without
-    w_z ends done at psi_N's position and optical axis, the roll kept. Done means an RMS error
-    (less the roll's part) under goal_tolerance, 1 px, a few mm at 1 m from the plane: hence the
-    1 cm and 0.2 deg bounds. A 6-DOF robot removes the roll."""
+    4 deg of roll: eq. 6 over its five columns cannot remove the roll's error; on the virtual
+    camera (virtual_roll.py) it ends done at psi_N's position and optical axis, the roll kept.
+    Done means an RMS error under goal_tolerance, 1 px, a few mm at 1 m from the plane: hence
+    the 1 cm and 0.2 deg bounds. A 6-DOF robot removes the roll."""
     start = [0.06, -0.04, -0.15, 0.05, -0.04, np.radians(4.0)]
-    command, pose = _ibvs_on_a_plane("camera5", start)
+    command, pose, _ = _ibvs_on_a_plane("camera5", start)
     assert command.state == "done"
     assert np.linalg.norm(pose[:3, 3]) < 0.01
     assert np.degrees(np.arccos(pose[2, 2])) < 0.2  # the optical axis along psi_N's
     assert roll_deg(pose) == pytest.approx(4.0, abs=0.2)  # the roll kept
-    command, pose = _ibvs_on_a_plane("arm6", start)
+    command, pose, _ = _ibvs_on_a_plane("arm6", start)
     assert command.state == "done" and abs(roll_deg(pose)) < 0.2
-    monkeypatch.setattr(Navigator, "_leave_the_roll", lambda self: False)
-    command, pose = _ibvs_on_a_plane("camera5", start)
-    assert command.state == "stalled" and command.objectives["median"] > ControlParams().plateau_tolerance
 
 
-def test_a_robot_that_cannot_roll_leaves_the_roll_also_when_it_settles_under_the_plateau_tolerance():
-    """camera5 from 0.7 deg of roll: eq. 6 over the five columns settles with a median error
-    under plateau_tolerance and an RMS over goal_tolerance (1.15 px), which used to end done by
-    the plateau; leaving the roll, the IBVS goes on and ends done by the RMS under goal_tolerance."""
-    command, pose = _ibvs_on_a_plane("camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)])
+def test_the_virtual_camera_of_a_robot_that_cannot_roll_moves_as_a_6_dof_camera_would():
+    """From 12 deg of roll, 20 cm and 10 deg of tilt off psi_N: the virtual camera (the camera5
+    turned by phi) follows the 6-DOF camera's IBVS iteration by iteration. They differ by the
+    order in which one step's translation, tilt and phi are composed, a second-order term of
+    the 0.05 s step, about 1e-4 m and 0.01 deg per step at these speeds, which the IBVS then
+    corrects: 1 mm and 0.1 deg over the run bound it. A wrong sign of phi or of the twist's
+    rotation by phi turns the virtual camera away from the 6-DOF one by degrees at once."""
+    start = [0.12, -0.1, -0.2, 0.1, -0.12, np.radians(12.0)]
+    rolling, _, servoed = _ibvs_on_a_plane("camera5", start)
+    six, _, reference = _ibvs_on_a_plane("arm6", start)
+    assert rolling.state == six.state == "done"
+    steps = min(len(servoed), len(reference))
+    assert abs(len(servoed) - len(reference)) <= 2
+    assert max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(servoed[:steps], reference)) < 1e-3
+    assert max(angle_between_rotations_deg(a[:3, :3], b[:3, :3]) for a, b in zip(servoed[:steps], reference)) < 0.1
+
+
+def test_a_robot_that_cannot_roll_ends_done_by_the_rms_also_when_it_settles_under_the_plateau_tolerance():
+    """camera5 from 0.7 deg of roll: eq. 6 over the five columns would settle with a median error
+    under plateau_tolerance and an RMS over goal_tolerance (1.15 px), done by the plateau; on
+    the virtual camera the IBVS ends done by the RMS under goal_tolerance, the roll kept, where the
+    6-DOF camera ends (6.5 mm from psi_N: 1 cm as above)."""
+    command, pose, _ = _ibvs_on_a_plane("camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)])
     assert command.state == "done" and command.objectives["rms"] < ControlParams().goal_tolerance
-    assert np.linalg.norm(pose[:3, 3]) < 0.005 and roll_deg(pose) == pytest.approx(0.7, abs=0.05)
+    assert np.linalg.norm(pose[:3, 3]) < 0.01 and roll_deg(pose) == pytest.approx(0.7, abs=0.05)
 
 
 def _plane_points(point: list, normal: list) -> np.ndarray:
@@ -417,7 +435,8 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
     20 frames 2 cm from it. There the carried depths hold their scale (rho_j / Z_j, 1/d, the
     same to 1 % in every frame) and each point's depth is within 35 % of the truth relative to
     the others (the far frames' own error; their median over 10 frames); eq. 5's of the same
-    frames move their scale by more than 20 % and put a point off by more than 3 times."""
+    frames move their scale by more than 20 % and put a point off by more than 3 times. Not while
+    the image is far from psi_N's (the median point error over goal_depth_error)."""
     X = np.vstack([_plane_points([0.0, 0.0, 1.5], [0.0, 0.1, -1.0]), _plane_points([0.05, 0.05, 1.2], [0.4, 0.0, -1.0])])
     P0, P1 = pose_from_vector([0.1, 0.05, -0.6, 0.02, 0.05, 0.0]), np.eye(4)
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
@@ -435,7 +454,9 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
             motion, rho = nav.geometry(0, positions)
             if k < 10:
                 assert np.linalg.norm(motion.t_over_d) > ControlParams().goal_depth_baseline
-            rho = nav._goal_depths(motion, rho, positions)
+            if k == 10:  # a small ||t/d|| in an image still far from psi_N's carries nothing
+                assert np.array_equal(nav._goal_depths(motion, rho, positions, False), rho) and nav._goal_depth is None
+            rho = nav._goal_depths(motion, rho, positions, k >= 10)
             if k >= 10:
                 ratio = rho / true_depth
                 spread.setdefault(frames, []).append((np.median(ratio), np.max(np.abs(np.log(ratio / np.median(ratio))))))

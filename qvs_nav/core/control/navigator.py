@@ -23,6 +23,7 @@ from ..structure import depth_in_view1, depth_in_view2, depth_ratio_rho
 from .law import consistent_points, ibvs_term, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
 from .unicycle import goal_bearing, polar_velocity
+from .virtual_roll import VirtualRoll
 
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
 
@@ -71,6 +72,7 @@ class ControlParams:
     polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over
     polar_max_angle_deg: float = 60.0
     goal_depth_baseline: float = 0.3  # ||t/d|| to psi_N under which its points' depths are carried (_goal_depths) ...
+    goal_depth_error: float = 0.1     # ... with the median point error under this (normalized, 50 px at f = 500) ...
     goal_depth_frames: int = 300      # ... from eq. 5's of at most this many frames before (0: eq. 5 always)
     min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
     normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
@@ -142,7 +144,8 @@ class Navigator:
         # the candidate normals of each M_i's plane in psi_{i+1}'s frame by the path's own pair
         # psi_{i+1} -> psi_i (homography.plane_normals, by_normals)
         self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
-        self._keep_roll = False   # the final IBVS leaves the roll alone (_ibvs_velocity)
+        # a camera that turns about x and y but cannot roll ends on a virtual one that can
+        self._virtual_roll = VirtualRoll() if not self.dof_mask[5] and self.dof_mask[3:5].all() else None
         self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
         self._goal_samples = deque(maxlen=self.params.goal_depth_frames)  # Z*_j/d of M_{N-1} (_goal_depths)
         self._goal_depth = None    # their median, once near psi_N
@@ -360,23 +363,30 @@ class Navigator:
         """IBVS (eq. 6) of the points of M_index in view towards their positions in psi_{index+1},
         without the points consistent_points rejects (a deviation from eq. 6). They are screened
         at one depth, the median of their 1/rho_j: a wrong point's rho_j (eq. 5 of its wrong
-        position) can be anything, and a small one lets a translation explain its error."""
+        position) can be anything, and a small one lets a translation explain its error. On
+        psi_N, a camera that cannot roll servoes a virtual camera that can (virtual_roll.py)."""
         p = self.params
         S = self.path.sets[index]
         positions, visible = obs.positions[index], obs.visible[index]
         if visible.sum() < 3:
             return self._stop("lost", index, [int(v.sum()) for v in obs.visible])
         motion, rho = self.geometry(index, positions)
+        rolls = goal and self._virtual_roll is not None
+        points = self._virtual_roll.view(positions, t) if rolls else positions
         if goal:
-            rho = self._goal_depths(motion, rho, positions)
+            near = np.median(np.linalg.norm(points[visible] - S.in_next[visible], axis=1)) < p.goal_depth_error
+            rho = self._goal_depths(motion, rho, positions, near)
         inverse_depth = 1.0 / (rho * p.plane_distance)
         used = visible.copy()
-        used[visible] = consistent_points(ibvs_term(positions[visible], S.in_next[visible],
+        used[visible] = consistent_points(ibvs_term(points[visible], S.in_next[visible],
                                                     np.full(visible.sum(), np.median(inverse_depth[visible])),
                                                     p.ibvs_matrix), p.outlier_floor)
-        term = ibvs_term(positions[used], S.in_next[used], inverse_depth[used], p.ibvs_matrix)
-        v, error = self._ibvs_velocity(term)
-        distances = np.linalg.norm(error.reshape(-1, 2), axis=1)
+        term = ibvs_term(points[used], S.in_next[used], inverse_depth[used], p.ibvs_matrix)
+        if rolls:
+            v = self._virtual_roll.command(solve([term], p.gain, np.ones(6, bool)), t, p.max_velocity)
+        else:
+            v = solve([term], p.gain, self.dof_mask)
+        distances = np.linalg.norm(term.error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
                   "outliers": int(visible.sum() - used.sum())}
         if goal and self._steering(errors["median"]):
@@ -389,8 +399,6 @@ class Navigator:
             enough = self._sees_the_goal(positions, visible)
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
-            if ended and not reached and self._leave_the_roll():
-                ended = None
             if ended == "done" and not enough:
                 ended = "stalled"
             if ended:
@@ -398,9 +406,10 @@ class Navigator:
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
 
-    def _goal_depths(self, motion, rho: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    def _goal_depths(self, motion, rho: np.ndarray, positions: np.ndarray, near: bool) -> np.ndarray:
         """rho_j of M_{N-1}'s points near psi_N carried from their depths in psi_N, a deviation
-        from eq. 5: once the decomposition's ||t/d|| first falls under goal_depth_baseline,
+        from eq. 5: once the decomposition's ||t/d|| first falls under goal_depth_baseline, the
+        image `near` psi_N's (the median point error under goal_depth_error),
         rho_j = (R Z*_j/d m*_j + t/d)_z (structure.depth_in_view2) with the current motion, and
         Z*_j/d the median of eq. 5's (structure.depth_in_view1) over the frames of the IBVS on
         psi_N before, farther from it (the last goal_depth_frames; _median_depths). Eq. 5's own
@@ -414,6 +423,10 @@ class Navigator:
         2 cm away). Carried depths err by the error of t/d, which vanishes with t, and by the
         median's, which over the farther frames is small: the depths relative to each other
         are what tells a translation from a rotation. With goal_depth_frames 0, eq. 5 always.
+        The image error guards against a decomposition far from psi_N: on tracked exp1 from a
+        perturbed start one gave ||t/d|| under 0.3 1.1 m from psi_19 (a median point error of
+        300 px) on the IBVS's second frame, and the depths carried from its first drove the
+        camera 53 deg off, where it stalled.
         """
         p = self.params
         if p.goal_depth_frames == 0:
@@ -426,7 +439,7 @@ class Navigator:
                     depth = depth_in_view1(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
                 self._goal_samples.append(np.where(placed(positions), depth, np.nan))
                 return rho
-            if not self._goal_samples:
+            if not self._goal_samples or not near:
                 return rho
             self._goal_depth = _median_depths(np.array(self._goal_samples))
         depth = self._goal_depth
@@ -469,38 +482,6 @@ class Navigator:
         off the plane, without a position; counted against the 60 the run was stalled).
         """
         return visible.sum() >= max(self.params.final_share * placed(positions).sum(), 0.5 * len(positions))
-
-    def _ibvs_velocity(self, term) -> tuple:
-        """(velocity, error e the motion can remove) of eq. 6 on the controlled degrees of freedom:
-        their least squares, or, once the roll is left alone (_leave_the_roll), the 6-DOF velocity
-        -lambda L+ e without its w_z, and e less the roll's part L_wz xi_z, xi = L+ e."""
-        if not self._keep_roll:
-            return solve([term], self.params.gain, self.dof_mask), term.error
-        full = solve([term], self.params.gain, np.ones(6, bool))
-        roll = -full[5] / self.params.gain
-        return np.where(self.dof_mask, full, 0.0), term.error - term.L[:, 5] * roll
-
-    def _leave_the_roll(self) -> bool:
-        """When the final IBVS would first end short of goal_tolerance (a plateau, done under
-        plateau_tolerance or stalled over it, or an error that stopped falling), for a robot that
-        cannot roll but turns about x and y (camera5): go on, leaving the roll alone. Returns
-        whether it did.
-
-        Such a robot gathers a roll about the optical axis (rotations about two axes do not
-        commute) that it cannot remove, and eq. 6's least squares over its five columns trades
-        that roll for a lateral offset: it stalls centimetres from psi_N, or settles there with a
-        median point error under plateau_tolerance (tracked exp1 under faults: 0.66 deg of roll,
-        done 3.1 cm from psi_19 with a 1.6 px median error; leaving the roll, 5 mm). From there
-        it takes the 6-DOF velocity without w_z, which goes to psi_N's position and optical axis
-        and keeps the roll (a deviation from eq. 6 for this robot only). Not from the start of
-        the final IBVS: far from psi_N the 6-DOF velocity counts on a large w_z, and without it
-        the IBVS on the object's path (exp2) stops converging 11 deg from the goal.
-        """
-        if self._keep_roll or self.dof_mask[5] or not self.dof_mask[3:5].all():
-            return False
-        self._keep_roll = True
-        self._final.clear()
-        return True
 
     def _watch_plateau(self, error: float, velocity: np.ndarray, t: float):
         """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.
