@@ -302,6 +302,7 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has():
     assert np.linalg.norm(pose[:3, 3]) < 0.01
     assert np.degrees(np.arccos(pose[2, 2])) < 0.2  # the optical axis along psi_N's
     assert roll_deg(pose) == pytest.approx(4.0, abs=0.2)  # the roll kept
+    assert command.objectives["virtual_roll_deg"] == pytest.approx(-roll_deg(pose), abs=0.2)  # the status shows phi
     command, pose, _ = _ibvs_on_a_plane("arm6", start)
     assert command.state == "done" and abs(roll_deg(pose)) < 0.2
 

@@ -389,6 +389,8 @@ class Navigator:
         distances = np.linalg.norm(term.error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
                   "outliers": int(visible.sum() - used.sum())}
+        if rolls:
+            errors["virtual_roll_deg"] = float(np.degrees(self._virtual_roll.angle))
         if goal and self._steering(errors["median"]):
             steer = self._polar_velocity(S.in_next[visible], positions[visible])
             if steer is not None:
