@@ -124,8 +124,9 @@ def test_the_object_scenarios_on_rendered_pixels_reach_the_goal(name):
     r = result(name, features="tracked")
     assert r.success, r.summary()
     # 4 cm, what the end test accepts (a converged median point error under 5 px; views 1 m
-    # from the object): ideal exp1 Method 2 ends done 3.9 cm from psi_19; 2 deg, not 1.5: a
-    # 5-DOF camera keeps the roll its route gave it, 1.25 of exp1's 1.6 deg are about the optical axis
+    # from the object); 2 deg, not 1.5: a 5-DOF camera keeps the roll its route gave it (an
+    # earlier release ended exp1 1.6 deg off, 1.25 of them about the optical axis; this one
+    # ends exp1 0.39 deg and exp2 0.32 deg off, 5.7 and 5.8 mm)
     assert r.final_translation_error < 0.04 and r.final_rotation_error_deg < 2.0
 
 
