@@ -23,8 +23,9 @@ from .scenarios import Scenario
 FAILURES = ("lost tracking", "left the view", "stall", "timeout", "done away")
 # A run the controller ends `done` is judged by the simulator's truth: over 10 cm or 10 deg from
 # psi_N it failed, "done away" (its end test met in a wrong place). The successes of the
-# no-fault campaigns end within 8.5 cm (exp3's planar robot, its lateral offset) and 2 deg (a
-# 5-DOF camera keeps the roll its route gave it); exp1's run 71 ended done 1.54 m and 85 deg away.
+# no-fault campaigns end within 8.5 cm (exp3's planar robot, its lateral offset) and 5 deg (a
+# 5-DOF camera keeps the roll its route gave it: up to 4.95 deg over exp1's 100 runs); exp1's
+# run 71 once ended done 1.54 m and 85 deg away.
 GOAL_RADIUS_M, GOAL_ANGLE_DEG = 0.1, 10.0
 
 # The issue's combined faults: noise sigma 3, 20 % dropped frames, 30 % of the image occluded
