@@ -12,12 +12,13 @@ two axes do not commute) and trades it for a translation and a tilt.
 """
 import numpy as np
 
+from ..rotation import rotation_from_thetau
 from .law import saturate
 
 
-def _rotation(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _roll(angle: float) -> np.ndarray:
+    """Rz(angle)."""
+    return rotation_from_thetau(np.array([0.0, 0.0, angle]))
 
 
 class VirtualRoll:
@@ -33,12 +34,12 @@ class VirtualRoll:
         if self._last is not None:
             self.angle += self._last[1] * (t - self._last[0])
             self._last = None
-        return np.asarray(points, float) @ _rotation(self.angle)[:2, :2]
+        return np.asarray(points, float) @ _roll(self.angle)[:2, :2]
 
     def command(self, twist: np.ndarray, t: float, limits) -> np.ndarray:
         """The real camera's twist for the virtual camera's `twist`, saturated per axis (w_z, which
         turns phi, included) keeping the direction; its w_z is zero."""
-        R = _rotation(self.angle)
+        R = _roll(self.angle)
         u = saturate(np.concatenate([R @ twist[:3], R @ twist[3:]]), limits)
         self._last = (t, float(u[5]))
         return np.append(u[:5], 0.0)
