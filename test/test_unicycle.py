@@ -2,12 +2,15 @@
 exact geometry of simulated views."""
 import numpy as np
 
+from qvs_nav.core.camera import Camera
 from qvs_nav.core.control.law import saturate
+from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
+from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.points import dehomogenize
 from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.robot import integrate
+from qvs_nav.core.sim.robot import dof_mask, integrate
 
 POINTS = np.random.default_rng(4).uniform([-1.0, -0.5, 1.0], [1.0, 0.5, 3.0], (60, 3))  # ahead of psi_N (at 0)
 
@@ -53,3 +56,30 @@ def test_the_polar_law_brings_a_planar_robot_onto_the_goal_views_axis():
         raise AssertionError("the median point error never fell under 0.03")
     heading = np.degrees(np.arctan2(pose[0, 2], pose[2, 2]))
     assert abs(pose[0, 3]) < 0.03 and abs(heading) < 2.0, (pose[0, 3], heading)
+
+
+def _polar_command(goal, seen, params):
+    return saturate(polar_velocity(*goal_bearing(goal, seen, 1e-3), params.polar_gains), params.max_velocity)
+
+
+def test_a_few_points_of_the_goal_set_near_their_goal_positions_do_not_hand_the_robot_over_to_the_ibvs():
+    """8 cm beside psi_N's axis, 30 cm back: the 60 points' median error is 0.039, the 25
+    nearest their goal positions' 0.022, under polar_handover. A frame that sees only those 25
+    (fewer than final_share of the set) does not hand the robot over to the IBVS, which cannot
+    remove the offset: that frame and the next, all 60 in view, are steered by the polar law;
+    the robot is handed over once the set is in view with its median under polar_handover."""
+    goal = project(np.eye(4))
+    params = ControlParams()
+    nav = Navigator(ImagePath([MatchedSet(np.arange(60), goal, goal)]), Camera(), dof_mask("planar"), params)
+    seen = project(planar_pose(0.08, -0.3, 0.0))
+    error = np.linalg.norm(seen - goal, axis=1)
+    nearest = error <= np.sort(error)[24]
+    assert np.median(error) > params.polar_handover > np.median(error[nearest])
+    everything = np.ones(60, bool)
+    for k, visible in enumerate([everything, nearest, everything]):
+        command = nav.step(Observation([seen], [visible]), 0.05 * k)
+        assert np.allclose(command.velocity, _polar_command(goal[visible], seen[visible], params), atol=1e-9), k
+    near = project(planar_pose(0.005, -0.05, 0.0))
+    command = nav.step(Observation([near], [everything]), 0.15)
+    assert command.objectives["median"] < params.polar_handover
+    assert not np.allclose(command.velocity, _polar_command(goal, near, params), atol=1e-3)

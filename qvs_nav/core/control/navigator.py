@@ -391,14 +391,14 @@ class Navigator:
                   "outliers": int(visible.sum() - used.sum())}
         if rolls:
             errors["virtual_roll_deg"] = float(np.degrees(self._virtual_roll.angle))
-        if goal and self._steering(errors["median"]):
+        enough = goal and self._sees_the_goal(positions, visible)
+        if goal and self._steering(errors["median"], enough):
             steer = self._polar_velocity(S.in_next[visible], positions[visible])
             if steer is not None:
                 return Command(steer, state, index, int(visible.sum()), errors)
         if goal:
             # with too few of the points in view the task cannot end done, but a motion that no
             # longer reduces the error still stops (stalled), not servo forever
-            enough = self._sees_the_goal(positions, visible)
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
             if ended == "done" and not enough:
@@ -448,15 +448,19 @@ class Navigator:
         carried = depth if motion is None else depth_in_view2(motion.R, motion.t_over_d, S.in_next, depth)
         return np.where(np.isfinite(carried) & (carried > 1e-3), carried, rho)
 
-    def _steering(self, median_error: float) -> bool:
+    def _steering(self, median_error: float, sees_the_goal: bool) -> bool:
         """Whether the polar law still steers a planar robot to psi_N (unicycle.py): until the
-        median point error first falls under polar_handover, then the IBVS ends the task. The
-        qualitative method's only: the baselines are IBVS methods."""
+        median point error first falls under polar_handover with the goal's set in view
+        (_sees_the_goal), then the IBVS ends the task. The qualitative method's only: the
+        baselines are IBVS methods. The median over a few points in view does not hand over: on
+        tracked exp3 from a perturbed start, 35 of the last set's 60 points in view for a frame
+        2.2 m from psi_N had a median error under 0.03; the IBVS, handed the robot 7.6 cm to the
+        side of psi_N's axis, drove on to 9.8 cm beside psi_N and stalled there."""
         p = self.params
         planar = self.dof_mask.sum() == 2 and self.dof_mask[2] and self.dof_mask[4]  # v_z and w_y
         if self._handed_over or p.planar_approach != "polar" or p.method != "qualitative" or not planar:
             return False
-        if median_error < p.polar_handover:
+        if median_error < p.polar_handover and sees_the_goal:
             self._handed_over = True
             self._final.clear()  # the end conditions watch the IBVS from here
         return not self._handed_over
