@@ -62,24 +62,27 @@ def _polar_command(goal, seen, params):
     return saturate(polar_velocity(*goal_bearing(goal, seen, 1e-3), params.polar_gains), params.max_velocity)
 
 
-def test_a_few_points_of_the_goal_set_near_their_goal_positions_do_not_hand_the_robot_over_to_the_ibvs():
-    """8 cm beside psi_N's axis, 30 cm back: the 60 points' median error is 0.039, the 25
-    nearest their goal positions' 0.022, under polar_handover. A frame that sees only those 25
-    (fewer than final_share of the set) does not hand the robot over to the IBVS, which cannot
-    remove the offset: that frame and the next, all 60 in view, are steered by the polar law;
-    the robot is handed over once the set is in view with its median under polar_handover."""
+def test_the_robot_is_handed_over_to_the_ibvs_only_on_frames_in_a_row_that_see_the_goal_set_near_its_goal():
+    """8 cm beside psi_N's axis, 30 cm back: the 60 points' median error is 0.039, the 35
+    nearest their goal positions' 0.026, under polar_handover. Neither frames that see only
+    those 35 (fewer than final_share of the set) nor one frame that places only them (as a
+    transfer that failed for a frame on tracked exp3) hand the robot over to the IBVS, which
+    cannot remove the offset: the polar law steers every frame. Near psi_N, the set in view, it
+    is handed over on the polar_handover_frames-th (3) frame."""
     goal = project(np.eye(4))
     params = ControlParams()
     nav = Navigator(ImagePath([MatchedSet(np.arange(60), goal, goal)]), Camera(), dof_mask("planar"), params)
     seen = project(planar_pose(0.08, -0.3, 0.0))
     error = np.linalg.norm(seen - goal, axis=1)
-    nearest = error <= np.sort(error)[24]
+    nearest = error <= np.sort(error)[34]
     assert np.median(error) > params.polar_handover > np.median(error[nearest])
     everything = np.ones(60, bool)
-    for k, visible in enumerate([everything, nearest, everything]):
-        command = nav.step(Observation([seen], [visible]), 0.05 * k)
+    frames = [(seen, everything)] + [(seen, nearest)] * 3 + [(np.where(nearest[:, None], seen, np.nan), nearest), (seen, everything)]
+    for k, (positions, visible) in enumerate(frames):
+        command = nav.step(Observation([positions], [visible]), 0.05 * k)
         assert np.allclose(command.velocity, _polar_command(goal[visible], seen[visible], params), atol=1e-9), k
     near = project(planar_pose(0.005, -0.05, 0.0))
-    command = nav.step(Observation([near], [everything]), 0.15)
-    assert command.objectives["median"] < params.polar_handover
-    assert not np.allclose(command.velocity, _polar_command(goal, near, params), atol=1e-3)
+    polar = _polar_command(goal, near, params)
+    commands = [nav.step(Observation([near], [everything]), 0.05 * (len(frames) + k)) for k in range(3)]
+    assert all(c.objectives["median"] < params.polar_handover for c in commands)
+    assert [np.allclose(c.velocity, polar, atol=1e-3) for c in commands] == [True, True, False]

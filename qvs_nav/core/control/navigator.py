@@ -69,7 +69,8 @@ class ControlParams:
     homography_threshold_px: float = 2.0   # also the essential matrix's (unicycle.goal_bearing)
     planar_approach: str = "polar"    # a planar robot goes to psi_N by the "polar" law, then IBVS; or "ibvs" only
     polar_gains: tuple = (0.5, 1.5, -0.5)  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
-    polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over
+    polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over ...
+    polar_handover_frames: int = 3    # ... on this many frames in a row, the goal's set in view
     polar_max_angle_deg: float = 60.0
     goal_depth_baseline: float = 0.3  # ||t/d|| to psi_N under which its points' depths are carried (_goal_depths) ...
     goal_depth_error: float = 0.1     # ... with the median point error under this (normalized, 50 px at f = 500) ...
@@ -89,6 +90,8 @@ class ControlParams:
             raise ValueError(f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}")
         if self.planar_approach not in ("polar", "ibvs"):
             raise ValueError(f"planar_approach must be 'polar' or 'ibvs', got {self.planar_approach!r}")
+        if self.polar_handover_frames < 1:
+            raise ValueError(f"polar_handover_frames must be at least 1, got {self.polar_handover_frames}")
         if self.points_in_vs not in ("predicted", "visible"):
             raise ValueError(f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}")
 
@@ -147,6 +150,7 @@ class Navigator:
         # a camera that turns about x and y but cannot roll ends on a virtual one that can
         self._virtual_roll = VirtualRoll() if not self.dof_mask[5] and self.dof_mask[3:5].all() else None
         self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
+        self._near_handover = 0    # frames in a row under polar_handover (_steering)
         self._goal_samples = deque(maxlen=self.params.goal_depth_frames)  # Z*_j/d of M_{N-1} (_goal_depths)
         self._goal_depth = None    # their median, once near psi_N
 
@@ -450,17 +454,19 @@ class Navigator:
 
     def _steering(self, median_error: float, sees_the_goal: bool) -> bool:
         """Whether the polar law still steers a planar robot to psi_N (unicycle.py): until the
-        median point error first falls under polar_handover with the goal's set in view
-        (_sees_the_goal), then the IBVS ends the task. The qualitative method's only: the
-        baselines are IBVS methods. The median over a few points in view does not hand over: on
-        tracked exp3 from a perturbed start, 35 of the last set's 60 points in view for a frame
-        2.2 m from psi_N had a median error under 0.03; the IBVS, handed the robot 7.6 cm to the
-        side of psi_N's axis, drove on to 9.8 cm beside psi_N and stalled there."""
+        median point error has been under polar_handover on polar_handover_frames frames in a
+        row with the goal's set in view (_sees_the_goal), then the IBVS ends the task. The
+        qualitative method's only: the baselines are IBVS methods. One frame does not hand over:
+        on tracked exp3 from a perturbed start, the transfer placed only 35 of the last set's 60
+        points on three single frames 2.2-2.3 m from psi_N, their median error 0.030-0.034 (0.08
+        to 0.09 on the frames around them); the IBVS, handed the robot 7.6 cm beside psi_N's
+        axis on the third, drove on to 9.8 cm beside psi_N and stalled there."""
         p = self.params
         planar = self.dof_mask.sum() == 2 and self.dof_mask[2] and self.dof_mask[4]  # v_z and w_y
         if self._handed_over or p.planar_approach != "polar" or p.method != "qualitative" or not planar:
             return False
-        if median_error < p.polar_handover and sees_the_goal:
+        self._near_handover = self._near_handover + 1 if median_error < p.polar_handover and sees_the_goal else 0
+        if self._near_handover >= p.polar_handover_frames:
             self._handed_over = True
             self._final.clear()  # the end conditions watch the IBVS from here
         return not self._handed_over
