@@ -86,3 +86,23 @@ def test_the_robot_is_handed_over_to_the_ibvs_only_on_frames_in_a_row_that_see_t
     commands = [nav.step(Observation([near], [everything]), 0.05 * (len(frames) + k)) for k in range(3)]
     assert all(c.objectives["median"] < params.polar_handover for c in commands)
     assert [np.allclose(c.velocity, polar, atol=1e-3) for c in commands] == [True, True, False]
+
+
+def test_the_polar_law_takes_psi_ns_bearing_from_the_tracked_points_when_there_are_enough():
+    """Transferred positions err together; here the 30 untracked of 60 are all 0.02 (10 px) to
+    the right, an error the essential matrix would read as a motion. With 30 tracked (over
+    min_geometry_points) the polar law's command is that of the tracked points' bearing, exact;
+    with 10 tracked, under it, that of all 60 in view."""
+    goal = project(np.eye(4))
+    params = ControlParams()
+    path = ImagePath([MatchedSet(np.arange(60), goal, goal)])
+    seen = project(planar_pose(0.3, -2.0, -10.0))
+    everything = np.ones(60, bool)
+    for tracked_count, used in ((30, np.arange(60) < 30), (10, everything)):
+        tracked = np.arange(60) < tracked_count
+        positions = np.where(tracked[:, None], seen, seen + [0.02, 0.0])
+        nav = Navigator(path, Camera(), dof_mask("planar"), params)
+        command = nav.step(Observation([positions], [everything], [tracked]), 0.0)
+        assert np.allclose(command.velocity, _polar_command(goal[used], positions[used], params), atol=1e-9)
+    assert not np.allclose(_polar_command(goal, positions, params), _polar_command(goal[:30], seen[:30], params),
+                           atol=1e-3)

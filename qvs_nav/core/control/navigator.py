@@ -397,7 +397,8 @@ class Navigator:
             errors["virtual_roll_deg"] = float(np.degrees(self._virtual_roll.angle))
         enough = goal and self._sees_the_goal(positions, visible)
         if goal and self._steering(errors["median"], enough):
-            steer = self._polar_velocity(S.in_next[visible], positions[visible])
+            bearing = self._bearing_points(visible, None if obs.tracked is None else obs.tracked[index])
+            steer = self._polar_velocity(S.in_next[bearing], positions[bearing])
             if steer is not None:
                 return Command(steer, state, index, int(visible.sum()), errors)
         if goal:
@@ -470,6 +471,19 @@ class Navigator:
             self._handed_over = True
             self._final.clear()  # the end conditions watch the IBVS from here
         return not self._handed_over
+
+    def _bearing_points(self, visible: np.ndarray, tracked) -> np.ndarray:
+        """The points whose positions give the polar law psi_N's bearing: those tracked in view,
+        when min_geometry_points are, else all in view. Transferred positions err together (the
+        transfer's homography and epipole), and the essential matrix takes that for a motion: on
+        tracked exp3 from a perturbed start, 1.5-3 m from psi_N, the 60 points in view (35 to 40
+        tracked) put psi_N's centre 1 to 5 deg from where it was, always towards the optical
+        axis, so that the robot drove on beside psi_N's axis; the tracked ones alone were
+        within 0.5 deg on most frames."""
+        if tracked is None:
+            return visible
+        both = visible & tracked
+        return both if both.sum() >= self.params.min_geometry_points else visible
 
     def _polar_velocity(self, goal: np.ndarray, current: np.ndarray):
         """The polar law's velocity from the bearing of psi_N; None (the IBVS's this iteration)
