@@ -10,7 +10,7 @@ from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.structure import depth_in_view1, depth_in_view2, depth_ratio_rho, depth_ratio_tau
+from qvs_nav.core.structure import depth_in_view1, depth_in_view2, depth_ratio_rho, depth_ratio_tau, triangulated_depths
 
 
 def view_pairs():
@@ -104,6 +104,22 @@ def test_depth_ratios_tau_rho_and_the_depths_in_each_view_within_one_percent(sce
     np.testing.assert_allclose(depth_in_view1(motion.R, motion.t_over_d, m1, m2), Z1 / d1, rtol=0.01)
     # the depths in view 1, carried into view 2 by the decomposed motion, are view 2's
     np.testing.assert_allclose(depth_in_view2(motion.R, motion.t_over_d, m1, Z1 / d1), Z2 / d1, rtol=0.01)
+
+
+def test_triangulated_depths_are_the_second_views_in_units_of_the_baseline(scenes):
+    """Exact projections of points on every face of the object, 0.54 m between the views: the
+    essential matrix's motion and the triangulation give Z2 / baseline to 1e-6 (exact input;
+    the RANSAC threshold, 0.1 px, leaves no point out); a wrong side or scale of the baseline,
+    or depths of the first view, would be off by the views' 20 % difference in depth."""
+    scene, cam = scenes["object"], scenes["object"].camera
+    pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])
+    pose2 = look_at([0.2, -0.3, -0.7], [0.0, 0.0, 0.2])
+    X = np.vstack([sample_surface_points(scene, 300, np.random.default_rng(2)), scene.points])
+    X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
+    m1, m2 = cam.to_normalized(truth.project(cam, pose1, X)[0]), cam.to_normalized(truth.project(cam, pose2, X)[0])
+    baseline = np.linalg.norm(pose1[:3, 3] - pose2[:3, 3])
+    Z2 = truth.to_camera(pose2, X)[:, 2]
+    np.testing.assert_allclose(triangulated_depths(m1, m2, 0.1 / cam.fx), Z2 / baseline, rtol=1e-6)
 
 
 def test_depth_ratio_undefined_without_translation():

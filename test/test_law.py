@@ -435,8 +435,9 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
     """Eq. 5's rho_j is a ratio of two vectors that vanish at psi_N. Two planes of points (a
     non-planar set), 0.5 px of noise: 10 frames 0.5-0.6 m before psi_1 (||t/d|| over 0.3), then
     20 frames 2 cm from it. There the carried depths hold their scale (rho_j / Z_j, 1/d, the
-    same to 1 % in every frame) and each point's depth is within 35 % of the truth relative to
-    the others (the far frames' own error; their median over 10 frames); eq. 5's of the same
+    same to 1 % in every frame) and each point's depth is within 2 % of the truth relative to
+    the others (0.7 %: triangulated from the path's exact pair psi_0, psi_1; eq. 5's median
+    over the far frames, the previous release's, was within 35 %); eq. 5's of the same
     frames move their scale by more than 20 % and put a point off by more than 3 times. Not while
     the image is far from psi_N's (the median point error over goal_depth_error)."""
     X = np.vstack([_plane_points([0.0, 0.0, 1.5], [0.0, 0.1, -1.0]), _plane_points([0.05, 0.05, 1.2], [0.4, 0.0, -1.0])])
@@ -463,5 +464,5 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
                 ratio = rho / true_depth
                 spread.setdefault(frames, []).append((np.median(ratio), np.max(np.abs(np.log(ratio / np.median(ratio))))))
     carried, eq5 = np.array(spread[10]), np.array(spread[0])
-    assert np.ptp(carried[:, 0]) < 0.01 * np.median(carried[:, 0]) and carried[:, 1].max() < np.log(1.35)
+    assert np.ptp(carried[:, 0]) < 0.01 * np.median(carried[:, 0]) and carried[:, 1].max() < np.log(1.02)
     assert np.ptp(eq5[:, 0]) > 0.2 * np.median(eq5[:, 0]) and eq5[:, 1].max() > np.log(3.0)

@@ -1,7 +1,9 @@
-"""Scene structure from a homography's motion: the depth ratios tau and rho of eq. 5."""
+"""Scene structure from a homography's motion: the depth ratios tau and rho of eq. 5; and from
+two views' essential matrix."""
+import cv2
 import numpy as np
 
-from .errors import DegenerateInputError
+from .errors import DegenerateInputError, NotEnoughPointsError
 from .points import homogeneous
 from .rotation import skew
 
@@ -53,3 +55,29 @@ def depth_in_view2(R: np.ndarray, t_over_d1: np.ndarray, m1, depth1: np.ndarray)
     X2 = R X1 + t, all in units of d1 (the motion of 2Hn1 = R + (t/d1) n^T)."""
     X1 = homogeneous(np.asarray(m1, float)) * np.asarray(depth1, float)[:, None]
     return X1 @ np.asarray(R)[2] + float(np.asarray(t_over_d1).reshape(3)[2])
+
+
+def essential_motion(first: np.ndarray, second: np.ndarray, threshold: float) -> tuple:
+    """(R, t, inliers) with X_second = R X_first + t, ||t|| = 1, of normalized matches (n, 2):
+    cv2.findEssentialMat (RANSAC at `threshold`, normalized) and cv2.recoverPose."""
+    first, second = np.asarray(first, np.float64), np.asarray(second, np.float64)
+    if len(first) < 5:
+        raise NotEnoughPointsError(f"the essential matrix needs 5 matches, got {len(first)}")
+    E, mask = cv2.findEssentialMat(first, second, np.eye(3), cv2.RANSAC, 0.999, threshold)
+    if E is None or E.shape[0] < 3 or not np.all(np.isfinite(E)):
+        raise DegenerateInputError("no essential matrix fits the matches")
+    _, R, t, mask = cv2.recoverPose(E[:3], first, second, np.eye(3), mask=mask)
+    return R, t.ravel(), mask.ravel() > 0
+
+
+def triangulated_depths(first: np.ndarray, second: np.ndarray, threshold: float) -> np.ndarray:
+    """Depth of each match in the second view, in units of the baseline between the views
+    (essential_motion, cv2.triangulatePoints); NaN for the essential matrix's outliers and
+    points it puts behind either camera."""
+    R, t, inliers = essential_motion(first, second, threshold)
+    P1, P2 = np.hstack([np.eye(3), np.zeros((3, 1))]), np.hstack([R, t[:, None]])
+    X = cv2.triangulatePoints(P1, P2, np.asarray(first, np.float64).T, np.asarray(second, np.float64).T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        X1 = (X[:3] / X[3]).T
+    Z2 = X1 @ R[2] + t[2]
+    return np.where(inliers & (X1[:, 2] > 0) & (Z2 > 0), Z2, np.nan)

@@ -8,10 +8,9 @@ the heading up to 20 deg off). The paper leaves the non-holonomic constraints to
 Aicardi et al. (1995), on the bearing of psi_N that the essential matrix of the current view
 and psi_N gives, until the points are near their positions in psi_N; the IBVS ends the task.
 """
-import cv2
 import numpy as np
 
-from ..errors import DegenerateInputError, NotEnoughPointsError
+from ..structure import essential_motion
 
 
 def goal_bearing(goal: np.ndarray, current: np.ndarray, threshold: float) -> tuple:
@@ -22,14 +21,7 @@ def goal_bearing(goal: np.ndarray, current: np.ndarray, threshold: float) -> tup
     (cv2.findEssentialMat, RANSAC at `threshold`; cv2.recoverPose: X_current = R X_goal + t,
     so t is psi_N's centre in the current frame and R's third column its optical axis).
     """
-    goal, current = np.asarray(goal, np.float64), np.asarray(current, np.float64)
-    if len(goal) < 5:
-        raise NotEnoughPointsError(f"the essential matrix needs 5 matches, got {len(goal)}")
-    E, mask = cv2.findEssentialMat(goal, current, np.eye(3), cv2.RANSAC, 0.999, threshold)
-    if E is None or E.shape[0] < 3 or not np.all(np.isfinite(E)):
-        raise DegenerateInputError("no essential matrix fits the matches to psi_N")
-    _, R, t, _ = cv2.recoverPose(E[:3], goal, current, np.eye(3), mask=mask)
-    t = t.ravel()
+    R, t, _ = essential_motion(goal, current, threshold)
     return float(np.arctan2(t[0], t[2])), float(np.arctan2(R[0, 2], R[2, 2]))
 
 
