@@ -57,13 +57,13 @@ def depth_in_view2(R: np.ndarray, t_over_d1: np.ndarray, m1, depth1: np.ndarray)
     return X1 @ np.asarray(R)[2] + float(np.asarray(t_over_d1).reshape(3)[2])
 
 
-def essential_motion(first: np.ndarray, second: np.ndarray, threshold: float) -> tuple:
+def essential_motion(first: np.ndarray, second: np.ndarray, threshold: float, method: int = cv2.RANSAC) -> tuple:
     """(R, t, inliers) with X_second = R X_first + t, ||t|| = 1, of normalized matches (n, 2):
-    cv2.findEssentialMat (RANSAC at `threshold`, normalized) and cv2.recoverPose."""
+    cv2.findEssentialMat (`method`, RANSAC at `threshold`, normalized) and cv2.recoverPose."""
     first, second = np.asarray(first, np.float64), np.asarray(second, np.float64)
     if len(first) < 5:
         raise NotEnoughPointsError(f"the essential matrix needs 5 matches, got {len(first)}")
-    E, mask = cv2.findEssentialMat(first, second, np.eye(3), cv2.RANSAC, 0.999, threshold)
+    E, mask = cv2.findEssentialMat(first, second, np.eye(3), method, 0.999, threshold)
     if E is None or E.shape[0] < 3 or not np.all(np.isfinite(E)):
         raise DegenerateInputError("no essential matrix fits the matches")
     _, R, t, mask = cv2.recoverPose(E[:3], first, second, np.eye(3), mask=mask)
@@ -73,8 +73,14 @@ def essential_motion(first: np.ndarray, second: np.ndarray, threshold: float) ->
 def triangulated_depths(first: np.ndarray, second: np.ndarray, threshold: float) -> np.ndarray:
     """Depth of each match in the second view, in units of the baseline between the views
     (essential_motion, cv2.triangulatePoints); NaN for the essential matrix's outliers and
-    points it puts behind either camera."""
-    R, t, inliers = essential_motion(first, second, threshold)
+    points it puts behind either camera.
+
+    The essential matrix by least median of squares: for matches verified when the memory was
+    built, with few outliers. RANSAC (at 2 px, confidence 0.999) returned a motion 3 to 90 deg
+    off the true one for 5 of 17 campaign runs' sets of tracked exp1's last pair of views
+    (their points, 60 a set, drawn anew each run), explaining 41 to 59 of the 60; LMedS was
+    within 0.05 deg for all 17."""
+    R, t, inliers = essential_motion(first, second, threshold, cv2.LMEDS)
     P1, P2 = np.hstack([np.eye(3), np.zeros((3, 1))]), np.hstack([R, t[:, None]])
     X = cv2.triangulatePoints(P1, P2, np.asarray(first, np.float64).T, np.asarray(second, np.float64).T)
     with np.errstate(divide="ignore", invalid="ignore"):
