@@ -1,4 +1,6 @@
 """Homography decomposition (eq. 2), depth ratios (eq. 5) and degenerate input, against exact geometry."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -120,6 +122,21 @@ def test_triangulated_depths_are_the_second_views_in_units_of_the_baseline(scene
     baseline = np.linalg.norm(pose1[:3, 3] - pose2[:3, 3])
     Z2 = truth.to_camera(pose2, X)[:, 2]
     np.testing.assert_allclose(triangulated_depths(m1, m2, 0.1 / cam.fx), Z2 / baseline, rtol=1e-6)
+
+
+def test_triangulated_depths_of_a_paths_last_pair_on_rendered_pixels():
+    """The last pair of tracked exp1's path (psi_18, psi_19, 0.1 m apart) with the 60 points
+    its campaign run 83 matched on rendered images (test/data, the true depths from the
+    simulator's raycast; 10 points on the outline have none): the triangulated depths times the
+    true baseline are within 2 % of the truth (median; 0.6 % measured) and 5 % for 90 % of the
+    points (2.4 %). RANSAC's essential matrix of these matches is 90 deg off (41 inliers) and
+    errs by 240 % at the median point (measured)."""
+    data = np.load(Path(__file__).parent / "data" / "exp1_last_pair.npz")
+    depth = triangulated_depths(data["in_first"], data["in_next"], 2.0 / float(data["fx"])) * float(data["baseline"])
+    error = np.abs(depth / data["depth_in_next"] - 1.0)
+    known = np.isfinite(error)
+    assert known.sum() >= 45
+    assert np.median(error[known]) < 0.02 and np.percentile(error[known], 90) < 0.05
 
 
 def test_depth_ratio_undefined_without_translation():
