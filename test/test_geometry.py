@@ -110,8 +110,8 @@ def test_depth_ratios_tau_rho_and_the_depths_in_each_view_within_one_percent(sce
 
 def test_triangulated_depths_are_the_second_views_in_units_of_the_baseline(scenes):
     """Exact projections of points on every face of the object, 0.54 m between the views: the
-    essential matrix's motion and the triangulation give Z2 / baseline to 1e-6 (exact input;
-    the RANSAC threshold, 0.1 px, leaves no point out); a wrong side or scale of the baseline,
+    essential matrix's motion (LMedS) and the triangulation give Z2 / baseline to 1e-6 (exact
+    input, no point left out); a wrong side or scale of the baseline,
     or depths of the first view, would be off by the views' 20 % difference in depth."""
     scene, cam = scenes["object"], scenes["object"].camera
     pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])

@@ -59,7 +59,8 @@ def depth_in_view2(R: np.ndarray, t_over_d1: np.ndarray, m1, depth1: np.ndarray)
 
 def essential_motion(first: np.ndarray, second: np.ndarray, threshold: float, method: int = cv2.RANSAC) -> tuple:
     """(R, t, inliers) with X_second = R X_first + t, ||t|| = 1, of normalized matches (n, 2):
-    cv2.findEssentialMat (`method`, RANSAC at `threshold`, normalized) and cv2.recoverPose."""
+    cv2.findEssentialMat (`method`: RANSAC at `threshold`, normalized, or cv2.LMEDS, which
+    needs no threshold) and cv2.recoverPose."""
     first, second = np.asarray(first, np.float64), np.asarray(second, np.float64)
     if len(first) < 5:
         raise NotEnoughPointsError(f"the essential matrix needs 5 matches, got {len(first)}")
