@@ -7,7 +7,7 @@ from qvs_nav.core.homography import estimate_homography
 from qvs_nav.core.pose import look_at, pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.transfer import chain_homographies, fit_plane_parallax, transfer, view_geometry
+from qvs_nav.core.transfer import MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, transfer, view_geometry
 
 # psi_1 and psi_2 are consecutive path images; psi_3, the current view, lies between them.
 POSES = (look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
@@ -135,3 +135,26 @@ def test_transfer_needs_tracked_points_on_and_off_the_plane(scenes):
     plane_only = np.flatnonzero(model.on_plane)[:10]
     with pytest.raises(NotEnoughPointsError, match="off the reference plane"):
         view_geometry(model, m[0][plane_only], m[2][plane_only], plane_only, 1e-3)
+
+
+def test_transfer_needs_a_verified_homography_of_the_plane(scenes):
+    """3H1 from the minimal 4 points, or from MIN_PLANE_POINTS of which one is 20 px off (a
+    tracking error), is not verified by any other point: no transfer. MIN_PLANE_POINTS
+    consistent ones do transfer."""
+    exact, _, _ = object_views(scenes["object"], np.random.default_rng(11))
+    cam = scenes["object"].camera
+    m = [cam.to_normalized(q) for q in exact]
+    model = fit_plane_parallax(m[0], m[1], 1e-3)
+    plane, off = np.flatnonzero(model.on_plane), np.flatnonzero(~model.on_plane)[:10]
+    for count in (4, MIN_PLANE_POINTS - 1):
+        rows = np.concatenate([plane[:count], off])
+        with pytest.raises(NotEnoughPointsError, match="on the reference plane"):
+            view_geometry(model, m[0][rows], m[2][rows], rows, 1e-3)
+    rows = np.concatenate([plane[:MIN_PLANE_POINTS], off])
+    current = m[2][rows].copy()
+    H31, c3 = view_geometry(model, m[0][rows], current, rows, 1e-3)
+    predicted = cam.to_pixels(transfer(H31, c3, m[0], model.beta))
+    assert np.median(np.linalg.norm(predicted - exact[2], axis=1)) < 0.5
+    current[0] += 20.0 / cam.fx
+    with pytest.raises(NotEnoughPointsError, match="inliers of the reference plane"):
+        view_geometry(model, m[0][rows], current, rows, 1e-3)

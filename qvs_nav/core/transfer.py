@@ -18,6 +18,9 @@ from .homography import estimate_homography
 from .points import check_correspondences, dehomogenize, homogeneous
 
 _PARALLAX_FACTOR = 3.0
+# tracked points on the reference plane, and inliers of its homography, to transfer into a view
+# (plane_in_view): a homography of 4 points is exact whatever their error
+MIN_PLANE_POINTS = 6
 
 
 def parallax(H: np.ndarray, epipole: np.ndarray, x1h: np.ndarray, x2h: np.ndarray) -> np.ndarray:
@@ -148,11 +151,23 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
 def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> np.ndarray:
     """3H1, the homography of the model's reference plane into psi_3, from the tracked points on it.
 
-    It alone transfers the points on the plane (beta'_j = 0 in eq. 4)."""
+    It alone transfers the points on the plane (beta'_j = 0 in eq. 4).
+
+    Fitted to at least MIN_PLANE_POINTS of them, and that many must be its inliers: the minimal
+    4 fit exactly, however wrong, and say nothing of the homography's error. On tracked exp3
+    from a perturbed start, the last set's transfer fitted to 4 tracked points on its plane
+    2.9 m from it put its other points up to 46 000 px (median of the transferred: 18 px) from
+    their projections, frame after frame; the qualitative law, keeping them in the image,
+    stalled, and the final IBVS began 2.7 m from psi_N and stalled there."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
-    if plane.sum() < 4:
-        raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)", 4, int(plane.sum()))
-    return estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)[0]
+    if plane.sum() < MIN_PLANE_POINTS:
+        raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)",
+                                   MIN_PLANE_POINTS, int(plane.sum()))
+    H, inliers = estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)
+    if inliers.sum() < MIN_PLANE_POINTS:
+        raise NotEnoughPointsError("transfer to a new view (inliers of the reference plane's homography)",
+                                   MIN_PLANE_POINTS, int(inliers.sum()))
+    return H
 
 
 def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, threshold: float, rng=None):
