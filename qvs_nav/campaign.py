@@ -2,6 +2,7 @@
 a progress bar, one table row per scenario and method, and the JSON of every run; offline, or
 through the five node processes (`--ros`, one run after the other, lockstep)."""
 import multiprocessing
+import sys
 from functools import lru_cache
 from pathlib import Path
 
@@ -118,6 +119,10 @@ def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, s
 
 
 def _update(bar, rows):
+    """The bar's count of runs that reached the goal; a failed run named above the bar."""
+    last = rows[-1]
+    if not last["success"] and not bar.disable:
+        tqdm.write(f"run {last['run']}: {last['failure']}: {last['reason']}", file=sys.stderr)
     bar.set_postfix_str(f"{sum(r['success'] for r in rows)}/{len(rows)} reached", refresh=False)
     bar.update(1)
 

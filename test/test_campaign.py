@@ -174,3 +174,17 @@ def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_
         assert c["failures"] == {"lost tracking": 0, "left the view": 0, "stall": 0, "timeout": 0, "done away": 0}
         if faults == "combined":
             assert all(0.1 < r["frames_lost"] / r["iterations"] < 0.3 for r in c["rows"])  # 20 % dropped
+
+
+def test_a_failed_run_is_named_above_the_progress_bar_as_it_ends(capsys):
+    from tqdm import tqdm
+
+    from qvs_nav.campaign import _update
+    rows = [{"run": 4, "success": True}]
+    with tqdm(total=2) as bar:
+        _update(bar, rows)
+        rows.append({"run": 7, "success": False, "failure": "stall", "reason": "the IBVS on psi_N stopped converging"})
+        _update(bar, rows)
+        assert bar.n == 2 and bar.postfix == "1/2 reached"
+    err = capsys.readouterr().err
+    assert "run 7: stall: the IBVS on psi_N stopped converging" in err and "run 4" not in err
