@@ -43,8 +43,9 @@ def one_run(job: tuple) -> dict:
 
 
 def run_campaign(name: str, method: str, runs: int, seed: int, conditions, spread, features: str = "tracked",
-                 settings: RunSettings = None, jobs: int = 1, progress: bool = True) -> dict:
-    """{scenario, method, features, faults..., runs, success_rate, failures, ..., rows}."""
+                 settings: RunSettings = None, jobs: int = 1, progress: bool = True, on_row=None) -> dict:
+    """{scenario, method, features, faults..., runs, success_rate, failures, ..., rows}; `on_row`
+    is called with each run's row as the run ends (in the order they end)."""
     if name not in _scenarios():
         raise QvsNavError(f"unknown scenario {name!r}; known: {', '.join(_scenarios())}")
     settings = settings or RunSettings()
@@ -56,11 +57,11 @@ def run_campaign(name: str, method: str, runs: int, seed: int, conditions, sprea
         with multiprocessing.get_context("spawn").Pool(jobs) as pool:
             for row in pool.imap_unordered(one_run, work):
                 rows.append(row)
-                _update(bar, rows)
+                _update(bar, rows, on_row)
     else:
         for job in work:
             rows.append(one_run(job))
-            _update(bar, rows)
+            _update(bar, rows, on_row)
     bar.close()
     rows.sort(key=lambda r: r["run"])
     return {"scenario": name, "method": method, "features": features, "seed": seed,
@@ -82,7 +83,7 @@ ROS_FAILURES = {"lost": "lost tracking", "stopped": "lost tracking", "stalled": 
 
 
 def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, spread, out: Path,
-                     timeout: float = 300.0, progress: bool = True) -> dict:
+                     timeout: float = 300.0, progress: bool = True, on_row=None) -> dict:
     """The campaign through the nodes: a memory taught once, then per run the five processes with
     the run's start pose and faults, the plan, the navigation (demo.navigate) and its row. A run
     still going after `timeout` seconds is a timeout; its final speed is the last Twist before
@@ -112,15 +113,17 @@ def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, s
             **{k: outcome[k] for k in ("iterations", "path_length", "final_translation_error",
                                        "final_rotation_error_deg", "final_speed", "replans")},
             "start": pose_to_vector(scenario.start).tolist()}))
-        _update(bar, rows)
+        _update(bar, rows, on_row)
     bar.close()
     return {"scenario": name, "method": method, "features": "tracked (ros)", "seed": seed,
             **campaign.summarize(rows), "rows": rows}
 
 
-def _update(bar, rows):
+def _update(bar, rows, on_row=None):
     """The bar's count of runs that reached the goal; a failed run named above the bar."""
     last = rows[-1]
+    if on_row is not None:
+        on_row(last)
     if not last["success"] and not bar.disable:
         tqdm.write(f"run {last['run']}: {last['failure']}: {last['reason']}", file=sys.stderr)
     bar.set_postfix_str(f"{sum(r['success'] for r in rows)}/{len(rows)} reached", refresh=False)

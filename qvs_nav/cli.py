@@ -101,23 +101,50 @@ def cmd_campaign(args) -> int:
 
     conditions = parse_conditions(args.faults, args.max_replans)
     spread = StartSpread(args.position_spread, args.rotation_spread)
+    partial = _RowLog(args.json)
     if args.ros:
         from .campaign import run_ros_campaign
 
         def one(name, method):
             return run_ros_campaign(name, method, args.runs, args.seed, conditions, spread, args.out,
-                                    progress=not args.quiet)
+                                    progress=not args.quiet, on_row=partial.writer(name, method))
     else:
         def one(name, method):
             return run_campaign(name, method, args.runs, args.seed, conditions, spread, args.features,
-                                jobs=args.jobs, progress=not args.quiet)
+                                jobs=args.jobs, progress=not args.quiet, on_row=partial.writer(name, method))
     campaigns = [one(name, method) for name in args.scenarios for method in args.methods]
     for c in campaigns:
         c["faults"] = args.faults
     print_table(campaigns)
     if args.json:
         _write_json(args.json, campaigns[0] if len(campaigns) == 1 else {"campaigns": campaigns})
+        partial.remove()
     return 0
+
+
+class _RowLog:
+    """`<json>.rows.jsonl`: each run's row, one JSON line as the run ends, so that an
+    interrupted campaign keeps the runs it finished; removed once the JSON is written."""
+
+    def __init__(self, json_path):
+        self.path = None if json_path is None else Path(f"{json_path}.rows.jsonl")
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text("")
+
+    def writer(self, scenario: str, method: str):
+        if self.path is None:
+            return None
+        import json
+
+        def write(row: dict) -> None:
+            with self.path.open("a") as f:
+                f.write(json.dumps({"scenario": scenario, "method": method, **row}, default=float) + "\n")
+        return write
+
+    def remove(self) -> None:
+        if self.path is not None:
+            self.path.unlink(missing_ok=True)
 
 
 def cmd_soak(args) -> int:

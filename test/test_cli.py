@@ -149,3 +149,22 @@ def test_experiment_on_a_planned_path_keeps_the_papers_exp4_ranking(planar_memor
     assert all(r["success"] for r in runs.values())
     assert runs["qualitative"]["path_length"] < runs["ibvs-skip"]["path_length"] < runs["ibvs-each"]["path_length"]
     assert len(runs["qualitative"]["path_poses"]) >= 4  # start, memory images, goal
+
+
+def test_an_interrupted_campaign_keeps_the_rows_of_its_finished_runs(tmp_path, monkeypatch, capsys):
+    """Each run's row is a line of <json>.rows.jsonl as the run ends; the file goes once the
+    JSON is written. Runs are replaced by rows made from their index (the run is not the point)."""
+    import qvs_nav.campaign as campaign_command
+
+    def fake_run(job):
+        index = job[6]
+        if index == 2:
+            raise KeyboardInterrupt
+        return {"run": index, "success": index == 0, "failure": "" if index == 0 else "stall", "reason": "r"}
+    monkeypatch.setattr(campaign_command, "one_run", fake_run)
+    out = tmp_path / "c.json"
+    with pytest.raises(KeyboardInterrupt):
+        main(["campaign", "--scenario", "exp4", "--runs", "3", "--jobs", "1", "--quiet", "--json", str(out)])
+    lines = [json.loads(line) for line in (tmp_path / "c.json.rows.jsonl").read_text().splitlines()]
+    assert [(r["scenario"], r["run"], r["success"]) for r in lines] == [("exp4", 0, True), ("exp4", 1, False)]
+    assert not out.exists()
