@@ -61,11 +61,15 @@ class SetRecognizer:
         """Mask of the matches that M_index's own transfer model (eq. 4), fitted to them,
         reproduces within consistent_px (the bound by which the observer rejects a tracked point
         its set's transfer contradicts): a fundamental matrix leaves a wrong match anywhere
-        along its epipolar line. All of them when the model cannot be fitted."""
+        along its epipolar line. All of them when the model cannot be fitted, so its plane
+        takes the minimal 4 matches here, not the transfer's MIN_PLANE_POINTS: with 6, more
+        sets went unchecked, and tracked exp3 re-planned in 11 of its 100 campaign runs (in 1
+        before); its runs 7 and 21, which had (run 7 then stalled 12 cm from psi_N), do not
+        with 4 here."""
         S, model = self.path.sets[index], self.models[index]
         m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
         try:
-            H31, c3 = view_geometry(model, m1, m3, rows, self.threshold / self.camera.fx)
+            H31, c3 = view_geometry(model, m1, m3, rows, self.threshold / self.camera.fx, min_plane=4)
         except QvsNavError:
             return np.ones(len(rows), bool)
         residual = np.linalg.norm(transfer(H31, c3, m1, model.beta[rows]) - m3, axis=1) * self.camera.fx

@@ -133,7 +133,8 @@ def fit_plane_parallax(m1, m2, threshold: float, rng=None) -> PlaneParallax:
     return PlaneParallax(H, None, np.zeros(len(m1)), -1, on_plane, ~on_plane)
 
 
-def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float, rng=None) -> tuple:
+def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float, rng=None,
+                  min_plane: int = MIN_PLANE_POINTS) -> tuple:
     """3H'1 and c3 of a third view psi_3 from model points (indices) tracked there (eq. 4).
 
     3H1 is the homography of the same reference plane, fitted to the tracked points that lie on
@@ -142,31 +143,32 @@ def view_geometry(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     """
     indices = np.asarray(indices)
     m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 4, "transfer to a new view")
-    H31 = plane_in_view(model, m1_tracked, m3_tracked, indices, threshold)
+    H31 = plane_in_view(model, m1_tracked, m3_tracked, indices, threshold, min_plane)
     if model.planar:
         return H31, None
     return H31, epipole_in_view(model, H31, m1_tracked, m3_tracked, indices, threshold, rng)
 
 
-def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float) -> np.ndarray:
+def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float,
+                  min_plane: int = MIN_PLANE_POINTS) -> np.ndarray:
     """3H1, the homography of the model's reference plane into psi_3, from the tracked points on it.
 
     It alone transfers the points on the plane (beta'_j = 0 in eq. 4).
 
-    Fitted to at least MIN_PLANE_POINTS of them, and that many must be its inliers: the minimal
-    4 fit exactly, however wrong, and say nothing of the homography's error. On tracked exp3
+    Fitted to at least min_plane of them, and that many must be its inliers: the minimal 4 fit
+    exactly, however wrong, and say nothing of the homography's error. On tracked exp3
     from a perturbed start, the last set's transfer fitted to 4 tracked points on its plane
     2.9 m from it put its other points up to 46 000 px (median of the transferred: 18 px) from
     their projections, frame after frame; the qualitative law, keeping them in the image,
     stalled, and the final IBVS began 2.7 m from psi_N and stalled there."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
-    if plane.sum() < MIN_PLANE_POINTS:
+    if plane.sum() < min_plane:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)",
-                                   MIN_PLANE_POINTS, int(plane.sum()))
+                                   min_plane, int(plane.sum()))
     H, inliers = estimate_homography(m1_tracked[plane], m3_tracked[plane], threshold)
-    if inliers.sum() < MIN_PLANE_POINTS:
+    if inliers.sum() < min_plane:
         raise NotEnoughPointsError("transfer to a new view (inliers of the reference plane's homography)",
-                                   MIN_PLANE_POINTS, int(inliers.sum()))
+                                   min_plane, int(inliers.sum()))
     return H
 
 
