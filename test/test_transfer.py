@@ -146,7 +146,7 @@ def test_transfer_needs_a_verified_homography_of_the_plane(scenes):
     m = [cam.to_normalized(q) for q in exact]
     model = fit_plane_parallax(m[0], m[1], 1e-3)
     plane, off = np.flatnonzero(model.on_plane), np.flatnonzero(~model.on_plane)[:10]
-    for count in range(4, MIN_PLANE_POINTS):
+    for count in (4, MIN_PLANE_POINTS - 1):
         rows = np.concatenate([plane[:count], off])
         with pytest.raises(NotEnoughPointsError, match="on the reference plane"):
             view_geometry(model, m[0][rows], m[2][rows], rows, 1e-3)

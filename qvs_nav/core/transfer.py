@@ -19,8 +19,8 @@ from .points import check_correspondences, dehomogenize, homogeneous
 
 _PARALLAX_FACTOR = 3.0
 # tracked points on the reference plane, and inliers of its homography, to transfer into a view
-# (plane_in_view): a homography of 4 points is exact whatever their error; a fifth checks it
-MIN_PLANE_POINTS = 5
+# (plane_in_view): a homography of 4 points is exact whatever their error
+MIN_PLANE_POINTS = 6
 
 
 def parallax(H: np.ndarray, epipole: np.ndarray, x1h: np.ndarray, x2h: np.ndarray) -> np.ndarray:
@@ -160,9 +160,7 @@ def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     from a perturbed start, the last set's transfer fitted to 4 tracked points on its plane
     2.9 m from it put its other points up to 46 000 px (median of the transferred: 18 px) from
     their projections, frame after frame; the qualitative law, keeping them in the image,
-    stalled, and the final IBVS began 2.7 m from psi_N and stalled there. 5, not more: with 6,
-    tracked exp1 lost the interest set on one start of 100 (run 67: a re-plan, a 7.4 m path, a
-    stall 31 cm from psi_19), which with 5 ends as with 4 (5 mm from psi_19)."""
+    stalled, and the final IBVS began 2.7 m from psi_N and stalled there."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < min_plane:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)",
