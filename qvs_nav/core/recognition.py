@@ -62,10 +62,10 @@ class SetRecognizer:
         reproduces within consistent_px (the bound by which the observer rejects a tracked point
         its set's transfer contradicts): a fundamental matrix leaves a wrong match anywhere
         along its epipolar line. All of them when the model cannot be fitted, so its plane
-        takes the minimal 4 matches here, not the transfer's MIN_PLANE_POINTS: with 6, more
-        sets went unchecked, and tracked exp3 re-planned in 11 of its 100 campaign runs (in 1
-        before); its runs 7 and 21, which had (run 7 then stalled 12 cm from psi_N), do not
-        with 4 here."""
+        takes the minimal 4 matches here, not the transfer's MIN_PLANE_POINTS: with 6 here too,
+        more sets went unchecked, and tracked exp3 re-planned in 11 of its 100 campaign runs (in
+        1 before); its runs 7 and 21, which re-planned (run 7 then stalled 12 cm from psi_N),
+        do not with 4 here."""
         S, model = self.path.sets[index], self.models[index]
         m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
         try:
