@@ -7,7 +7,8 @@ from qvs_nav.core.homography import estimate_homography
 from qvs_nav.core.pose import look_at, pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.transfer import MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, transfer, view_geometry
+from qvs_nav.core.transfer import (MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, resect_view, transfer,
+                                  view_geometry)
 
 # psi_1 and psi_2 are consecutive path images; psi_3, the current view, lies between them.
 POSES = (look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
@@ -158,3 +159,43 @@ def test_transfer_needs_a_verified_homography_of_the_plane(scenes):
     current[0] += 20.0 / cam.fx
     with pytest.raises(NotEnoughPointsError, match="inliers of the reference plane"):
         view_geometry(model, m[0][rows], current, rows, 1e-3)
+
+
+def test_resection_transfers_with_few_points_on_the_plane(scenes):
+    """Eq. 4 fitted as one camera [3H'1 | c3] to 4 tracked points on the plane and 10 off it,
+    which plane_in_view refuses: every point of the set transfers as view_geometry's do (half a
+    pixel without noise; with 0.5 px of noise on the tracked points, the bounds of
+    test_noisy_transfer_with_outliers)."""
+    rng = np.random.default_rng(12)
+    exact, _, _ = object_views(scenes["object"], rng)
+    cam = scenes["object"].camera
+    m = [cam.to_normalized(q) for q in exact]
+    model = fit_plane_parallax(m[0], m[1], 1e-3)
+    rows = np.concatenate([np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]])
+    H31, c3 = resect_view(model, m[0][rows], m[2][rows], rows, 1e-3)
+    errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
+    assert errors.max() < 0.5
+    noisy = cam.to_normalized(exact[2][rows] + rng.normal(0.0, 0.5, (len(rows), 2)))
+    H31, c3 = resect_view(model, m[0][rows], noisy, rows, 2.5 / cam.fx)
+    errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
+    assert np.median(errors) < 1.0 and np.percentile(errors, 90) < 2.0
+
+
+def test_resection_needs_points_that_check_it(scenes):
+    """6 points fit the 11 degrees of freedom of [3H'1 | c3] exactly; the resection needs 8
+    inliers, so 7 points are refused, and so are 8 of which one is 20 px off. Among 14, a
+    point 20 px off is left out and the others transfer."""
+    exact, _, _ = object_views(scenes["object"], np.random.default_rng(13))
+    cam = scenes["object"].camera
+    m = [cam.to_normalized(q) for q in exact]
+    model = fit_plane_parallax(m[0], m[1], 1e-3)
+    rows = np.concatenate([np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]])
+    with pytest.raises(NotEnoughPointsError, match="points for the resection"):
+        resect_view(model, m[0][rows[:7]], m[2][rows[:7]], rows[:7], 1e-3)
+    current = m[2][rows].copy()
+    current[5] += 20.0 / cam.fx
+    with pytest.raises(NotEnoughPointsError, match="inliers of the resection"):
+        resect_view(model, m[0][rows[:8]], current[:8], rows[:8], 1e-3)
+    H31, c3 = resect_view(model, m[0][rows], current, rows, 1e-3)
+    errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
+    assert errors.max() < 0.5

@@ -21,7 +21,7 @@ from .points import placed
 from .recognition import SetRecognizer
 from .registration import register
 from .tracking import PointTracker
-from .transfer import chain_homographies, epipole_in_view, plane_in_view, transfer
+from .transfer import chain_homographies, epipole_in_view, plane_in_view, resect_view, transfer
 
 
 class TrackedObserver:
@@ -78,31 +78,42 @@ class TrackedObserver:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
         return H, own
 
-    def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
-        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index.
+    def _parallax_geometry(self, model, m1, m3, idx) -> tuple:
+        """3H'1, k c3 and the transferable points of a non-planar set from its tracked points.
 
-        A non-planar set whose tracked points show no parallax (all on the reference plane, or
-        the view too close to psi_index for it) gives no epipole: then only its points on the
-        reference plane are transferred, by 3H1 alone (beta'_j = 0), the others stay unknown."""
+        The paper's way (view_geometry): 3H1 from the tracked points on the reference plane, then
+        c3 from the parallax of those off it. A set whose tracked points show no parallax (all on
+        the plane, or the view too close to psi_index) gives no epipole: only its points on the
+        plane transfer, by 3H1 alone (beta'_j = 0). With fewer than MIN_PLANE_POINTS tracked on
+        the plane, eq. 4 is fitted to all of them at once (resect_view): in tracked exp1 from a
+        perturbed start (campaign run 67), M_i lost its transfer for want of 6 tracked points
+        on its plane, the run re-planned and stalled 31 cm from psi_N; with the resection it
+        ends 7 mm away. Raises QvsNavError when neither fits."""
+        try:
+            H31 = plane_in_view(model, m1, m3, idx, self.threshold)
+        except QvsNavError:
+            return (*resect_view(model, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool))
+        try:
+            return H31, epipole_in_view(model, H31, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool)
+        except QvsNavError:
+            return H31, None, model.on_plane & ~model.outliers
+
+    def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
+        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index."""
         S, model = self.path.sets[index], self.models[index]
         idx = np.flatnonzero(known)
         unknown = (np.full((len(S), 2), np.nan), None)
-        transferable = np.ones(len(S), bool)
         if model.planar:
             if H_image is None:
                 return unknown
-            H31, c3 = H_image, None
+            H31, c3, transferable = H_image, None, np.ones(len(S), bool)
         else:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31 = plane_in_view(model, S.in_first[idx], positions[idx], idx, self.threshold)
+                H31, c3, transferable = self._parallax_geometry(model, S.in_first[idx], positions[idx], idx)
             except QvsNavError:
                 return unknown
-            try:
-                c3 = epipole_in_view(model, H31, S.in_first[idx], positions[idx], idx, self.threshold)
-            except QvsNavError:  # no parallax among the tracked points: only the plane's points transfer
-                c3, transferable = None, model.on_plane & ~model.outliers
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)
         predicted[~transferable] = np.nan
         # a point on the other side of the camera than the tracked ones is behind it: not in view

@@ -162,7 +162,8 @@ def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     their projections, frame after frame; the qualitative law, keeping them in the image,
     stalled, and the final IBVS began 2.7 m from psi_N and stalled there. With 6, exp3's
     campaign reached the goal in 100 runs of 100 and exp1's in 99 (run 67 lost its interest set,
-    which with 4 or 5 it does not); with 5, exp3's in 98 (runs 72 and 78 stalled 4-5 cm away)."""
+    which with 4 or 5 it does not); with 5, exp3's in 98 (runs 72 and 78 stalled 4-5 cm away).
+    A set with fewer tracked points on its plane is transferred by resect_view."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < min_plane:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)",
@@ -195,6 +196,61 @@ def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, 
     beta_ref = beta[off][supported]
     k = float(beta3 @ beta_ref / (beta_ref @ beta_ref))
     return k * epipole
+
+
+def _camera_rows(X: np.ndarray, x3h: np.ndarray) -> np.ndarray:
+    """The two rows per point of 3x_j x (P X_j) = 0, linear in the 12 entries of P = [3H'1 | c3]."""
+    zero = np.zeros_like(X)
+    u, v, w = (x3h[..., k:k + 1] for k in range(3))
+    first = np.concatenate([zero, -w * X, v * X], axis=-1)
+    second = np.concatenate([w * X, zero, -u * X], axis=-1)
+    return np.concatenate([first, second], axis=-2)
+
+
+def _camera_from_rows(rows: np.ndarray) -> np.ndarray:
+    """P (3 x 4) spanning the null space of the stacked rows (..., 2n, 12): rows of P are
+    [3H'1 | c3] interleaved as (p1, p2, p3) with p_r the r-th row of P."""
+    vector = np.linalg.svd(rows)[2][..., -1, :]
+    return vector.reshape(vector.shape[:-1] + (3, 4))
+
+
+def resect_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold: float, rng=None,
+                min_inliers: int = 8, iterations: int = 300) -> tuple:
+    """3H'1 and k c3 of eq. 4 fitted together to every tracked point, on the plane or off it.
+
+    Eq. 4, 3x_j ~ 3H'1 1x_j + beta'_j c3 = [3H'1 | c3] (1x_j, beta'_j), is linear in the 12
+    entries of P = [3H'1 | c3]: with the view-invariant beta'_j known from psi_1, psi_2, the
+    third view is a camera resection (direct linear transform, 6 points minimal) of the
+    projective points (1x_j, beta'_j). RANSAC over 6-point samples, then least squares on the
+    inliers: tracked points whose transfer lies within `threshold` of them; at least
+    min_inliers (two more than the minimal 6, as MIN_PLANE_POINTS is two more than the
+    homography's 4, so that the fit is checked by the points it did not need).
+
+    This is how qvs_nav transfers a non-planar set when too few of its tracked points lie on
+    the reference plane to fit 3H1 alone (plane_in_view); the paper fits the plane's
+    homography and then the epipole (view_geometry). Returns (3H'1, k c3).
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    indices = np.asarray(indices)
+    m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 6, "transfer to a new view (resection)")
+    usable = ~model.outliers[indices]
+    X = np.column_stack([homogeneous(m1_tracked), model.beta[indices]])[usable]
+    x3 = np.asarray(m3_tracked, float)[usable]
+    if len(X) < min_inliers:
+        raise NotEnoughPointsError("transfer to a new view (tracked points for the resection)", min_inliers, len(X))
+    x3h = homogeneous(x3)
+    samples = np.argsort(rng.random((iterations, len(X))), axis=1)[:, :6]
+    cameras = _camera_from_rows(_camera_rows(X[samples], x3h[samples]))
+    projected = np.einsum("hrc,nc->hnr", cameras, X)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.linalg.norm(projected[..., :2] / projected[..., 2:] - x3[None], axis=2)
+    inliers = error[np.argmax((error < threshold).sum(axis=1))] < threshold
+    if inliers.sum() >= min_inliers:
+        P = _camera_from_rows(_camera_rows(X[inliers], x3h[inliers]))
+        inliers = np.linalg.norm(dehomogenize(X @ P.T) - x3, axis=1) < threshold
+    if inliers.sum() < min_inliers:
+        raise NotEnoughPointsError("transfer to a new view (inliers of the resection)", min_inliers, int(inliers.sum()))
+    return P[:, :3], P[:, 3]
 
 
 def transfer(H31: np.ndarray, epipole3, m1, beta, with_sign: bool = False):
