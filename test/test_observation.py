@@ -178,3 +178,26 @@ def test_entering_points_are_registered_at_their_exact_projection_despite_a_tran
     located, found = observer._register(index, H31, r.renderer.render(pose), list(right), predicted)
     assert found.sum() >= 4  # two of the six, 1 px apart, lie where KLT's forward-backward check fails
     assert np.linalg.norm(located[found] - exact[right][found], axis=1).max() < 0.25
+
+
+def test_a_non_planar_set_with_few_tracked_points_on_its_plane_is_still_transferred(scenes):
+    """exp1, a view 5 cm beside psi_i: 4 tracked points on M_i's reference plane (too few for
+    3H1, plane_in_view) and 10 off it, at their exact projections. The resection of eq. 4
+    places the set's other points within half a pixel of theirs, as the noise-free transfer
+    tests do; without it they would stay unknown."""
+    r = route("exp1", scenes)
+    scene, observer = scenes["object"], r.tracked
+    index = next(i for i, m in enumerate(observer.models) if not m.planar)
+    model, S = observer.models[index], r.path.sets[index]
+    pose = r.poses[index].copy()
+    pose[:3, 3] += pose[:3, 0] * 0.05
+    exact, visible = exact_pixels(r, scene, index, pose)
+    usable = visible & ~model.outliers
+    tracked = np.concatenate([np.flatnonzero(usable & model.on_plane)[:4], np.flatnonzero(usable & ~model.on_plane)[:10]])
+    observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
+    obs = observer.observe(r.renderer.render(pose))
+    transferred = usable & ~obs.tracked[index]
+    positions = scene.camera.to_pixels(obs.positions[index][transferred])
+    errors = np.linalg.norm(positions - exact[transferred], axis=1)
+    assert transferred.sum() >= 20 and np.all(np.isfinite(errors))
+    assert errors.max() < 0.5
