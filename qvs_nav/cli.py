@@ -130,7 +130,7 @@ class _RowLog:
         self.path = None if json_path is None else Path(f"{json_path}.rows.jsonl")
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.path.write_text("")
+            self.path.unlink(missing_ok=True)  # an earlier campaign's rows; created at the first row
 
     def writer(self, scenario: str, method: str):
         if self.path is None:

@@ -163,6 +163,7 @@ def test_an_interrupted_campaign_keeps_the_rows_of_its_finished_runs(tmp_path, m
         return {"run": index, "success": index == 0, "failure": "" if index == 0 else "stall", "reason": "r"}
     monkeypatch.setattr(campaign_command, "one_run", fake_run)
     out = tmp_path / "c.json"
+    (tmp_path / "c.json.rows.jsonl").write_text('{"run": 9, "stale": true}\n')  # an earlier campaign's
     with pytest.raises(KeyboardInterrupt):
         main(["campaign", "--scenario", "exp4", "--runs", "3", "--jobs", "1", "--quiet", "--json", str(out)])
     lines = [json.loads(line) for line in (tmp_path / "c.json.rows.jsonl").read_text().splitlines()]
