@@ -21,7 +21,7 @@ from .points import placed
 from .recognition import SetRecognizer
 from .registration import register
 from .tracking import PointTracker
-from .transfer import chain_homographies, epipole_in_view, plane_in_view, resect_view, transfer
+from .transfer import chain_homographies, epipole_in_view, plane_in_view, resect_view, resection_spread, transfer
 
 
 class TrackedObserver:
@@ -78,7 +78,7 @@ class TrackedObserver:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
         return H, own
 
-    def _parallax_geometry(self, model, m1, m3, idx) -> tuple:
+    def _parallax_geometry(self, model, m1_set, m1, m3, idx) -> tuple:
         """3H'1, k c3 and the transferable points of a non-planar set from its tracked points.
 
         The paper's way (view_geometry): 3H1 from the tracked points on the reference plane, then
@@ -92,7 +92,9 @@ class TrackedObserver:
         try:
             H31 = plane_in_view(model, m1, m3, idx, self.threshold)
         except QvsNavError:
-            return (*resect_view(model, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool))
+            H31, c3 = resect_view(model, m1, m3, idx, self.threshold)
+            spread = resection_spread(model, m1, m3, idx, H31, c3, m1_set, self.threshold)
+            return H31, c3, spread <= self.reject
         try:
             return H31, epipole_in_view(model, H31, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool)
         except QvsNavError:
@@ -111,7 +113,7 @@ class TrackedObserver:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31, c3, transferable = self._parallax_geometry(model, S.in_first[idx], positions[idx], idx)
+                H31, c3, transferable = self._parallax_geometry(model, S.in_first, S.in_first[idx], positions[idx], idx)
             except QvsNavError:
                 return unknown
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)

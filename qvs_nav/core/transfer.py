@@ -268,6 +268,32 @@ def resect_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold
     return P[:, :3], P[:, 3]
 
 
+def resection_spread(model: PlaneParallax, m1_tracked, m3_tracked, indices, H31, c3, m1_set, threshold: float,
+                     rng=None, fits: int = 8, share: float = 2 / 3) -> np.ndarray:
+    """How far each of the set's points m1_set moves when the resection (resect_view) is fitted
+    to `fits` random subsets of `share` of its inliers: the largest distance from its transfer by
+    (H31, c3), in normalized units. A resection fitted to a few points in one part of the image
+    extrapolates badly away from them, and this says where: on tracked exp3 from a perturbed
+    start (campaign run 34), the last set's points transferred 3 m from psi_N from 10-11
+    tracked ones were 17 px (median) from their projections, 35 px (p90), and the final IBVS
+    on them stalled."""
+    rng = rng if rng is not None else np.random.default_rng(0)
+    X = np.column_stack([homogeneous(np.asarray(m1_tracked, float)), model.beta[indices]])
+    x3 = np.asarray(m3_tracked, float)
+    P = np.column_stack([H31, c3])
+    inliers = np.flatnonzero(np.linalg.norm(dehomogenize(X @ P.T) - x3, axis=1) < threshold)
+    size = max(7, int(round(share * len(inliers))))
+    if len(inliers) <= size:
+        return np.full(len(m1_set), np.inf)
+    samples = inliers[np.argsort(rng.random((fits, len(inliers))), axis=1)[:, :size]]
+    cameras = _camera_from_rows(_camera_rows(X[samples], homogeneous(x3)[samples]))
+    points = np.column_stack([homogeneous(np.asarray(m1_set, float)), model.beta])
+    projected = np.einsum("hrc,nc->hnr", cameras, points)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        moved = np.linalg.norm(projected[..., :2] / projected[..., 2:] - dehomogenize(points @ P.T)[None], axis=2)
+    return np.nan_to_num(moved, nan=np.inf).max(axis=0)
+
+
 def transfer(H31: np.ndarray, epipole3, m1, beta, with_sign: bool = False):
     """3x_j ~ 3H'1 1x_j + beta'_j c3 (eq. 4); with no epipole, 3x_j ~ 3H1 1x_j (planar scene).
 
