@@ -7,8 +7,8 @@ from qvs_nav.core.homography import estimate_homography
 from qvs_nav.core.pose import look_at, pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.transfer import (MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, resect_view, transfer,
-                                  view_geometry)
+from qvs_nav.core.transfer import (MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, resect_view, resection_spread,
+                                  transfer, view_geometry)
 
 # psi_1 and psi_2 are consecutive path images; psi_3, the current view, lies between them.
 POSES = (look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
@@ -199,3 +199,30 @@ def test_resection_needs_points_that_check_it(scenes):
     H31, c3 = resect_view(model, m[0][rows], current, rows, 1e-3)
     errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
     assert errors.max() < 0.5
+
+
+def test_resection_spread_says_where_its_transfer_can_be_trusted(scenes):
+    """14 tracked points (4 on the plane) in one corner of psi_3, with 0.5 px of noise: the
+    resection extrapolates away from them. Over five draws, every point whose spread is within
+    the observer's 6 px (reject_px) transfers within 6 px of its projection, and the points
+    beyond it are worse (median error) than those within."""
+    cam = scenes["object"].camera
+    kept_errors, dropped_errors = [], []
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        exact, _, _ = object_views(scenes["object"], rng)
+        m = [cam.to_normalized(q) for q in exact]
+        model = fit_plane_parallax(m[0], m[1], 1e-3)
+        near = np.argsort(np.linalg.norm(exact[2] - exact[2][np.argmin(exact[2].sum(axis=1))], axis=1))
+        rows = np.concatenate([near[model.on_plane[near]][:4], near[~model.on_plane[near]][:10]])
+        noisy = cam.to_normalized(exact[2][rows] + rng.normal(0.0, 0.5, (len(rows), 2)))
+        threshold = 2.5 / cam.fx
+        H31, c3 = resect_view(model, m[0][rows], noisy, rows, threshold)
+        spread = resection_spread(model, m[0][rows], noisy, rows, H31, c3, m[0], threshold) * cam.fx
+        errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
+        kept_errors.append(errors[spread <= 6.0])
+        dropped_errors.append(errors[spread > 6.0])
+    kept, dropped = np.concatenate(kept_errors), np.concatenate(dropped_errors)
+    assert len(kept) >= 50 and len(dropped) >= 50
+    assert kept.max() < 6.0
+    assert np.median(dropped) > 2 * np.median(kept)

@@ -88,7 +88,10 @@ class TrackedObserver:
         the plane, eq. 4 is fitted to all of them at once (resect_view): in tracked exp1 from a
         perturbed start (campaign run 67), M_i lost its transfer for want of 6 tracked points
         on its plane, the run re-planned and stalled 31 cm from psi_N; with the resection it
-        ends 7 mm away. Raises QvsNavError when neither fits."""
+        ends 6 mm away. Only the points the resection determines are transferred: those that
+        move by at most reject_px between its fits to subsets of its inliers (resection_spread;
+        placing all of them switched exp3's runs 34 and 37 to the final IBVS 3 m from psi_N on
+        points 17 px off, and both stalled). Raises QvsNavError when neither fits."""
         try:
             H31 = plane_in_view(model, m1, m3, idx, self.threshold)
         except QvsNavError:
