@@ -163,7 +163,8 @@ def plane_in_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, thresho
     stalled, and the final IBVS began 2.7 m from psi_N and stalled there. With 6, exp3's
     campaign reached the goal in 100 runs of 100 and exp1's in 99 (run 67 lost its interest set,
     which with 4 or 5 it does not); with 5, exp3's in 98 (runs 72 and 78 stalled 4-5 cm away).
-    A set with fewer tracked points on its plane is transferred by resect_view."""
+    A set with fewer tracked points on its plane is transferred by resect_view (then exp1's and
+    exp3's campaigns both reached the goal in 100 runs of 100)."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < min_plane:
         raise NotEnoughPointsError("transfer to a new view (tracked points on the reference plane)",
