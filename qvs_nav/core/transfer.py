@@ -209,10 +209,17 @@ def _camera_rows(X: np.ndarray, x3h: np.ndarray) -> np.ndarray:
 
 
 def _camera_from_rows(rows: np.ndarray) -> np.ndarray:
-    """P (3 x 4) spanning the null space of the stacked rows (..., 2n, 12): rows of P are
-    [3H'1 | c3] interleaved as (p1, p2, p3) with p_r the r-th row of P."""
+    """P (3 x 4) spanning the null space of the stacked rows (..., 2n, 12), whose 12 columns are
+    P's rows one after the other."""
     vector = np.linalg.svd(rows)[2][..., -1, :]
     return vector.reshape(vector.shape[:-1] + (3, 4))
+
+
+def _project(cameras: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """x ~ P X for cameras (h, 3, 4) and points (n, 4): (h, n, 2), NaN at infinity."""
+    projected = np.einsum("hrc,nc->hnr", cameras, X)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return projected[..., :2] / projected[..., 2:]
 
 
 def _resection_inliers(X: np.ndarray, x3: np.ndarray, threshold: float, rng, iterations: int,
@@ -224,9 +231,8 @@ def _resection_inliers(X: np.ndarray, x3: np.ndarray, threshold: float, rng, ite
     best, tried, needed = np.zeros(len(X), bool), 0, iterations
     while tried < min(needed, iterations):
         samples = np.argsort(rng.random((chunk, len(X))), axis=1)[:, :6]
-        projected = np.einsum("hrc,nc->hnr", _camera_from_rows(_camera_rows(X[samples], x3h[samples])), X)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inliers = np.linalg.norm(projected[..., :2] / projected[..., 2:] - x3[None], axis=2) < threshold
+        cameras = _camera_from_rows(_camera_rows(X[samples], x3h[samples]))
+        inliers = np.linalg.norm(_project(cameras, X) - x3[None], axis=2) < threshold
         top = inliers[np.argmax(inliers.sum(axis=1))]
         if top.sum() > best.sum():
             best, all_six = top, top.mean() ** 6
@@ -289,9 +295,7 @@ def resection_spread(model: PlaneParallax, m1_tracked, m3_tracked, indices, H31,
     samples = inliers[np.argsort(rng.random((fits, len(inliers))), axis=1)[:, :size]]
     cameras = _camera_from_rows(_camera_rows(X[samples], homogeneous(x3)[samples]))
     points = np.column_stack([homogeneous(np.asarray(m1_set, float)), model.beta])
-    projected = np.einsum("hrc,nc->hnr", cameras, points)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        moved = np.linalg.norm(projected[..., :2] / projected[..., 2:] - dehomogenize(points @ P.T)[None], axis=2)
+    moved = np.linalg.norm(_project(cameras, points) - _project(P[None], points), axis=2)
     return np.nan_to_num(moved, nan=np.inf).max(axis=0)
 
 
