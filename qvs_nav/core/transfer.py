@@ -199,6 +199,11 @@ def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, 
     return k * epipole
 
 
+def _projective_points(m1, beta) -> np.ndarray:
+    """(1x_j, beta'_j): the (n, 4) points that the view's [3H'1 | c3] projects by eq. 4."""
+    return np.column_stack([homogeneous(np.asarray(m1, float)), beta])
+
+
 def _camera_rows(X: np.ndarray, x3h: np.ndarray) -> np.ndarray:
     """The two rows per point of 3x_j x (P X_j) = 0, linear in the 12 entries of P = [3H'1 | c3]."""
     zero = np.zeros_like(X)
@@ -222,6 +227,11 @@ def _project(cameras: np.ndarray, X: np.ndarray) -> np.ndarray:
         return projected[..., :2] / projected[..., 2:]
 
 
+def _reprojected(cameras: np.ndarray, X: np.ndarray, x3: np.ndarray, threshold: float) -> np.ndarray:
+    """(h, n) mask: the points x3 that each camera's P X_j lands within `threshold` of."""
+    return np.linalg.norm(_project(cameras, X) - x3[None], axis=2) < threshold
+
+
 def _resection_inliers(X: np.ndarray, x3: np.ndarray, threshold: float, rng, iterations: int,
                        chunk: int = 20) -> np.ndarray:
     """RANSAC for x3 ~ P X: the inliers of the best of the cameras fitted to 6-point samples,
@@ -232,7 +242,7 @@ def _resection_inliers(X: np.ndarray, x3: np.ndarray, threshold: float, rng, ite
     while tried < min(needed, iterations):
         samples = np.argsort(rng.random((chunk, len(X))), axis=1)[:, :6]
         cameras = _camera_from_rows(_camera_rows(X[samples], x3h[samples]))
-        inliers = np.linalg.norm(_project(cameras, X) - x3[None], axis=2) < threshold
+        inliers = _reprojected(cameras, X, x3, threshold)
         top = inliers[np.argmax(inliers.sum(axis=1))]
         if top.sum() > best.sum():
             best, all_six = top, top.mean() ** 6
@@ -262,14 +272,14 @@ def resect_view(model: PlaneParallax, m1_tracked, m3_tracked, indices, threshold
     indices = np.asarray(indices)
     m1_tracked, m3_tracked = check_correspondences(m1_tracked, m3_tracked, 6, "transfer to a new view (resection)")
     usable = ~model.outliers[indices]
-    X = np.column_stack([homogeneous(m1_tracked), model.beta[indices]])[usable]
+    X = _projective_points(m1_tracked, model.beta[indices])[usable]
     x3 = np.asarray(m3_tracked, float)[usable]
     if len(X) < min_inliers:
         raise NotEnoughPointsError("transfer to a new view (tracked points for the resection)", min_inliers, len(X))
     inliers = _resection_inliers(X, x3, threshold, rng, iterations)
     if inliers.sum() >= min_inliers:
         P = _camera_from_rows(_camera_rows(X[inliers], homogeneous(x3[inliers])))
-        inliers = np.linalg.norm(dehomogenize(X @ P.T) - x3, axis=1) < threshold
+        inliers = _reprojected(P[None], X, x3, threshold)[0]
     if inliers.sum() < min_inliers:
         raise NotEnoughPointsError("transfer to a new view (inliers of the resection)", min_inliers, int(inliers.sum()))
     return P[:, :3], P[:, 3]
@@ -285,16 +295,16 @@ def resection_spread(model: PlaneParallax, m1_tracked, m3_tracked, indices, H31,
     tracked ones were 17 px (median) from their projections, 35 px (p90), and the final IBVS
     on them stalled."""
     rng = rng if rng is not None else np.random.default_rng(0)
-    X = np.column_stack([homogeneous(np.asarray(m1_tracked, float)), model.beta[indices]])
+    X = _projective_points(m1_tracked, model.beta[indices])
     x3 = np.asarray(m3_tracked, float)
     P = np.column_stack([H31, c3])
-    inliers = np.flatnonzero(np.linalg.norm(dehomogenize(X @ P.T) - x3, axis=1) < threshold)
+    inliers = np.flatnonzero(_reprojected(P[None], X, x3, threshold)[0])
     size = max(7, int(round(share * len(inliers))))
     if len(inliers) <= size:
         return np.full(len(m1_set), np.inf)
     samples = inliers[np.argsort(rng.random((fits, len(inliers))), axis=1)[:, :size]]
     cameras = _camera_from_rows(_camera_rows(X[samples], homogeneous(x3)[samples]))
-    points = np.column_stack([homogeneous(np.asarray(m1_set, float)), model.beta])
+    points = _projective_points(m1_set, model.beta)
     moved = np.linalg.norm(_project(cameras, points) - _project(P[None], points), axis=2)
     return np.nan_to_num(moved, nan=np.inf).max(axis=0)
 
