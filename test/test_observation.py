@@ -5,7 +5,9 @@ import numpy as np
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
 from qvs_nav.core.homography import estimate_homography
+from qvs_nav.core.observation import TrackedObserver
 from qvs_nav.core.path import subsample_chained, subsample_spread
+from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.recognition import SetRecognizer
 from qvs_nav.core.sim import truth
 from qvs_nav.core.tracking import track_klt
@@ -201,3 +203,27 @@ def test_a_non_planar_set_with_few_tracked_points_on_its_plane_is_still_transfer
     errors = np.linalg.norm(positions - exact[transferred], axis=1)
     assert transferred.sum() >= 20 and np.all(np.isfinite(errors))
     assert errors.max() < 0.5
+
+
+def test_a_deferred_observation_is_the_same_and_leaves_the_next_frames_work_pending(scenes):
+    """exp4 from psi_0 towards psi_2 in 30 frames: observing with `defer` (the tracker node's way,
+    prepare_next called after publishing, or left to the next observe) gives the same
+    Observations as observing at once, frame by frame, while points enter and sets are
+    recognized; before prepare_next the points found in a frame are not tracked yet."""
+    r = route("exp4", scenes)
+    camera, models = scenes["planar"].camera, r.tracked.models
+    at_once, deferred = (TrackedObserver(r.path, models, camera, r.images) for _ in range(2))
+    start, end = pose_to_vector(r.poses[0]), pose_to_vector(r.poses[2])
+    added = 0
+    for n, s in enumerate(np.linspace(0.0, 1.0, 30)):
+        image = r.renderer.render(pose_from_vector((1 - s) * start + s * end))
+        a, d = at_once.observe(image), deferred.observe(image, defer=True)
+        for field in ("positions", "visible", "tracked"):
+            for x, y in zip(getattr(a, field), getattr(d, field)):
+                np.testing.assert_array_equal(x, y)
+        if n % 2:  # on the other frames the next observe runs it
+            pending = set(at_once.tracker.ids.tolist()) - set(deferred.tracker.ids.tolist())
+            deferred.prepare_next()
+            assert np.array_equal(deferred.tracker.ids, at_once.tracker.ids)
+            added += bool(pending)
+    assert added >= 3  # frames whose points found were tracked only after prepare_next

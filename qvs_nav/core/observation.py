@@ -46,6 +46,7 @@ class TrackedObserver:
         self.search_every, self.search_ahead, self.located_share = search_every, search_ahead, located_share
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
+        self._pending = None  # the deferred part of the last observe() (prepare_next)
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
         self.tracker = PointTracker()
@@ -164,7 +165,15 @@ class TrackedObserver:
                       if v.sum() >= self.min_fit and (k & v).sum() < self.located_share * v.sum())
         return self.recognizer.find(image, sorted(wanted)) if wanted else {}
 
-    def observe(self, image: np.ndarray) -> Observation:
+    def observe(self, image: np.ndarray, defer: bool = False) -> Observation:
+        """The Observation of a camera frame: every set's points tracked or transferred, and in view.
+
+        What only prepares the next frame (dropping the contradicted points, registering the
+        entering ones, recognizing sets) changes nothing in this frame's Observation; with
+        `defer` it is left for prepare_next(), which the next observe() runs first if the caller
+        has not, so a node can publish the Observation before doing it. Either way the
+        Observations are the same."""
+        self.prepare_next()
         ids, pixels = self.tracker.track(image)
         tracked = dict(zip(ids.tolist(), self.camera.to_normalized(pixels)))
         known, positions = [], []
@@ -176,7 +185,7 @@ class TrackedObserver:
             known.append(k)
             positions.append(current)
         H_images, own_fit = self._image_homographies(known, positions)
-        visible, entering, inconsistent = [], {}, set()
+        visible, entries, inconsistent = [], [], set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
             H31 = None
@@ -192,20 +201,39 @@ class TrackedObserver:
             entry = np.zeros(len(S), bool)
             entry[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]), self.entry_margin)
             new = np.flatnonzero(entry & ~k)
-            new = [j for j in new if int(S.ids[j]) not in entering]
-            if new and H31 is not None:
-                located, found = self._register(index, H31, image, new, current[new])
-                for j, position, ok in zip(new, located, found):
-                    if ok:
-                        entering[int(S.ids[j])] = position
+            if len(new) and H31 is not None:
+                entries.append((index, H31, new, current[new]))
             visible.append(inside)
+        self.frames += 1
+        observation = Observation(positions, visible, known)
+        self._pending = (image, tracked, observation, entries, inconsistent)
+        if not defer:
+            self.prepare_next()
+        return observation
+
+    def prepare_next(self) -> None:
+        """The deferred part of the last observe(): its contradicted points dropped, its entering
+        points registered (in the order of their sets; a point of two sets once) and, every
+        search_every frames, the sets that need it recognized; the points found start tracking."""
+        if self._pending is None:
+            return
+        image, tracked, obs, entries, inconsistent = self._pending
+        self._pending = None
+        entering = {}
+        for index, H31, new, predicted in entries:
+            ids = self.path.sets[index].ids
+            fresh = [n for n, j in enumerate(new) if int(ids[j]) not in entering]
+            if not fresh:
+                continue
+            located, found = self._register(index, H31, image, new[fresh].tolist(), predicted[fresh])
+            for j, position, ok in zip(new[fresh], located, found):
+                if ok:
+                    entering[int(ids[j])] = position
         if inconsistent:
             self.tracker.drop(list(inconsistent))
-        self.frames += 1
         if self.frames % self.search_every == 0:
-            for point, position in self._recognize(image, positions, known, visible).items():
+            for point, position in self._recognize(image, obs.positions, obs.tracked, obs.visible).items():
                 if point not in tracked:
                     entering.setdefault(point, position)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
-        return Observation(positions, visible, known)

@@ -94,13 +94,14 @@ class Tracker(Node):
             return
         try:
             image = image_array(msg)
-            obs = self.observer.observe(image)
+            obs = self.observer.observe(image, defer=True)
         except (MessageError, QvsNavError) as err:
             self.get_logger().warning(f"frame dropped: {err}", throttle_duration_sec=1.0)
             return
         self.points_pub.publish(observation_message(obs, self.path, msg.header.stamp, msg.header.frame_id))
         if self.p["debug_image"] and self.debug_pub.get_subscription_count():  # drawn for a viewer only
             self.debug_pub.publish(image_message(self.annotate(image, obs), msg.header.stamp, msg.header.frame_id))
+        self.observer.prepare_next()  # after publishing: not in this frame's latency
 
     def annotate(self, image: np.ndarray, obs) -> np.ndarray:
         out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
