@@ -162,12 +162,13 @@ def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
         np.testing.assert_allclose(T.in_first, S.in_first, atol=1e-7)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(context, signum):
-    namespace = f"/signal_{int(signum)}"  # a node of the other case may linger in the ROS graph a while
+@pytest.mark.parametrize("signum, executor", [(signal.SIGINT, "events"), (signal.SIGTERM, "events"),
+                                              (signal.SIGTERM, "single")])
+def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(context, signum, executor):
+    namespace = f"/signal_{int(signum)}_{executor}"  # a node of another case may linger in the ROS graph a while
     topic = f"{namespace}/cmd_vel"
-    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller", "--ros-args", "-r",
-                                f"__ns:={namespace}"], start_new_session=True, stdout=subprocess.PIPE,
+    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller", "--executor", executor,
+                                "--ros-args", "-r", f"__ns:={namespace}"], start_new_session=True, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True, cwd=Path(__file__).resolve().parents[1])
     node = rclpy.create_node("listener", context=context)
     commands = []

@@ -43,6 +43,13 @@ def test_each_node_resolves_through_the_ament_index_and_starts(ament_env, node):
     assert f"qvs_nav {node}" in result.stdout
 
 
+def test_a_node_refuses_an_unknown_executor_and_names_the_choices(ament_env):
+    result = subprocess.run([str(ros2_run_path("qvs_nav", "tracker")), "--executor", "multi"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "invalid choice: 'multi'" in result.stderr and "'events', 'single'" in result.stderr
+
+
 def test_package_manifest_and_data_are_installed(ament_env):
     manifest = ET.parse(PREFIX / "share" / "qvs_nav" / "package.xml").getroot()
     assert manifest.get("format") == "3"

@@ -11,6 +11,7 @@ import yaml
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
@@ -22,6 +23,7 @@ SENSOR_QOS = qos_profile_sensor_data
 LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
 
 
 def path_images_qos(depth: int) -> QoSProfile:
@@ -67,14 +69,21 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     it stops: its on_shutdown() runs first (the controller sends a zero Twist), then it is
     destroyed and rclpy shut down. `ros2 run` does not forward signals; signal the process group.
     OpenCV runs on the node's own thread: the nodes share the machine's cores, and a thread pool
-    per process costs more than it gains (README, *The live loop*).
+    per process costs more than it gains (README, *The live loop*). The executor is rclpy's
+    EventsExecutor unless `--executor single` asks for the SingleThreadedExecutor: it gives
+    a lower latency and CPU use (README, *The live loop*).
     """
     args = sys.argv[1:] if argv is None else argv
     own = args[: args.index("--ros-args")] if "--ros-args" in args else args
-    if "--help" in own or "-h" in own:
-        argparse.ArgumentParser(prog=name, description=f"qvs_nav {name}: {role}. ROS arguments after "
-                                "--ros-args (parameters: -p name:=value).").print_help()
-        return 0
+    parser = argparse.ArgumentParser(prog=name, description=f"qvs_nav {name}: {role}. ROS arguments after "
+                                     "--ros-args (parameters: -p name:=value).")
+    parser.add_argument("--executor", choices=EXECUTORS, default="events",
+                        help="rclpy executor: events (rclpy.experimental.EventsExecutor, the default) "
+                             "or single (SingleThreadedExecutor)")
+    try:
+        options = parser.parse_args(own)
+    except SystemExit as done:  # --help, or a wrong argument (argparse said why)
+        return int(done.code or 0)
     cv2.setNumThreads(0)
     stop = []
     rclpy.init(args=[name] + args, signal_handler_options=SignalHandlerOptions.NO)
@@ -83,7 +92,7 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     node = None
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = EXECUTORS[options.executor]()
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
