@@ -11,7 +11,9 @@ carries it to the next leg's start view (`set_pose`, as an operator would) and c
 Every `sample_s` seconds the resident memory of each node's process group is read from /proc;
 the image-to-command latency (the live benchmark's probe) is kept per minute. The figures:
 legs done and failed, unsafe stops, crashes (a node process that exited), resident memory
-after the first minute and at the end, latency medians of the second and the last minute.
+after the first minute and at the end, and the latency's medians over the first, middle and
+last thirds of the full minutes after the first (latency_thirds); their growth is the last
+third's less the first's.
 """
 import time
 from pathlib import Path
@@ -120,6 +122,17 @@ def _latency_by_minute(probe: Probe, start_wall: float) -> dict:
     return {m: float(np.median(v)) for m, v in sorted(by_minute.items())}
 
 
+def latency_thirds(by_minute: dict, full_minutes: int) -> list:
+    """Medians of the per-minute latency medians over the first, middle and last thirds of the
+    full minutes after the first ([] with fewer than three). The first minute is left out as for
+    the resident memory (start-up), a last partial minute for its few frames: a minute against
+    another is noise from the shared machine and from what the legs were doing in it."""
+    values = [v for m, v in sorted(by_minute.items()) if 1 <= m < full_minutes]
+    if len(values) < 3:
+        return []
+    return [float(np.median(part)) for part in np.array_split(values, 3)]
+
+
 def _figures(probe, processes, legs, memory_samples, wall, echo) -> dict:
     crashed = [n for n, p in processes.items() if p.poll() is not None]
     start_wall = min(probe.image_wall.values()) if probe.image_wall else 0.0
@@ -135,17 +148,21 @@ def _figures(probe, processes, legs, memory_samples, wall, echo) -> dict:
         "latency_median_ms_by_minute": latency, "leg_log": legs,
         "rss_mb_samples": [[t, m] for t, m in memory_samples],
     }
-    minutes = list(latency)
-    if len(minutes) >= 2:
-        out["latency_growth_ms"] = latency[minutes[-1]] - latency[minutes[min(1, len(minutes) - 1)]]
+    last_wall = max(probe.image_wall.values()) if probe.image_wall else start_wall
+    thirds = latency_thirds(latency, int((last_wall - start_wall) // 60))
+    if thirds:
+        out["latency_thirds_ms"], out["latency_growth_ms"] = thirds, thirds[2] - thirds[0]
     echo(f"soak {wall / 60:.1f} min: {out['legs_done']} legs done, {out['legs_failed']} failed "
          f"({out['unsafe_stops']} not stopped), crashed: {', '.join(crashed) or 'none'}")
     for n in NODES:
         if n in out["rss_growth_percent"]:
             echo(f"  {n:<18} RSS {after_first[n]:7.1f} MB after 1 min -> {final[n]:7.1f} MB "
                  f"({out['rss_growth_percent'][n]:+.1f} %)")
-    if minutes:
-        echo("  latency median by minute (ms): " + ", ".join(f"{latency[m]:.0f}" for m in minutes))
+    if latency:
+        echo("  latency median by minute (ms): " + ", ".join(f"{v:.0f}" for v in latency.values()))
+    if thirds:
+        echo("  latency median of the thirds after the first minute (ms): "
+             + ", ".join(f"{v:.1f}" for v in thirds) + f"; growth {out['latency_growth_ms']:+.1f} ms")
     return out
 
 

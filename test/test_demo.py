@@ -9,6 +9,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from qvs_nav.demo import run_demo
 from qvs_nav.replay import replay
+from qvs_nav.soak import latency_thirds
 
 
 def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
@@ -67,3 +68,14 @@ def test_sigterm_to_a_command_running_nodes_stops_its_nodes(tmp_path, planar_mem
     soak.send_signal(signal.SIGTERM)
     assert soak.wait(timeout=60) == 128 + signal.SIGTERM
     assert not any(Path(f"/proc/{pid}").exists() for pid in nodes)
+
+
+def test_the_soaks_latency_growth_compares_thirds_of_its_full_minutes():
+    """Minutes 1-29 of a 30-minute soak rising by 1 ms a minute: thirds 1-10, 11-20, 21-29, their
+    medians 5.5, 15.5 and 25 ms. The start-up minute and the last partial one (minute 30) are
+    left out however far off they are; a flat soak with one minute's peak grows by nothing."""
+    rising = {m: float(m) for m in range(31)} | {0: 90.0, 30: 90.0}
+    assert latency_thirds(rising, 30) == [5.5, 15.5, 25.0]
+    flat = {m: 20.0 for m in range(31)} | {17: 34.0, 30: 26.0}
+    assert latency_thirds(flat, 30) == [20.0, 20.0, 20.0]
+    assert latency_thirds({0: 20.0, 1: 20.0, 2: 20.0, 3: 20.0}, 3) == []  # minutes 1-2: too few
