@@ -168,8 +168,9 @@ def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(con
     namespace = f"/signal_{int(signum)}_{executor}"  # a node of another case may linger in the ROS graph a while
     topic = f"{namespace}/cmd_vel"
     process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller", "--executor", executor,
-                                "--ros-args", "-r", f"__ns:={namespace}"], start_new_session=True, stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True, cwd=Path(__file__).resolve().parents[1])
+                                "--ros-args", "-r", f"__ns:={namespace}"], start_new_session=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               cwd=Path(__file__).resolve().parents[1])
     node = rclpy.create_node("listener", context=context)
     commands = []
     node.create_subscription(Twist, topic, lambda m: commands.append(twist_array(m)), COMMAND_QOS)

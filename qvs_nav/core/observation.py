@@ -222,11 +222,12 @@ class TrackedObserver:
         entering = {}
         for index, H31, new, predicted in entries:
             ids = self.path.sets[index].ids
-            fresh = [n for n, j in enumerate(new) if int(ids[j]) not in entering]
-            if not fresh:
+            fresh = np.array([int(ids[j]) not in entering for j in new])
+            if not fresh.any():
                 continue
-            located, found = self._register(index, H31, image, new[fresh].tolist(), predicted[fresh])
-            for j, position, ok in zip(new[fresh], located, found):
+            new, predicted = new[fresh], predicted[fresh]
+            located, found = self._register(index, H31, image, new.tolist(), predicted)
+            for j, position, ok in zip(new, located, found):
                 if ok:
                     entering[int(ids[j])] = position
         if inconsistent:
