@@ -40,6 +40,20 @@ def test_g_derivative_and_interval_gradient_match_finite_differences(k):
     np.testing.assert_allclose(smoothing.interval_gradient(x, low, high, k), fd, atol=1e-7)
 
 
+def test_interval_is_g_of_both_bounds_and_broadcasts_bounds_per_column():
+    """V = g(x - high) + g(low - x) to the last bit (eq. 10), dV/dx = g'(x - high) - g'(low - x),
+    and a column of an (n, 2) array with its own bounds gives what the column alone gives."""
+    k, x = 10.0, np.linspace(-2, 2, 81)
+    value, gradient = smoothing.interval(x, -0.3, 0.5, k)
+    assert np.array_equal(value, smoothing.g(x - 0.5, k) + smoothing.g(-0.3 - x, k))
+    np.testing.assert_allclose(gradient, smoothing.g_prime(x - 0.5, k) - smoothing.g_prime(-0.3 - x, k), atol=1e-15)
+    both = np.column_stack([x, x[::-1] * 0.5])
+    value2, gradient2 = smoothing.interval(both, (-0.3, -0.1), (0.5, 0.2), k)
+    column = smoothing.interval(x[::-1] * 0.5, -0.1, 0.2, k)
+    assert np.array_equal(value2[:, 0], value) and np.array_equal(gradient2[:, 0], gradient)
+    assert np.array_equal(value2[:, 1], column[0]) and np.array_equal(gradient2[:, 1], column[1])
+
+
 def test_penalty_shape_is_flat_inside_and_parabolic_outside():
     k = 50.0
     # inside, V is the small tail of h_k: below 1e-3 here, against 0.5 one unit outside

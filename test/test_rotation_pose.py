@@ -5,7 +5,7 @@ import pytest
 
 from qvs_nav.core.errors import DegenerateInputError
 from qvs_nav.core.pose import invert, pose_from_vector, pose_to_vector, relative_motion, twist_exponential
-from qvs_nav.core.rotation import rotation_from_thetau, skew, thetau_from_rotation
+from qvs_nav.core.rotation import cross, rotation_from_thetau, skew, skew_stack, thetau_from_rotation
 
 
 def random_axes(rng, n):
@@ -73,3 +73,13 @@ def test_pose_vector_round_trip_and_relative_motion_convention():
     X1 = (invert(T1) @ np.append(X_scene, 1))[:3]
     X2 = (invert(T2) @ np.append(X_scene, 1))[:3]
     np.testing.assert_allclose(R @ X1 + t, X2, atol=1e-12)
+
+
+def test_cross_and_skew_give_numpy_cross_bit_for_bit():
+    """The decomposition's cross and skew are np.cross's arithmetic (the runs must not change):
+    equal to the last bit, and skew agrees with the stacked form."""
+    rng = np.random.default_rng(5)
+    for a, b in rng.normal(0.0, 3.0, (100, 2, 3)):
+        assert np.array_equal(cross(a, b), np.cross(a, b))
+        assert np.array_equal(skew(a), skew_stack(a)[0])
+        np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-12)

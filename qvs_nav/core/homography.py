@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import DecompositionError, DegenerateInputError
 from .points import check_correspondences, homogeneous
-from .rotation import angle_between_vectors_deg, skew
+from .rotation import angle_between_vectors_deg, cross, skew
 
 RANSAC_CONFIDENCE, RANSAC_MAX_ITERATIONS = 0.999, 4000
 
@@ -207,10 +207,9 @@ def _four_motions(H: np.ndarray, rotation_tolerance: float = 1e-9):
     a, b = np.sqrt(max(1.0 - s3 ** 2, 0.0)), np.sqrt(max(s1 ** 2 - 1.0, 0.0))
     motions = []
     for u in ((a * v1 + b * v3) / np.hypot(a, b), (a * v1 - b * v3) / np.hypot(a, b)):
-        U = np.column_stack([v2, u, np.cross(v2, u)])
-        W = np.column_stack([H @ v2, H @ u, np.cross(H @ v2, H @ u)])
-        R = W @ U.T
-        n = np.cross(v2, u)
+        n = cross(v2, u)
+        Hv2, Hu = H @ v2, H @ u
+        R = np.column_stack([Hv2, Hu, cross(Hv2, Hu)]) @ np.column_stack([v2, u, n]).T
         t = (H - R) @ n
         motions += [PlanarMotion(R, t, n), PlanarMotion(R, -t, -n)]
     return motions

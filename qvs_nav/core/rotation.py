@@ -15,7 +15,15 @@ def skew_stack(vectors: np.ndarray) -> np.ndarray:
 
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix [v]x, such that skew(a) @ b == cross(a, b)."""
-    return skew_stack(v)[0]
+    x, y, z = np.asarray(v, dtype=float).reshape(3)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors, with np.cross's arithmetic and without its per-call overhead
+    (the homography decomposition takes four a control iteration)."""
+    (a0, a1, a2), (b0, b1, b2) = a, b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def sinc(x):

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..rotation import sinc, skew
-from .smoothing import interval_gradient, interval_penalty
+from .smoothing import interval
 
 
 @dataclass
@@ -31,14 +31,16 @@ def centred_moments(points: np.ndarray) -> dict:
     x, y = np.asarray(points, float).T
     xg, yg = x.mean(), y.mean()
     dx, dy = x - xg, y - yg
-    mu = {(i, j): float(np.sum(dx**i * dy**j)) for i in range(4) for j in range(4) if 2 <= i + j <= 3}
+    px, py = [None, dx, dx**2, dx**3], [None, dy, dy**2, dy**3]  # dx^0 dy^j is dy^j
+    mu = {(i, j): float(np.sum(px[i] * py[j] if i and j else px[i] if i else py[j]))
+          for i in range(4) for j in range(4) if 2 <= i + j <= 3}
     return {"xg": float(xg), "yg": float(yg), "mu": mu}
 
 
 def area_measure(points: np.ndarray) -> float:
     """a = mu_20 + mu_02 (section 2.3.2)."""
-    mu = centred_moments(points)["mu"]
-    return mu[(2, 0)] + mu[(0, 2)]
+    x, y = np.asarray(points, float).T
+    return float(np.sum((x - x.mean()) ** 2)) + float(np.sum((y - y.mean()) ** 2))
 
 
 def normalized_area(points: np.ndarray, desired_points: np.ndarray) -> float:
@@ -52,7 +54,11 @@ def normalized_area_interaction(points: np.ndarray, an: float, z_star: float = 1
     Exact for a set of points on a plane parallel to the image at depth Z* (Tahri and
     Chaumette 2005); elsewhere an approximation, which the paper uses with Z* = 1.
     """
-    m = centred_moments(points)
+    return _area_interaction(centred_moments(points), an, z_star)
+
+
+def _area_interaction(m: dict, an: float, z_star: float) -> np.ndarray:
+    """L_an of eq. 17 from the points' centred_moments."""
     xg, yg, mu = m["xg"], m["yg"], m["mu"]
     a = mu[(2, 0)] + mu[(0, 2)]
     eps1 = yg + (yg * mu[(0, 2)] + xg * mu[(1, 1)] + mu[(2, 1)] + mu[(0, 3)]) / a
@@ -62,10 +68,10 @@ def normalized_area_interaction(points: np.ndarray, an: float, z_star: float = 1
 
 def progress_term(points, desired_points, freedom: float, k: float, z_star: float = 1.0) -> Term:
     """V_an with the interval [a_n* (1 - p), a_n* (1 + p)], a_n* = 1 (eqs. 9-12, 17)."""
-    an = normalized_area(points, desired_points)
-    low, high = 1.0 - freedom, 1.0 + freedom
-    return Term(float(interval_penalty(an, low, high, k)), np.array([interval_gradient(an, low, high, k)]),
-                normalized_area_interaction(points, an, z_star))
+    moments = centred_moments(points)  # once, for a and for L_an
+    an = float(np.sqrt(area_measure(desired_points) / (moments["mu"][(2, 0)] + moments["mu"][(0, 2)])))
+    value, gradient = interval(an, 1.0 - freedom, 1.0 + freedom, k)
+    return Term(float(value), np.array([gradient]), _area_interaction(moments, an, z_star))
 
 
 # ---------------------------------------------------------------- V_s, feature positions
@@ -76,10 +82,10 @@ def point_interaction(points: np.ndarray, inverse_depth: np.ndarray) -> np.ndarr
     """
     x, y = np.asarray(points, float).T
     iz = np.asarray(inverse_depth, float)
-    zero = np.zeros_like(x)
-    rows_x = np.column_stack([-iz, zero, x * iz, x * y, -(1.0 + x * x), y])
-    rows_y = np.column_stack([zero, -iz, y * iz, 1.0 + y * y, -x * y, -x])
-    return np.stack([rows_x, rows_y], axis=1).reshape(-1, 6)
+    L = np.zeros((len(x), 2, 6))
+    L[:, 0, 0], L[:, 0, 2], L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = -iz, x * iz, x * y, -(1.0 + x * x), y
+    L[:, 1, 1], L[:, 1, 2], L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -iz, y * iz, 1.0 + y * y, -x * y, -x
+    return L.reshape(-1, 6)
 
 
 def visibility_term(points, inverse_depth, free_area, k: float) -> Term:
@@ -88,11 +94,9 @@ def visibility_term(points, inverse_depth, free_area, k: float) -> Term:
     free_area = (x_m, x_M, y_m, y_M), the image bounds shrunk by alpha, normalized coordinates.
     The error stacks (dV/dx_j, dV/dy_j); the interaction matrix is that of the points (L_s).
     """
-    x, y = np.asarray(points, float).T
     xm, xM, ym, yM = free_area
-    value = float(np.sum(interval_penalty(x, xm, xM, k) + interval_penalty(y, ym, yM, k)))
-    error = np.column_stack([interval_gradient(x, xm, xM, k), interval_gradient(y, ym, yM, k)]).ravel()
-    return Term(value, error, point_interaction(points, inverse_depth))
+    value, gradient = interval(points, (xm, ym), (xM, yM), k)  # columns x and y at once
+    return Term(float(np.sum(value[:, 0] + value[:, 1])), gradient.ravel(), point_interaction(points, inverse_depth))
 
 
 # ---------------------------------------------------------------- V_thetau, orientation
@@ -151,9 +155,8 @@ def tilt_term(R: np.ndarray, bound: float, k: float) -> Term:
     Identical to orientation_term to first order; unlike theta u of the full rotation, it does
     not change when psi_{i+1} is turned about its optical axis (exp4-rotated).
     """
-    values = optical_axis_tilt(R)
-    return Term(float(np.sum(interval_penalty(values, -bound, bound, k))),
-                interval_gradient(values, -bound, bound, k), optical_axis_tilt_interaction(R))
+    value, gradient = interval(optical_axis_tilt(R), -bound, bound, k)
+    return Term(float(np.sum(value)), gradient, optical_axis_tilt_interaction(R))
 
 
 def orientation_term(thetau, bound: float, k: float, axes=(0, 1)) -> Term:
@@ -165,6 +168,5 @@ def orientation_term(thetau, bound: float, k: float, axes=(0, 1)) -> Term:
     axes = list(axes)
     L = np.zeros((3, 6))
     L[:, 3:] = thetau_interaction(thetau)
-    values = thetau[axes]
-    return Term(float(np.sum(interval_penalty(values, -bound, bound, k))),
-                interval_gradient(values, -bound, bound, k), L[axes])
+    value, gradient = interval(thetau[axes], -bound, bound, k)
+    return Term(float(np.sum(value)), gradient, L[axes])
