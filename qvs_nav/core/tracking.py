@@ -80,6 +80,7 @@ class AffineRefiner:
         r = np.arange(-radius, radius + 1, dtype=np.float32)
         uy, ux = np.meshgrid(r, r, indexing="ij")
         self.u = np.stack([ux.ravel(), uy.ravel()], axis=1)  # (P, 2) patch grid, template frame
+        self._grid = _homogeneous_grid(self.u)
 
     def empty(self) -> Templates:
         """No templates, to start a tracker with."""
@@ -87,11 +88,12 @@ class AffineRefiner:
         return Templates(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool),
                          np.zeros((0, p), np.float32))
 
-    def _sample(self, image: np.ndarray, affine: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3)."""
+    @staticmethod
+    def _sample(image: np.ndarray, affine: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3); grid (3, P): the
+        offsets u in homogeneous form (_homogeneous_grid)."""
         n = len(affine)
         a = affine.astype(np.float32)
-        grid = np.vstack([offsets.T, np.ones((1, len(offsets)), np.float32)])  # (3, P)
         maps = np.concatenate([a[:, 0], a[:, 1]]) @ grid  # x rows of every warp, then y rows: one product
         return cv2.remap(image, maps[:n], maps[n:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
 
@@ -112,7 +114,7 @@ class AffineRefiner:
         wide = np.stack([gx.ravel(), gy.ravel()], axis=1)
         affine = _identity_warps(points)
         side = len(grid)
-        patch = self._sample(image, affine, wide).reshape(n, side, side)
+        patch = self._sample(image, affine, _homogeneous_grid(wide)).reshape(n, side, side)
         tx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2]).reshape(n, -1)
         ty = 0.5 * (patch[:, 2:, 1:-1] - patch[:, :-2, 1:-1]).reshape(n, -1)
         ux, uy = self.u[:, 0], self.u[:, 1]
@@ -140,10 +142,11 @@ class AffineRefiner:
                 break
             if idx.size == len(active):
                 idx = slice(None)  # every point: views, not copies of the templates
-            warped = self._sample(image, affine[idx], self.u)
-            w_mean = warped.mean(axis=1, keepdims=True)
-            w_std = warped.std(axis=1, keepdims=True) + 1e-6
-            error = (warped - w_mean) * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
+            warped = self._sample(image, affine[idx], self._grid)
+            centred = warped - warped.mean(axis=1, keepdims=True)
+            # the standard deviation as np.std computes it, from the centred values already at hand
+            w_std = np.sqrt(np.sum(centred * centred, axis=1, keepdims=True) / centred.shape[1]) + 1e-6
+            error = centred * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
             dp = (templates.gain[idx] @ error[:, :, None])[:, :, 0].astype(np.float64)
             if self.model == "similarity":
                 dp = np.column_stack([dp[:, 0], -dp[:, 1], dp[:, 1], dp[:, 0], dp[:, 2], dp[:, 3]])
@@ -154,8 +157,13 @@ class AffineRefiner:
 
     def residual(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
         """RMS difference of the zero-mean, unit-variance patch and template: (residual (n,), inside (n,))."""
-        warped = _standardize(self._sample(image, affine, self.u))
+        warped = _standardize(self._sample(image, affine, self._grid))
         return np.sqrt(np.mean((warped - templates.standard) ** 2, axis=1)), self._inside(image, affine)
+
+
+def _homogeneous_grid(offsets: np.ndarray) -> np.ndarray:
+    """(3, P) float32 [u^T; 1] of (P, 2) patch offsets, the right factor of _sample's product."""
+    return np.vstack([offsets.T, np.ones((1, len(offsets)), np.float32)]).astype(np.float32)
 
 
 def _identity_warps(points: np.ndarray) -> np.ndarray:
@@ -174,7 +182,9 @@ def _compose_inverse(affine: np.ndarray, dp: np.ndarray) -> np.ndarray:
     """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update):
     with W(p) x = A x + t and W(dp) x = D x + s, the composition is A D^-1 x + t - A D^-1 s."""
     a, b, c, d = 1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3]
-    D_inv = np.stack([np.stack([d, -b], axis=1), np.stack([-c, a], axis=1)], axis=1) / (a * d - b * c)[:, None, None]
+    D_inv = np.empty((len(dp), 2, 2))
+    D_inv[:, 0, 0], D_inv[:, 0, 1], D_inv[:, 1, 0], D_inv[:, 1, 1] = d, -b, -c, a
+    D_inv /= (a * d - b * c)[:, None, None]
     A = affine[:, :, :2] @ D_inv
     return np.concatenate([A, affine[:, :, 2:3] - A @ dp[:, 4:6, None]], axis=2)
 
