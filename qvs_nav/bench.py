@@ -1,7 +1,8 @@
 """`qvs-nav bench`: median and p95 wall time of the hot paths, printed and written as flat JSON.
 
 Each benchmark is a function returning a zero-argument callable (its setup done); the runner
-calls it `warmup` times unmeasured, then `repeat` times under time.perf_counter.
+calls it `warmup` times unmeasured, then `repeat` times under time.perf_counter. The whole-run
+benchmarks (RUNS) time every iteration of one closed-loop run instead, and its wall time.
 """
 import itertools
 import json
@@ -21,7 +22,7 @@ from .resources import scene_path
 from .selfcheck import OBJECT_TRIPLET, OVERVIEW_POSES, PLANAR_PAIR
 
 TARGETS_MS = {"render_object": 5.0, "render_corridor": 5.0, "render_planar": 5.0, "klt_300": 2.0,
-              "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5, "exp4_tracked_iteration": 10.0}
+              "transfer_500": 1.0, "match_verify": 30.0, "control_law_200": 0.5, "exp4_tracked_run": 10.0}
 
 
 def _render(name):
@@ -110,25 +111,30 @@ def _control_law_200():
     return step
 
 
-def _exp4_iteration(features: str):
-    """One closed-loop iteration of exp4: rendering, observation (ideal, or tracking and
-    transfer), geometry, law and the robot's motion; the run restarts from psi_0 when it ends."""
+def measure_run(features: str, scenario_name: str = "exp4") -> dict:
+    """One closed-loop run of the scenario end to end, from psi_0 to its end: the setup (the
+    path's sets; with tracked features, rendering the path images and matching them), then
+    every iteration (rendering, observation, geometry, law, the robot's motion) timed. Returns
+    the iterations' median and 95th percentile in milliseconds, the wall time and the setup
+    time in seconds, the iteration count and whether the goal was reached."""
     from .core.control.navigator import ControlParams
     from .core.experiments.runner import Episode
     from .core.experiments.scenarios import load_scenarios
     from .resources import config_dir
 
-    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
+    scenario = load_scenarios(config_dir() / "experiments.yaml")[scenario_name]
     scene = load_scene(scene_path(scenario.scene))
-    start = lambda: Episode(scenario, scene, ControlParams(), features=features)  # noqa: E731
-    state = {"episode": start()}
-
-    def step():
-        if state["episode"].ended:
-            state["episode"] = start()
-        state["episode"].tick()
-
-    return step
+    begin = time.perf_counter()
+    episode = Episode(scenario, scene, ControlParams(), features=features)
+    setup = time.perf_counter() - begin
+    times = []
+    while not episode.ended:
+        start = time.perf_counter()
+        episode.tick()
+        times.append(time.perf_counter() - start)
+    return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3),
+            "wall_s": time.perf_counter() - begin, "setup_s": setup, "iterations": len(times),
+            "success": episode.state == "done"}
 
 
 def _localize_planar():
@@ -155,10 +161,10 @@ BENCHMARKS = {
     "view_geometry_100": _view_geometry_100,
     "match_verify": _match_verify,
     "control_law_200": _control_law_200,
-    "exp4_ideal_iteration": lambda: _exp4_iteration("ideal"),
-    "exp4_tracked_iteration": lambda: _exp4_iteration("tracked"),
     "localize_planar": _localize_planar,
 }
+# Whole runs (measure_run): the per-iteration figures are over every iteration of one run.
+RUNS = {"exp4_ideal_run": "ideal", "exp4_tracked_run": "tracked"}
 
 
 def measure(step, repeat: int, warmup: int = 3) -> dict:
@@ -181,17 +187,21 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
     live_seconds: also run the live loop (live_bench.py) that long, its memory and logs in `cache`.
     replay: also time the replay of the reference navigation bag (bags/exp4_nav).
     """
-    names = list(BENCHMARKS) if names is None else names
-    unknown = set(names) - set(BENCHMARKS)
+    names = [*BENCHMARKS, *RUNS] if names is None else names
+    unknown = set(names) - set(BENCHMARKS) - set(RUNS)
     if unknown:
-        raise KeyError(f"unknown benchmarks {sorted(unknown)}; known: {', '.join(BENCHMARKS)}")
+        raise KeyError(f"unknown benchmarks {sorted(unknown)}; known: {', '.join([*BENCHMARKS, *RUNS])}")
     results = {}
     echo(f"{'benchmark':<20} {'median ms':>10} {'p95 ms':>10} {'target ms':>10}")
     for name in names:
-        results[name] = measure(BENCHMARKS[name](), repeat)
+        results[name] = measure(BENCHMARKS[name](), repeat) if name in BENCHMARKS else measure_run(RUNS[name])
         target = TARGETS_MS.get(name)
         echo(f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "
              f"{'' if target is None else f'{target:.1f}':>10}")
+        if name in RUNS:
+            r = results[name]
+            echo(f"{'':<20} one run: {r['iterations']} iterations, {r['wall_s']:.1f} s wall "
+                 f"({r['setup_s']:.1f} s setup), {'goal reached' if r['success'] else 'goal not reached'}")
     if memory_cache:
         from . import memory_bench
 

@@ -362,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="time the hot paths: median and p95, printed and as JSON")
     bench.add_argument("--json", type=Path, help="write {name: {median_ms, p95_ms}} here")
-    bench.add_argument("--repeat", type=int, default=100, help="timed calls per benchmark")
+    bench.add_argument("--repeat", type=int, default=100,
+                       help="timed calls per benchmark (the whole-run ones time every iteration of one run)")
     bench.add_argument("--only", nargs="*", help="benchmark names to run (default all; none: `--only`)")
     bench.add_argument("--memory", action="store_true", help="the memory benchmarks (minutes): graph build for "
                        "250/500/1000 images, retrieval against 10,000 images and its resident memory")
@@ -392,8 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
     experiment = sub.add_parser("experiment", help="run the paper's experiments in closed loop (section 3)")
     experiment.add_argument("scenarios", nargs="+", help="exp1 exp2 exp3 exp4 exp4-rotated (config/experiments.yaml)")
     experiment.add_argument("--method", dest="methods", nargs="+", default=["qualitative"], choices=METHODS)
-    experiment.add_argument("--features", choices=["ideal", "tracked"], default="ideal",
-                            help="ideal: exact projections, as the paper's simulations; tracked: rendered pixels")
+    experiment.add_argument("--features", choices=["ideal", "tracked"], default="tracked",
+                            help="tracked (default): rendered pixels, detection, matching, KLT and transfer; "
+                                 "ideal: exact projections, as the paper's simulations")
     experiment.add_argument("--json", type=Path, help="the run's result (several runs: {runs: [...]})")
     experiment.add_argument("--plot", type=Path, help="trajectory and pose plot; several runs: one comparison")
     experiment.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from qvs_nav import bench
-from qvs_nav.cli import main
+from qvs_nav.cli import build_parser, main
 from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.sim.renderer import Renderer
 
@@ -50,7 +50,7 @@ def test_selfcheck_writes_the_scenes_and_a_passing_report(tmp_path, capsys):
 
 def test_experiment_writes_the_result_json_and_the_plot(tmp_path):
     out, plot = tmp_path / "r.json", tmp_path / "r.png"
-    assert main(["experiment", "exp3", "--json", str(out), "--plot", str(plot), "--quiet"]) == 0
+    assert main(["experiment", "exp3", "--features", "ideal", "--json", str(out), "--plot", str(plot), "--quiet"]) == 0
     result = json.loads(out.read_text())
     for key in ("success", "iterations", "path_length", "final_translation_error", "final_rotation_error_deg",
                 "min_visible_points", "interest_set_switches", "stalls", "method", "scenario", "trajectory"):
@@ -58,6 +58,12 @@ def test_experiment_writes_the_result_json_and_the_plot(tmp_path):
     assert result["success"] and result["scenario"] == "exp3" and result["method"] == "qualitative"
     assert len(result["trajectory"]) == result["iterations"] and len(result["trajectory"][0]) == 7
     assert plot.stat().st_size > 20_000
+
+
+def test_experiment_runs_on_rendered_pixels_unless_told_otherwise():
+    parser = build_parser()
+    assert parser.parse_args(["experiment", "exp4"]).features == "tracked"
+    assert parser.parse_args(["experiment", "exp4", "--features", "ideal"]).features == "ideal"
 
 
 def test_experiment_rejects_unknown_parameters_and_scenarios(capsys):
@@ -143,8 +149,8 @@ def test_memory_build_from_a_folder_of_images_equals_teaching(planar_memory, sce
 def test_experiment_on_a_planned_path_keeps_the_papers_exp4_ranking(planar_memory, tmp_path):
     """exp4 on the path the memory plans: the qualitative law's path is the shortest of the three."""
     out = tmp_path / "r.json"
-    assert main(["experiment", "exp4", "--memory", str(planar_memory), "--method", "qualitative", "ibvs-each",
-                 "ibvs-skip", "--quiet", "--json", str(out)]) == 0
+    assert main(["experiment", "exp4", "--memory", str(planar_memory), "--features", "ideal", "--method", "qualitative",
+                 "ibvs-each", "ibvs-skip", "--quiet", "--json", str(out)]) == 0
     runs = {r["method"]: r for r in json.loads(out.read_text())["runs"]}
     assert all(r["success"] for r in runs.values())
     assert runs["qualitative"]["path_length"] < runs["ibvs-skip"]["path_length"] < runs["ibvs-each"]["path_length"]

@@ -169,3 +169,13 @@ def test_planar_robot_commands_only_its_two_degrees_of_freedom():
     traj = np.array(r.trajectory)
     assert np.all(traj[:, 2] == traj[0, 2])            # the height never changes
     assert np.all(traj[:, 4] == 0.0) and np.all(traj[:, 6] == 0.0)  # no roll, no pitch
+
+
+def test_the_whole_run_benchmark_times_every_iteration_of_the_run_to_the_goal():
+    """`qvs-nav bench`'s exp4 figure is over one whole run, not its first iterations: as many
+    timed iterations as the run has, and the setup inside the wall time."""
+    from qvs_nav import bench
+
+    timed = bench.measure_run("ideal")
+    assert timed["success"] and timed["iterations"] == result("exp4").iterations
+    assert 0 < timed["setup_s"] < timed["wall_s"] and 0 < timed["median_ms"] <= timed["p95_ms"]

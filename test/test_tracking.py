@@ -1,5 +1,6 @@
 """KLT tracking on rendered frames against the simulator's exact projections."""
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.scene import parse_scene
-from qvs_nav.core.tracking import PointTracker, _compose_inverse, track_klt
+from qvs_nav.core.tracking import PointTracker, _compose_inverse, start_klt, track_klt
 
 
 def surface_corners(scene, pose, image, radius=5):
@@ -111,6 +112,28 @@ def test_klt_forward_backward_rejects_a_point_in_a_blank_area(renderers):
     # (20, 460) sees the uniform background left of the L: no texture to track
     _, kept = track_klt(a, b, np.array([[20.0, 460.0]]))
     assert not kept[0]
+
+
+def test_the_check_on_a_worker_thread_is_the_check_in_line(renderers):
+    """PointTracker runs the backward pass on a worker beside the refinement: the same positions
+    and mask as track_klt to the last bit, with and without guesses, even when the caller changes
+    its points meanwhile; no points, nothing to wait for."""
+    renderer = renderers["planar"]
+    a = renderer.render(pose_from_vector([-0.3, -0.4, -0.7, 0, 0, 0]))
+    b = renderer.render(pose_from_vector([-0.29, -0.4, -0.7, 0, 0, 0.01]))
+    points = features.corners(a, maxCorners=300, qualityLevel=0.001, minDistance=5)
+    guesses = points + [-2.0, 1.0]
+    with ThreadPoolExecutor(max_workers=1) as worker:
+        for guess in (None, guesses):
+            expected, expected_kept = track_klt(a, b, points, guess=guess)
+            mine = points.copy()
+            positions, kept = start_klt(a, b, mine, guess=guess, worker=worker)
+            mine += 50.0  # the check works on its own copy
+            np.testing.assert_array_equal(positions, expected)
+            np.testing.assert_array_equal(kept(), expected_kept)
+            assert 0.5 * len(points) < expected_kept.sum() < len(points)  # some rejected, most kept
+        positions, kept = start_klt(a, b, np.zeros((0, 2)), worker=worker)
+        assert positions.shape == (0, 2) and kept().shape == (0,)
 
 
 def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():

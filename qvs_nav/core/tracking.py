@@ -14,7 +14,10 @@ The refinement is the inverse-compositional image alignment of Baker and Matthew
 batched over all points; illumination is compensated by matching the mean and standard
 deviation of the warped patch to the template's at each iteration.
 """
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -29,28 +32,72 @@ def track_klt(previous: np.ndarray, current: np.ndarray, points: np.ndarray, fb_
 
     guess: where each point is expected in `current` (LK starts there instead of at `points`).
     """
+    forward, kept = start_klt(previous, current, points, fb_threshold, border, guess, **lk_params)
+    return forward, kept()
+
+
+def start_klt(previous: np.ndarray, current: np.ndarray, points: np.ndarray, fb_threshold: float = 1.0,
+              border: float = 4.0, guess: np.ndarray = None, worker: ThreadPoolExecutor = None,
+              **lk_params) -> tuple:
+    """track_klt's forward pass now and its forward-backward check on `worker` meanwhile (here
+    when None): (positions (n, 2), kept: a callable returning the kept mask, waiting for the
+    check). The check's LK releases the GIL, so the caller's work on the positions runs beside it."""
     lk = {**LK_PARAMS, **lk_params}
-    p0 = np.asarray(points, np.float32).reshape(-1, 1, 2)
+    p0 = np.array(points, np.float32).reshape(-1, 1, 2)  # a copy: the caller may replace its points
     if len(p0) == 0:
-        return np.zeros((0, 2), np.float32), np.zeros(0, bool)
-    if guess is None:
-        forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, None, **lk)
-        backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, None, **lk)
-    else:  # each way starts from where the point is expected
-        start = np.asarray(guess, np.float32).reshape(-1, 1, 2).copy()
-        forward, status_f, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, start,
-                                                        flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
-        backward, status_b, _ = cv2.calcOpticalFlowPyrLK(current, previous, forward, p0.copy(),
-                                                         flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
-    forward, backward = forward.reshape(-1, 2), backward.reshape(-1, 2)
+        return np.zeros((0, 2), np.float32), lambda: np.zeros(0, bool)
+    start = None if guess is None else np.asarray(guess, np.float32).reshape(-1, 1, 2)
+    forward, status = _lk(previous, current, p0, start, lk)
+    check = partial(_forward_backward, previous, current, p0, forward, status, guess is not None,
+                    fb_threshold, border, lk)
+    if worker is None:
+        kept = check()
+        return forward, lambda: kept
+    return forward, worker.submit(check).result
+
+
+def _lk(previous: np.ndarray, current: np.ndarray, p0: np.ndarray, start, lk: dict) -> tuple:
+    """OpenCV's pyramidal LK of (n, 1, 2) points, from `start` (n, 1, 2) when given, from the
+    points otherwise: (positions (n, 2), tracked (n,) bool)."""
+    if start is None:
+        moved, status, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, None, **lk)
+    else:
+        moved, status, _ = cv2.calcOpticalFlowPyrLK(previous, current, p0, start.copy(),
+                                                    flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **lk)
+    return moved.reshape(-1, 2), status.ravel() == 1
+
+
+def _forward_backward(previous, current, p0, forward, status, from_start: bool, fb_threshold: float,
+                      border: float, lk: dict) -> np.ndarray:
+    """The kept mask: tracked both ways, back within fb_threshold px of the start, inside the
+    border. from_start: the backward pass starts at the points (as the forward one started at
+    their guesses), else at the forward positions."""
+    backward, status_b = _lk(current, previous, forward.reshape(-1, 1, 2), p0 if from_start else None, lk)
     h, w = current.shape[:2]
-    kept = (
-        (status_f.ravel() == 1) & (status_b.ravel() == 1)
+    return (
+        status & status_b
         & (np.linalg.norm(backward - p0.reshape(-1, 2), axis=1) < fb_threshold)
         & (forward[:, 0] >= border) & (forward[:, 0] <= w - 1 - border)
         & (forward[:, 1] >= border) & (forward[:, 1] <= h - 1 - border)
     )
-    return forward, kept
+
+
+def _backward_worker() -> ThreadPoolExecutor:
+    """The one thread on which PointTracker runs the backward passes of its checks, started on
+    first use (and again in a forked child, which has no threads)."""
+    global _WORKER
+    if _WORKER is None:
+        _WORKER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="klt-backward")
+    return _WORKER
+
+
+def _forget_worker() -> None:
+    global _WORKER
+    _WORKER = None
+
+
+_WORKER = None
+os.register_at_fork(after_in_child=_forget_worker)
 
 
 @dataclass
@@ -240,20 +287,24 @@ class PointTracker:
 
     def track(self, image: np.ndarray) -> tuple:
         """Follow the live points into `image`: (ids, positions (n, 2)) of the points still tracked."""
-        predicted, kept = track_klt(self._image, image, self.points, self.fb_threshold, self.border, **self.lk_params)
+        # the backward pass of the check runs on a worker thread beside the refinement
+        predicted, check = start_klt(self._image, image, self.points, self.fb_threshold, self.border,
+                                     worker=_backward_worker(), **self.lk_params)
         self._image = image
         affine = self._affine.copy()
         affine[:, :, 2] = predicted
         if self.refine and len(affine):
             affine, residual, inside = self.refiner.refine(image, self._templates, affine)
             correction = np.linalg.norm(affine[:, :, 2] - predicted, axis=1)
-            kept &= inside & (residual < self.max_residual) & (correction < self.max_correction)
+            kept = check() & inside & (residual < self.max_residual) & (correction < self.max_correction)
             kept &= self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
             # a partly occluded patch can be fitted by squeezing the warp onto its visible part;
             # with the last frame's shape at the new position it no longer matches its template
             rigid = self._affine.copy()
             rigid[:, :, 2] = affine[:, :, 2]
             kept &= self.refiner.residual(image, self._templates, rigid)[0] < self.max_residual
+        else:
+            kept = check()
         self._keep(kept, affine)
         return self.ids.copy(), self.points.copy()
 
