@@ -31,6 +31,8 @@ from .nodes.convert import from_time, image_message
 from .resources import config_dir, scene_path
 
 TARGETS = {"live_latency_median_ms": 10.0, "live_latency_p99_ms": 25.0, "live_frames_dropped": 0}
+FAILED = ("lost", "stalled")  # the controller's terminal states
+STOPPED_LIMIT_S = 5.0  # a stop of the controller that lasts longer than this ends the run
 
 
 def _stat_fields(pid: str) -> list:
@@ -123,12 +125,12 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
     _plan(probe, processes, log_dir)
     cpu = {n: _cpu_seconds(p.pid) for n, p in processes.items()}
     start, leg_start = time.perf_counter(), 0
+    stops = {"count": 0, "since": None}
     bar = tqdm(total=int(seconds), desc="live loop", unit="s", leave=False)
     while time.perf_counter() - start < seconds:
         probe.executor.spin_once(timeout_sec=0.05)
         bar.update(int(time.perf_counter() - start) - bar.n)
-        if probe.state() in ("lost", "stopped"):
-            raise QvsNavError(f"the live loop stopped: {probe.status[-1].message}; see {log_dir}")
+        _watch_stops(probe, stops, log_dir)
         if probe.state() == "done":
             legs.append((leg_start, len(probe.commands)))
             ends.reverse()
@@ -147,12 +149,30 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
                "live_latency_p99_ms": float(np.percentile(latencies, 99)),
                "live_frames_commanded": len(latencies), "live_frames_dropped": dropped,
                "live_plan_points_max": max(probe.plan_points, default=0),
-               "live_legs_completed": len(legs) - 1, "live_seconds": wall,
+               "live_legs_completed": len(legs) - 1, "live_stops": stops["count"], "live_seconds": wall,
                **{f"live_cpu_percent_{n}": cpu[n] for n in NODES}}
     for name, value in results.items():
         target = TARGETS.get(name)
         echo(f"{name:<34} {value:>10.2f} {'' if target is None else f'{target:.1f}':>10}")
     return results
+
+
+def _watch_stops(probe: Probe, stops: dict, log_dir: Path) -> None:
+    """Count the controller's stops: the watchdog's (no tracked points for watchdog_timeout) is
+    left when tracked points come again, and the frames meanwhile count as dropped. A terminal
+    state (FAILED), or a stop longer than STOPPED_LIMIT_S, ends the run."""
+    state = probe.state()
+    if state in FAILED:
+        raise QvsNavError(f"the live loop ended {state}: {probe.status[-1].message}; see {log_dir}")
+    if state != "stopped":
+        stops["since"] = None
+        return
+    now = time.perf_counter()
+    if stops["since"] is None:
+        stops["count"], stops["since"] = stops["count"] + 1, now
+    elif now - stops["since"] > STOPPED_LIMIT_S:
+        raise QvsNavError(f"the live loop stopped for {STOPPED_LIMIT_S:.0f} s: {probe.status[-1].message}; "
+                          f"see {log_dir}")
 
 
 def replay_speed(bags: Path = Path("bags"), runs: int = 3, echo=print) -> dict:

@@ -27,12 +27,12 @@ from .core.errors import QvsNavError
 from .core.experiments.runner import Conditions
 from .campaign import sim_parameters
 from .demo import NODES, _plan, start_nodes, stop_nodes
-from .live_bench import Probe, exp4_ends, group_pids
+from .live_bench import FAILED, Probe, exp4_ends, group_pids
 from .nodes.common import COMMAND_QOS
 from .nodes.convert import image_message, pose_message
 
-FAILED = ("lost", "stalled")   # the controller's terminal states; "stopped" (watchdog, no velocity) and
-STILL = ("stopped", "waiting")  # "waiting" (for the tracked points of a new plan) end a leg only when
+STILL = ("stopped", "waiting")  # "stopped" (watchdog, no velocity) and "waiting" (for the tracked
+                                # points of a new plan) end a leg (as FAILED does at once) only when
 STOPPED_FOR = 10.0              # they last this long: around a re-plan they are transient
 
 

@@ -4,6 +4,7 @@ same commands, to the last bit, on the machine that recorded it."""
 from collections import Counter
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -79,3 +80,33 @@ def test_the_soaks_latency_growth_compares_thirds_of_its_full_minutes():
     flat = {m: 20.0 for m in range(31)} | {17: 34.0, 30: 26.0}
     assert latency_thirds(flat, 30) == [20.0, 20.0, 20.0]
     assert latency_thirds({0: 20.0, 1: 20.0, 2: 20.0, 3: 20.0}, 3) == []  # minutes 1-2: too few
+
+
+def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_a_loss(monkeypatch, tmp_path):
+    """A watchdog stop ends when tracked points come again: the live loop counts it and goes on;
+    a stop longer than STOPPED_LIMIT_S, or a terminal state (lost, stalled), ends the run."""
+    from types import SimpleNamespace
+
+    from qvs_nav import live_bench
+    from qvs_nav.core.errors import QvsNavError
+
+    clock = {"now": 0.0}
+    monkeypatch.setattr(live_bench.time, "perf_counter", lambda: clock["now"])
+    probe = SimpleNamespace(current="qualitative", status=[SimpleNamespace(message="why")])
+    probe.state = lambda: probe.current
+    stops = {"count": 0, "since": None}
+
+    def at(t, state):
+        clock["now"], probe.current = t, state
+        live_bench._watch_stops(probe, stops, tmp_path)
+
+    for t, state in [(0.0, "qualitative"), (1.0, "stopped"), (1.5, "stopped"), (3.0, "qualitative"),
+                     (4.0, "stopped"), (8.9, "stopped"), (9.0, "final")]:
+        at(t, state)
+    assert stops["count"] == 2 and stops["since"] is None
+    at(10.0, "stopped")
+    with pytest.raises(QvsNavError, match="stopped for 5 s: why"):
+        at(10.0 + live_bench.STOPPED_LIMIT_S + 0.1, "stopped")
+    for state in ("lost", "stalled"):
+        with pytest.raises(QvsNavError, match=f"ended {state}: why"):
+            at(20.0, state)
