@@ -32,7 +32,7 @@ from .resources import config_dir, scene_path
 
 TARGETS = {"live_latency_median_ms": 10.0, "live_latency_p99_ms": 25.0, "live_frames_dropped": 0}
 FAILED = ("lost", "stalled")  # the controller's terminal states
-STOPPED_LIMIT_S = 5.0  # a stop of the controller that lasts longer than this ends the run
+STOPPED_FOR = 10.0  # seconds: a stop of the controller (or a wait for a plan's points) lasting longer is not transient
 
 
 def _stat_fields(pid: str) -> list:
@@ -160,7 +160,7 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
 def _watch_stops(probe: Probe, stops: dict, log_dir: Path) -> None:
     """Count the controller's stops: the watchdog's (no tracked points for watchdog_timeout) is
     left when tracked points come again, and the frames meanwhile count as dropped. A terminal
-    state (FAILED), or a stop longer than STOPPED_LIMIT_S, ends the run."""
+    state (FAILED), or a stop longer than STOPPED_FOR, ends the run."""
     state = probe.state()
     if state in FAILED:
         raise QvsNavError(f"the live loop ended {state}: {probe.status[-1].message}; see {log_dir}")
@@ -170,8 +170,8 @@ def _watch_stops(probe: Probe, stops: dict, log_dir: Path) -> None:
     now = time.perf_counter()
     if stops["since"] is None:
         stops["count"], stops["since"] = stops["count"] + 1, now
-    elif now - stops["since"] > STOPPED_LIMIT_S:
-        raise QvsNavError(f"the live loop stopped for {STOPPED_LIMIT_S:.0f} s: {probe.status[-1].message}; "
+    elif now - stops["since"] > STOPPED_FOR:
+        raise QvsNavError(f"the live loop stopped for {STOPPED_FOR:.0f} s: {probe.status[-1].message}; "
                           f"see {log_dir}")
 
 

@@ -27,13 +27,13 @@ from .core.errors import QvsNavError
 from .core.experiments.runner import Conditions
 from .campaign import sim_parameters
 from .demo import NODES, _plan, start_nodes, stop_nodes
-from .live_bench import FAILED, Probe, exp4_ends, group_pids
+from .live_bench import FAILED, STOPPED_FOR, Probe, exp4_ends, group_pids
 from .nodes.common import COMMAND_QOS
 from .nodes.convert import image_message, pose_message
 
 STILL = ("stopped", "waiting")  # "stopped" (watchdog, no velocity) and "waiting" (for the tracked
                                 # points of a new plan) end a leg (as FAILED does at once) only when
-STOPPED_FOR = 10.0              # they last this long: around a re-plan they are transient
+                                # they last STOPPED_FOR: around a re-plan they are transient
 
 
 def rss_mb(pgid: int) -> float:

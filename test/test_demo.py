@@ -84,7 +84,7 @@ def test_the_soaks_latency_growth_compares_thirds_of_its_full_minutes():
 
 def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_a_loss(monkeypatch, tmp_path):
     """A watchdog stop ends when tracked points come again: the live loop counts it and goes on;
-    a stop longer than STOPPED_LIMIT_S, or a terminal state (lost, stalled), ends the run."""
+    a stop longer than STOPPED_FOR, or a terminal state (lost, stalled), ends the run."""
     from types import SimpleNamespace
 
     from qvs_nav import live_bench
@@ -100,13 +100,14 @@ def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_
         clock["now"], probe.current = t, state
         live_bench._watch_stops(probe, stops, tmp_path)
 
+    limit = live_bench.STOPPED_FOR
     for t, state in [(0.0, "qualitative"), (1.0, "stopped"), (1.5, "stopped"), (3.0, "qualitative"),
-                     (4.0, "stopped"), (8.9, "stopped"), (9.0, "final")]:
+                     (4.0, "stopped"), (4.0 + limit - 0.1, "stopped"), (4.0 + limit, "final")]:
         at(t, state)
     assert stops["count"] == 2 and stops["since"] is None
-    at(10.0, "stopped")
-    with pytest.raises(QvsNavError, match="stopped for 5 s: why"):
-        at(10.0 + live_bench.STOPPED_LIMIT_S + 0.1, "stopped")
+    at(30.0, "stopped")
+    with pytest.raises(QvsNavError, match=f"stopped for {limit:.0f} s: why"):
+        at(30.0 + limit + 0.1, "stopped")
     for state in ("lost", "stalled"):
         with pytest.raises(QvsNavError, match=f"ended {state}: why"):
-            at(20.0, state)
+            at(60.0, state)
