@@ -22,6 +22,7 @@ from tqdm import tqdm
 from .core.errors import QvsNavError
 from .core.experiments.scenarios import load_scenarios
 from .core.memory.build import BuildParams
+from .core.memory.store import is_current
 from .core.sim.renderer import Renderer
 from .core.sim.scene import load_scene
 from .demo import NODES, Observer, _plan, start_nodes, stop_nodes
@@ -97,7 +98,7 @@ def exp4_ends(cache: Path) -> tuple:
     """(exp4 scenario, its memory taught once into cache/live_memory, [goal view, start view])."""
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
     memory = Path(cache) / "live_memory"
-    if not (memory / "memory.json").is_file():
+    if not is_current(memory):
         teach(scenario.scene, None, memory, BuildParams(), progress=True)
     renderer = Renderer(load_scene(scene_path(scenario.scene)))
     return scenario, memory, [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from .core import features
 from .core.memory.build import BuildParams, build_memory, build_memory_dir
-from .core.memory.store import load_memory
+from .core.memory.store import is_current, load_memory
 from .core.pose import make_pose, pose_to_vector
 from .core.rotation import rotation_from_thetau
 from .core.sim.renderer import Renderer
@@ -55,7 +55,7 @@ def graph_build_seconds(count: int) -> float:
 def memory_10k(cache: Path, count: int = 10_000) -> Path:
     """The cached 10,000-image memory, built on first use (several minutes)."""
     root = Path(cache) / f"memory_{count}"
-    if not (root / "memory.json").is_file():
+    if not is_current(root):
         build_memory_dir(root, tqdm(views(count), total=count, desc="render 10k", leave=False, mininterval=1.0),
                          load_scene(scene_path("planar")).camera, BuildParams(vocabulary_size=8192),
                          progress=progress_bars(True))

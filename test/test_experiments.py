@@ -52,20 +52,12 @@ def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_me
     assert q.path_length < m2.path_length < m1.path_length
 
 
-def test_exp4_rotated_on_rendered_pixels_reaches_the_goal_on_a_path_as_long():
-    """Fig. 23 holds on exact projections (below); on rendered pixels it holds as far as the sets
-    are the same points. The rendered psi_1 and psi_5 of exp4-rotated are exact 180 deg rotations
-    of exp4's, but ORB's pyramid finds only 36 % of their points at the same pixel (87 % within
-    2 px), so 9 to 27 of each of their sets' 60 points differ, and the law's path on them
-    differs too: measured 2.004 m against 1.913 (4.8 %), and 4.8 to 9.4 % with sets spread over
-    4 x 4 to 8 x 8 cells instead of 6 x 6; hence 10 %."""
-    a, b = result("exp4", features="tracked"), result("exp4-rotated", features="tracked")
+@pytest.mark.parametrize("features", ["ideal", "tracked"])
+def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged(features):
+    """Fig. 23. On rendered pixels too: the rendered psi_1 and psi_5 of exp4-rotated are exact
+    180 deg rotations of exp4's, and so are their ORB points (test_features), hence their sets."""
+    a, b = result("exp4", features=features), result("exp4-rotated", features=features)
     assert b.success, b.summary()
-    assert abs(b.path_length - a.path_length) <= 0.10 * a.path_length
-
-
-def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged():
-    a, b = result("exp4"), result("exp4-rotated")
     assert abs(b.path_length - a.path_length) <= 0.02 * a.path_length
     ta, tb = np.array(a.trajectory)[:, 1:4], np.array(b.trajectory)[:, 1:4]
     # farthest point of either trajectory from the other, against 2% of the exp4 path length
@@ -74,13 +66,17 @@ def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged():
     assert gap <= 0.02 * a.path_length
 
 
-def test_exp4_rotated_makes_the_ibvs_baselines_turn_about_the_optical_axis():
-    m1, m2 = result("exp4-rotated", "ibvs-each"), result("exp4-rotated", "ibvs-skip")
+@pytest.mark.parametrize("features", ["ideal", "tracked"])
+def test_exp4_rotated_makes_the_ibvs_baselines_turn_about_the_optical_axis(features):
+    m1, m2 = (result("exp4-rotated", method, features) for method in ("ibvs-each", "ibvs-skip"))
     assert optical_axis_rotation_deg(m1.trajectory) > 90.0
     assert optical_axis_rotation_deg(m2.trajectory) > 20.0
-    # the qualitative law turns too (V_s uses omega_z), but the same with or without the rotated images
-    q_turn = optical_axis_rotation_deg(result("exp4-rotated").trajectory)
-    assert q_turn == pytest.approx(optical_axis_rotation_deg(result("exp4").trajectory), abs=0.5)
+    # the qualitative law turns too (V_s uses omega_z), but the same with or without the rotated
+    # images: within 0.5 deg on exact projections; on pixels, where the entering points of the
+    # turned images are registered by other interpolations, 35.1 against 34.4 deg: 2 deg
+    q_turn = optical_axis_rotation_deg(result("exp4-rotated", features=features).trajectory)
+    same_turn = {"ideal": 0.5, "tracked": 2.0}[features]
+    assert q_turn == pytest.approx(optical_axis_rotation_deg(result("exp4", features=features).trajectory), abs=same_turn)
     assert q_turn < optical_axis_rotation_deg(m2.trajectory)
 
 

@@ -54,7 +54,9 @@ def test_fundamental_verification_on_the_3d_object(scenes, renderers):
     assert correct[kept].sum() >= 0.9 * correct.sum() and correct[kept].mean() >= 0.7
     x1 = np.column_stack([f1.points[i1], np.ones(len(i1))])
     x2 = np.column_stack([f2.points[i2], np.ones(len(i1))])
-    assert np.median(np.abs(np.einsum("ij,jk,ik->i", x2, F, x1))) < 0.05  # epipolar constraint x2^T F x1 = 0
+    lines = x1 @ F.T  # epipolar lines F x1 in the second image; x2 lies on its line: x2^T F x1 = 0
+    distance = np.abs(np.einsum("ij,ij->i", x2, lines)) / np.linalg.norm(lines[:, :2], axis=1)
+    assert np.median(distance) < 1.0  # pixels (F's scale is OpenCV's, so not x2^T F x1 itself)
 
 
 def test_rotated_view_still_matches(renderers):
@@ -69,6 +71,24 @@ def test_rotated_view_still_matches(renderers):
     w, h = 639.0, 479.0  # the flip maps (u, v) to (w - u, h - v)
     error = np.linalg.norm(f2.points[i2] - (np.array([w, h]) - f1.points[i1]), axis=1)
     assert np.mean(error < CORRECT_PX) >= 0.95
+
+
+@pytest.mark.parametrize("name", ["planar", "object", "corridor"])
+def test_points_of_an_image_turned_by_180_degrees_are_the_same_points(renderers, name):
+    """The pixels of the turned image are those of the image, (u, v) -> (W - 1 - u, H - 1 - v),
+    and so must be its ORB points and their descriptors, on every pyramid level. OpenCV's own
+    keypoint positions (a level's pixel u at u * 1.2^L) put only 36 % of them within 0.5 px of
+    the turned positions on the planar view, since they are off the pixels' centres by up to
+    (1.2^L - 1) / 2 px towards the image origin."""
+    image = features._gray(renderers[name].render(look_at([0.05, -0.25, -1.0], [0.0, -0.1, 0.3])))
+    turned = np.ascontiguousarray(image[::-1, ::-1])
+    f, g = features.detect(image), features.detect(turned)
+    size = np.array(image.shape[::-1]) - 1.0
+    distance = np.linalg.norm(f.points[:, None] - (size - g.points)[None], axis=2)
+    nearest = distance.argmin(axis=1)
+    same = distance[np.arange(len(f)), nearest] < 0.01
+    assert len(f) >= 500 and same.mean() >= 0.99
+    assert np.mean(np.all(f.descriptors[same] == g.descriptors[nearest[same]], axis=1)) >= 0.99
 
 
 def test_corners_are_harris_points_inside_the_image(renderers):

@@ -13,7 +13,7 @@ from qvs_nav.core.memory import build as build_module
 from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
 from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.retrieval import RetrievalIndex
-from qvs_nav.core.memory.store import load_memory
+from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.core.memory.vocabulary import Vocabulary
 from qvs_nav.core.pose import make_pose, pose_from_vector, pose_to_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau, thetau_from_rotation
@@ -253,7 +253,7 @@ def test_a_loaded_memory_is_the_built_one(scenes, renderers, tmp_path):
     np.testing.assert_array_equal(loaded.image(2), renderers["planar"].render(poses[2]))
     np.testing.assert_allclose(loaded.images[3].pose, pose_to_vector(poses[3]))
     manifest = json.loads((tmp_path / "m" / "memory.json").read_text())
-    assert manifest["version"] == 1 and manifest["counts"]["images"] == 4
+    assert manifest["version"] == 2 and manifest["counts"]["images"] == 4
 
 
 def test_an_interrupted_build_leaves_the_previous_memory_intact(scenes, renderers, tmp_path, monkeypatch):
@@ -293,10 +293,15 @@ def test_a_missing_manifest_names_the_file(tmp_path):
 
 
 def test_a_version_mismatch_names_the_manifest_and_both_versions(small_memory):
+    """Version 1 (ORB's own keypoint positions, up to 1.3 px off the pixels' centres) is refused
+    like any other, and caches holding it are rebuilt (is_current)."""
     root, _ = small_memory
-    _edit_manifest(root, lambda m: m.update(version=7))
-    with pytest.raises(MemoryFormatError, match=r"memory\.json: format version 7, this qvs_nav reads version 1"):
-        load_memory(root)
+    assert is_current(root)
+    for version in (1, 7):
+        _edit_manifest(root, lambda m: m.update(version=version))
+        with pytest.raises(MemoryFormatError, match=rf"memory\.json: format version {version}, this qvs_nav reads version 2"):
+            load_memory(root)
+        assert not is_current(root)
 
 
 def test_a_truncated_array_file_names_the_file(small_memory):

@@ -47,12 +47,36 @@ def _gray(image: np.ndarray) -> np.ndarray:
 
 
 def detect(image: np.ndarray, **params) -> Features:
-    """Harris-ranked oriented FAST points with ORB descriptors; params override ORB_PARAMS."""
+    """Harris-ranked oriented FAST points with ORB descriptors; params override ORB_PARAMS.
+
+    The positions are the pyramid pixels' centres in the image (`_level_to_image`), not the
+    ORB keypoints' own `pt`.
+    """
+    gray = _gray(image)
     orb = cv2.ORB_create(**{**ORB_PARAMS, **params})
-    keypoints, descriptors = orb.detectAndCompute(_gray(image), None)
+    keypoints, descriptors = orb.detectAndCompute(gray, None)
     if descriptors is None:
         return Features(np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
-    return Features(np.array([k.pt for k in keypoints], np.float32), descriptors)
+    points = _level_to_image(np.array([k.pt for k in keypoints]), np.array([k.octave for k in keypoints]),
+                             orb.getScaleFactor(), gray.shape)
+    return Features(points.astype(np.float32), descriptors)
+
+
+def _level_to_image(pt: np.ndarray, octave: np.ndarray, scale_factor: float, shape: tuple) -> np.ndarray:
+    """Image positions (n, 2) of ORB keypoints found on pyramid levels `octave`.
+
+    OpenCV's ORB scales a level's pixel u to u * s (s = scale_factor^level), which puts pixel
+    corners, not centres, in correspondence: level l is the image resized to round(W / s) x
+    round(H / s), whose pixel centre u lies at (u + 1/2) W / W_l - 1/2 in the image. `pt * s`
+    is off from that by up to (s - 1) / 2 pixels towards the origin (1.3 px on the 8th level
+    of 1.2), so the same corner seen in an image turned by 180 degrees came out at another
+    position (36 % of the points within 0.5 px, against all of them within 0.01 px here).
+    """
+    height, width = shape
+    s = np.float32(scale_factor) ** octave.astype(np.float32)  # ORB's level scales, in float
+    level_size = np.column_stack([np.round(width / s), np.round(height / s)])
+    u = pt / s[:, None]
+    return (u + 0.5) * np.array([width, height]) / level_size - 0.5
 
 
 def corners(image: np.ndarray, mask=None, **params) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import features
 from .errors import QvsNavError
-from .transfer import transfer, view_geometry
+from .transfer import plane_in_view, transfer, view_geometry
 
 
 class SetRecognizer:
@@ -68,9 +68,14 @@ class SetRecognizer:
         do not with 4 here."""
         S, model = self.path.sets[index], self.models[index]
         m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
+        threshold = self.threshold / self.camera.fx
         try:
-            H31, c3 = view_geometry(model, m1, m3, rows, self.threshold / self.camera.fx, min_plane=4)
+            H31, c3 = view_geometry(model, m1, m3, rows, threshold, min_plane=4)
+            beta = model.beta[rows]
         except QvsNavError:
-            return np.ones(len(rows), bool)
-        residual = np.linalg.norm(transfer(H31, c3, m1, model.beta[rows]) - m3, axis=1) * self.camera.fx
+            try:  # the plane alone: points off it cannot be checked, and are not kept
+                H31, c3, beta = plane_in_view(model, m1, m3, rows, threshold, min_plane=4), None, np.zeros(len(rows))
+            except QvsNavError:
+                return np.ones(len(rows), bool)
+        residual = np.linalg.norm(transfer(H31, c3, m1, beta) - m3, axis=1) * self.camera.fx
         return residual < self.consistent_px

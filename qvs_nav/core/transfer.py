@@ -188,10 +188,10 @@ def epipole_in_view(model: PlaneParallax, H31, m1_tracked, m3_tracked, indices, 
     x1h, x3h = homogeneous(m1_tracked), homogeneous(m3_tracked)
     beta = model.beta[indices]
     off = ~model.outliers[indices] & (epipolar_residual(H31, None, x1h, x3h) > _PARALLAX_FACTOR * threshold)
-    if off.sum() < 2:
-        raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 2, int(off.sum()))
+    if off.sum() < 3:
+        raise NotEnoughPointsError("transfer to a new view (tracked points off the reference plane)", 3, int(off.sum()))
     epipole, supported = estimate_epipole(H31, x1h[off], x3h[off], threshold, rng)
-    if supported.sum() < 2:
+    if supported.sum() < 3:
         raise DegenerateInputError("transfer to a new view: no epipole is supported by the tracked points")
     beta3 = parallax(H31, epipole, x1h[off][supported], x3h[off][supported])
     beta_ref = beta[off][supported]

@@ -35,7 +35,8 @@ from .visual_memory import MemoryImage, VisualMemory
 from .vocabulary import Vocabulary
 
 FORMAT = "qvs_nav visual memory"
-VERSION = 1
+VERSION = 2  # 2: feature points at the centres of ORB's pyramid pixels (features.detect); 1: ORB's pt
+
 MANIFEST = "memory.json"
 
 _ARRAYS = {
@@ -161,6 +162,15 @@ def _read_manifest(root: Path) -> dict:
         if key not in manifest:
             raise MemoryFormatError(path, f"field {key!r} missing")
     return manifest
+
+
+def is_current(root) -> bool:
+    """Whether `root` holds a memory manifest of this format version (caches are rebuilt if not)."""
+    try:
+        _read_manifest(Path(root))
+    except MemoryFormatError:
+        return False
+    return True
 
 
 def _load_arrays(path: Path) -> dict:
