@@ -97,7 +97,7 @@ def test_a_set_seen_from_afar_is_recognized_by_its_descriptors(scenes):
     start = r.poses[2]
     image = r.renderer.render(start)
     recognizer = SetRecognizer(r.path, r.tracked.models, scene.camera, r.images)
-    found = recognizer.find(image, [5])
+    found, _ = recognizer.find(image, [5])
     S = r.path.sets[5]
     exact, _ = exact_pixels(r, scene, 5, start)
     errors = np.array([np.linalg.norm(found[i] - exact[list(S.ids).index(i)]) for i in found])
@@ -161,6 +161,114 @@ def test_a_non_planar_set_without_parallax_in_view_transfers_its_plane_points_on
     assert np.linalg.norm(positions[transferred] - exact[transferred], axis=1).max() < 2.0
     off = ~model.on_plane & ~obs.tracked[index]
     assert off.any() and np.all(np.isnan(obs.positions[index][off]))
+
+
+class RecordingRecognizer:
+    """Stands in for the SetRecognizer: records which sets it is asked to search for."""
+
+    def __init__(self):
+        self.asked = []
+
+    def find(self, image, indices):
+        self.asked += list(indices)
+        return {}, set()
+
+
+def test_a_set_placed_by_its_plane_alone_is_searched_for_by_its_descriptors(scenes, monkeypatch):
+    """exp1's last set at psi_18, every point of it in view on its reference plane tracked: no
+    epipole, so its points off the plane have no position, and only the recognizer can give
+    them one. Neither earlier reason to search applies here: the set is located (over
+    located_share of its points placed), it is the last, and every placed point in view is
+    tracked. (In tracked exp1 the points off its plane were never placed, the law stalled on
+    M_18's 39 points in view, and the final IBVS began on them after 236 iterations.)"""
+    r = route("exp1", scenes)
+    scene, observer = scenes["object"], r.tracked
+    index = r.path.N - 1
+    model, S = observer.models[index], r.path.sets[index]
+    pose = r.poses[index]
+    exact, visible = exact_pixels(r, scene, index, pose)
+    plane = model.on_plane & ~model.outliers & visible
+    assert not model.planar and plane.mean() >= observer.located_share
+    tracked = np.flatnonzero(plane)
+    observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
+    spy = RecordingRecognizer()
+    monkeypatch.setattr(observer, "recognizer", spy)
+    monkeypatch.setattr(observer, "frames", observer.search_every - 1)  # this frame searches
+    obs = observer.observe(r.renderer.render(pose))
+    assert np.all(np.isnan(obs.positions[index][~model.on_plane]))
+    assert index in spy.asked
+
+
+def test_recognized_points_are_kept_only_where_the_sets_transfer_model_fits_them(scenes):
+    """exp1, a view 5 cm beside psi_i: 3 matches on M_i's reference plane (too few for its
+    homography) and 7 off it at their exact projections, 3 more off it 40 px from theirs, each
+    in its own direction. eq. 4 fitted to all of them (resect_view) keeps the 10 and drops the
+    3. With 3 exact matches off the plane instead of 7, and 4 wrong, no model fits the 10: None,
+    the matches are not checked (the observer tracks them on probation)."""
+    r = route("exp1", scenes)
+    scene, observer = scenes["object"], r.tracked
+    index = next(i for i, m in enumerate(observer.models) if not m.planar)
+    model = observer.models[index]
+    pose = r.poses[index].copy()
+    pose[:3, 3] += pose[:3, 0] * 0.05
+    exact, visible = exact_pixels(r, scene, index, pose)
+    usable = visible & ~model.outliers
+    plane, off = np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
+    errors = np.array([[40.0, 0.0], [0.0, -40.0], [-28.0, 28.0], [28.0, 28.0]])
+    recognizer = SetRecognizer(r.path, observer.models, scene.camera, r.images)
+    right, wrong = np.concatenate([plane[:3], off[:7]]), off[7:10]
+    keep = recognizer._consistent(index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors[:3]]))
+    assert keep.tolist() == [True] * len(right) + [False] * len(wrong)
+    right, wrong = np.concatenate([plane[:3], off[:3]]), off[3:7]
+    assert recognizer._consistent(index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors])) is None
+
+
+class ProbationRecognizer(RecordingRecognizer):
+    """Recognizes given points, none of them checked by their set's transfer model."""
+
+    def __init__(self, found: dict):
+        super().__init__()
+        self.found = found
+
+    def find(self, image, indices):
+        super().find(image, indices)
+        return dict(self.found), set(self.found)
+
+
+def test_unchecked_recognized_points_are_shown_only_once_their_sets_transfer_agrees(scenes, monkeypatch):
+    """exp1, a view 5 cm beside psi_i. Two points of M_i are recognized unchecked (no model
+    fitted their matches), one at its exact projection and one 40 px off, and tracked from the
+    next frame. While M_i's transfer cannot be fitted (3 other points tracked), neither is in the
+    Observation; once it can (4 on the plane and 8 off it tracked: eq. 4 by resection), the exact
+    one is shown as tracked and the wrong one is dropped as its transfer contradicts it, and
+    placed where the transfer puts it."""
+    r = route("exp1", scenes)
+    scene, observer = scenes["object"], r.tracked
+    index = next(i for i, m in enumerate(observer.models) if not m.planar)
+    model, S = observer.models[index], r.path.sets[index]
+    pose = r.poses[index].copy()
+    pose[:3, 3] += pose[:3, 0] * 0.05
+    exact, visible = exact_pixels(r, scene, index, pose)
+    usable = visible & ~model.outliers
+    plane, off = np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
+    good, bad = off[0], off[1]
+    image = r.renderer.render(pose)
+    observer.tracker = ExactTracker(S.ids[plane[:3]], exact[plane[:3]])
+    monkeypatch.setattr(observer, "recognizer", ProbationRecognizer({S.ids[good]: exact[good], S.ids[bad]: exact[bad] + [40.0, 0.0]}))
+    monkeypatch.setattr(observer, "frames", observer.search_every - 1)  # this frame searches
+    observer.observe(image)
+    assert set(observer.tracker.added) == {S.ids[good], S.ids[bad]}
+
+    def observe(others):
+        rows = np.concatenate([others, [good, bad]])
+        observer.tracker = ExactTracker(S.ids[rows], np.vstack([exact[others], exact[good], exact[bad] + [40.0, 0.0]]))
+        return observer.observe(image)
+    obs = observe(plane[:3])
+    assert not obs.tracked[index][[good, bad]].any() and np.isnan(obs.positions[index][[good, bad]]).all()
+    obs = observe(np.concatenate([plane[:4], off[2:10]]))
+    assert obs.tracked[index][good] and not obs.tracked[index][bad]
+    assert observer.tracker.dropped == [S.ids[bad]]
+    assert np.linalg.norm(scene.camera.to_pixels(obs.positions[index][bad:bad + 1])[0] - exact[bad]) < 1.0
 
 
 def test_entering_points_are_registered_at_their_exact_projection_despite_a_transfer_error(scenes):

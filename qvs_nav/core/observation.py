@@ -8,7 +8,9 @@ set's transfer places more than reject_px away is a tracking error: it is droppe
 transferred position, unless over a quarter of the set's tracked points are and the transfer
 was fitted to them: then the transfer is doubted, not the points. Every search_every frames
 the sets ahead that transfer cannot place yet are searched for by their descriptors
-(recognition.py).
+(recognition.py). Recognized points that their set's transfer model could not check are tracked
+on probation: they take part in fitting the set's transfer, but the Observation shows them only
+once that transfer places them within reject_px (or drops them when it contradicts them).
 """
 import numpy as np
 
@@ -47,6 +49,8 @@ class TrackedObserver:
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
         self._pending = None  # the deferred part of the last observe() (prepare_next)
+        self._plane_only = set()  # the non-planar sets this frame placed by their plane alone
+        self._unchecked = set()   # ids of the tracked points on probation (recognized, unchecked)
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
         self.tracker = PointTracker()
@@ -79,13 +83,14 @@ class TrackedObserver:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
         return H, own
 
-    def _parallax_geometry(self, model, m1_set, m1, m3, idx) -> tuple:
+    def _parallax_geometry(self, index, model, m1_set, m1, m3, idx) -> tuple:
         """3H'1, k c3 and the transferable points of a non-planar set from its tracked points.
 
         The paper's way (view_geometry): 3H1 from the tracked points on the reference plane, then
         c3 from the parallax of those off it. A set whose tracked points show no parallax (all on
         the plane, or the view too close to psi_index) gives no epipole: only its points on the
-        plane transfer, by 3H1 alone (beta'_j = 0). With fewer than MIN_PLANE_POINTS tracked on
+        plane transfer, by 3H1 alone (beta'_j = 0), and the set is noted in _plane_only for the
+        recognizer to find the others (_recognize). With fewer than MIN_PLANE_POINTS tracked on
         the plane, eq. 4 is fitted to all of them at once (resect_view): in tracked exp1 from a
         perturbed start (campaign run 67), M_i lost its transfer for want of 6 tracked points
         on its plane, the run re-planned and stalled 31 cm from psi_N; with the resection it
@@ -102,6 +107,7 @@ class TrackedObserver:
         try:
             return H31, epipole_in_view(model, H31, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool)
         except QvsNavError:
+            self._plane_only.add(index)
             return H31, None, model.on_plane & ~model.outliers
 
     def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
@@ -117,7 +123,7 @@ class TrackedObserver:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31, c3, transferable = self._parallax_geometry(model, S.in_first, S.in_first[idx], positions[idx], idx)
+                H31, c3, transferable = self._parallax_geometry(index, model, S.in_first, S.in_first[idx], positions[idx], idx)
             except QvsNavError:
                 return unknown
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)
@@ -153,17 +159,22 @@ class TrackedObserver:
         Returns (positions, found mask)."""
         return register(self.images[index], image, H31, self.camera, self.path.sets[index].in_first[new], predicted)
 
-    def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list) -> dict:
+    def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list, plane_only: set) -> dict:
         """Points recognized in the image (recognition.py) of the sets that need them: the
         search_ahead sets after the furthest one located (at least located_share of its points
-        with a position), and the sets in view of whose points in the image fewer than
-        located_share are tracked (the others only transferred)."""
+        with a position), the sets in view of whose points in the image fewer than
+        located_share are tracked (the others only transferred), and the non-planar sets in
+        view whose transfer had no epipole (`plane_only`): their points off the plane have no
+        position, and transfer cannot give them one until some of them are tracked. (Tracked
+        exp1's last set: 37 of its 60 points tracked, 36 of them on its plane; the law crept on
+        them until a stall started the final IBVS at iteration 236, against 20 with the search,
+        and the run took 588 iterations and 2.21 m, against 341 and 1.89 m.)"""
         located = [placed(p).mean() >= self.located_share for p in positions]
         furthest = max((i for i, ok in enumerate(located) if ok), default=-1)
         wanted = set(range(furthest + 1, min(furthest + 1 + self.search_ahead, self.path.N)))
         wanted.update(i for i, (k, v) in enumerate(zip(known, visible))
-                      if v.sum() >= self.min_fit and (k & v).sum() < self.located_share * v.sum())
-        return self.recognizer.find(image, sorted(wanted)) if wanted else {}
+                      if v.sum() >= self.min_fit and ((k & v).sum() < self.located_share * v.sum() or i in plane_only))
+        return self.recognizer.find(image, sorted(wanted)) if wanted else ({}, set())
 
     def observe(self, image: np.ndarray, defer: bool = False) -> Observation:
         """The Observation of a camera frame: every set's points tracked or transferred, and in view.
@@ -176,6 +187,7 @@ class TrackedObserver:
         self.prepare_next()
         ids, pixels = self.tracker.track(image)
         tracked = dict(zip(ids.tolist(), self.camera.to_normalized(pixels)))
+        self._unchecked.intersection_update(tracked)
         known, positions = [], []
         for S in self.path.sets:
             k = np.array([i in tracked for i in S.ids.tolist()], bool)
@@ -185,28 +197,33 @@ class TrackedObserver:
             known.append(k)
             positions.append(current)
         H_images, own_fit = self._image_homographies(known, positions)
+        self._plane_only = set()
         visible, entries, inconsistent = [], [], set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
-            H31 = None
-            if not k.all():
+            probation = k & np.isin(S.ids, list(self._unchecked))
+            H31, held = None, np.zeros(len(S), bool)
+            if not k.all() or probation.any():
                 predicted, H31 = self._predict(index, k, current, H_images[index])
                 wrong = self._contradicted(k, predicted, current, doubt=own_fit[index])
                 inconsistent.update(S.ids[wrong].tolist())
-                k &= ~wrong
+                confirmed = probation & (np.linalg.norm(predicted - current, axis=1) <= self.reject)  # NaN: False
+                self._unchecked.difference_update(S.ids[confirmed].tolist())
+                held = probation & ~confirmed & ~wrong  # tracked, not shown until the transfer agrees
+                k &= ~wrong & ~held
                 current[~k] = predicted[~k]
             finite = placed(current)
             inside = np.zeros(len(S), bool)
             inside[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]))
             entry = np.zeros(len(S), bool)
             entry[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]), self.entry_margin)
-            new = np.flatnonzero(entry & ~k)
+            new = np.flatnonzero(entry & ~k & ~held)
             if len(new) and H31 is not None:
                 entries.append((index, H31, new, current[new]))
             visible.append(inside)
         self.frames += 1
         observation = Observation(positions, visible, known)
-        self._pending = (image, tracked, observation, entries, inconsistent)
+        self._pending = (image, tracked, observation, entries, inconsistent, self._plane_only)
         if not defer:
             self.prepare_next()
         return observation
@@ -217,7 +234,7 @@ class TrackedObserver:
         search_every frames, the sets that need it recognized; the points found start tracking."""
         if self._pending is None:
             return
-        image, tracked, obs, entries, inconsistent = self._pending
+        image, tracked, obs, entries, inconsistent, plane_only = self._pending
         self._pending = None
         entering = {}
         for index, H31, new, predicted in entries:
@@ -232,9 +249,13 @@ class TrackedObserver:
                     entering[int(ids[j])] = position
         if inconsistent:
             self.tracker.drop(list(inconsistent))
+            self._unchecked.difference_update(inconsistent)
         if self.frames % self.search_every == 0:
-            for point, position in self._recognize(image, obs.positions, obs.tracked, obs.visible).items():
-                if point not in tracked:
-                    entering.setdefault(point, position)
+            located, unchecked = self._recognize(image, obs.positions, obs.tracked, obs.visible, plane_only)
+            for point, position in located.items():
+                if point not in tracked and point not in entering:
+                    entering[point] = position
+                    if point in unchecked:
+                        self._unchecked.add(point)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import features
 from .errors import QvsNavError
-from .transfer import plane_in_view, transfer, view_geometry
+from .transfer import plane_in_view, resect_view, transfer, view_geometry
 
 
 class SetRecognizer:
@@ -41,10 +41,12 @@ class SetRecognizer:
         rows = np.flatnonzero(distance[np.arange(len(S)), nearest] < snap_px)
         return rows, features.Features(pixels[rows], found.descriptors[nearest[rows]])
 
-    def find(self, image, indices) -> dict:
-        """{point id: pixel position} of the points of the sets `indices` recognized in `image`."""
+    def find(self, image, indices) -> tuple:
+        """({point id: pixel position}, unchecked ids) of the points of the sets `indices`
+        recognized in `image`; unchecked: those of sets whose transfer model could not be fitted
+        to their matches (_consistent), which only a fundamental matrix verified."""
         current = features.detect(image)
-        located = {}
+        located, unchecked = {}, set()
         for index in indices:
             rows, described = self.described[index]
             model = "homography" if self.models[index].planar else "fundamental"
@@ -53,29 +55,47 @@ class SetRecognizer:
             except QvsNavError:
                 continue
             keep = self._consistent(index, rows[i1], current.points[i2])
+            checked = keep is not None
+            keep = keep if checked else np.ones(len(i1), bool)
             if keep.sum() >= self.min_matches:
-                located.update(zip(self.path.sets[index].ids[rows[i1][keep]].tolist(), current.points[i2][keep]))
-        return located
+                ids = self.path.sets[index].ids[rows[i1][keep]].tolist()
+                located.update(zip(ids, current.points[i2][keep]))
+                if not checked:
+                    unchecked.update(ids)
+        return located, unchecked
 
-    def _consistent(self, index: int, rows, pixels) -> np.ndarray:
+    def _consistent(self, index: int, rows, pixels):
         """Mask of the matches that M_index's own transfer model (eq. 4), fitted to them,
         reproduces within consistent_px (the bound by which the observer rejects a tracked point
         its set's transfer contradicts): a fundamental matrix leaves a wrong match anywhere
-        along its epipolar line. All of them when the model cannot be fitted, so its plane
-        takes the minimal 4 matches here, not the transfer's MIN_PLANE_POINTS: with 6 here too,
-        more sets went unchecked, and tracked exp3 re-planned in 11 of its 100 campaign runs (in
-        1 before); its runs 7 and 21, which re-planned (run 7 then stalled 12 cm from psi_N),
-        do not with 4 here."""
+        along its epipolar line. The model is fitted as the observer fits it
+        (observation._parallax_geometry): the plane's homography and the epipole
+        (view_geometry; its plane takes the minimal 4 matches here, not the transfer's
+        MIN_PLANE_POINTS, so that fewer sets go without a check: with 6, tracked exp3 re-planned
+        in 11 of its 100 campaign runs, in 1 with 4); the plane alone when no epipole fits, which
+        checks the points on it and keeps none off it; eq. 4 fitted to all of them
+        (resect_view) when the plane cannot be fitted. None when nothing fits: the observer
+        then tracks the matches on probation (observation.py)."""
         S, model = self.path.sets[index], self.models[index]
         m1, m3 = S.in_first[rows], self.camera.to_normalized(pixels)
-        threshold = self.threshold / self.camera.fx
         try:
-            H31, c3 = view_geometry(model, m1, m3, rows, threshold, min_plane=4)
-            beta = model.beta[rows]
+            H31, c3, beta = self._fit(model, m1, m3, rows, self.threshold / self.camera.fx)
         except QvsNavError:
-            try:  # the plane alone: points off it cannot be checked, and are not kept
-                H31, c3, beta = plane_in_view(model, m1, m3, rows, threshold, min_plane=4), None, np.zeros(len(rows))
-            except QvsNavError:
-                return np.ones(len(rows), bool)
+            return None
         residual = np.linalg.norm(transfer(H31, c3, m1, beta) - m3, axis=1) * self.camera.fx
         return residual < self.consistent_px
+
+    @staticmethod
+    def _fit(model, m1, m3, rows, threshold: float) -> tuple:
+        """(3H'1, k c3, beta'_j) of eq. 4 for the matches (m1, m3) of the model's points `rows`:
+        view_geometry, else the plane alone (beta'_j = 0), else resect_view."""
+        try:
+            return (*view_geometry(model, m1, m3, rows, threshold, min_plane=4), model.beta[rows])
+        except QvsNavError:
+            pass
+        try:
+            return plane_in_view(model, m1, m3, rows, threshold, min_plane=4), None, np.zeros(len(rows))
+        except QvsNavError:
+            if model.planar:
+                raise
+        return (*resect_view(model, m1, m3, rows, threshold), model.beta[rows])
