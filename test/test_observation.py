@@ -32,6 +32,19 @@ def exact_pixels(r, scene, index, pose):
     return truth.project(camera, pose, X)[0], truth.visible(scene, camera, pose, X)
 
 
+def beside_a_non_planar_set(scenes):
+    """exp1's first non-planar set M_i from a view 5 cm beside psi_i: (route, i, the view's pose,
+    the exact pixels of M_i's points there, its usable points on its plane, and off it)."""
+    r = route("exp1", scenes)
+    index = next(i for i, m in enumerate(r.tracked.models) if not m.planar)
+    model = r.tracked.models[index]
+    pose = r.poses[index].copy()
+    pose[:3, 3] += pose[:3, 0] * 0.05
+    exact, visible = exact_pixels(r, scenes["object"], index, pose)
+    usable = visible & ~model.outliers
+    return r, index, pose, exact, np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
+
+
 class ExactTracker:
     """Stands in for the KLT tracker: reports given positions, records what it is told."""
 
@@ -205,15 +218,8 @@ def test_recognized_points_are_kept_only_where_the_sets_transfer_model_fits_them
     in its own direction. eq. 4 fitted to all of them (resect_view) keeps the 10 and drops the
     3. With 3 exact matches off the plane instead of 7, and 4 wrong, no model fits the 10: None,
     the matches are not checked (the observer tracks them on probation)."""
-    r = route("exp1", scenes)
+    r, index, _, exact, plane, off = beside_a_non_planar_set(scenes)
     scene, observer = scenes["object"], r.tracked
-    index = next(i for i, m in enumerate(observer.models) if not m.planar)
-    model = observer.models[index]
-    pose = r.poses[index].copy()
-    pose[:3, 3] += pose[:3, 0] * 0.05
-    exact, visible = exact_pixels(r, scene, index, pose)
-    usable = visible & ~model.outliers
-    plane, off = np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
     errors = np.array([[40.0, 0.0], [0.0, -40.0], [-28.0, 28.0], [28.0, 28.0]])
     recognizer = SetRecognizer(r.path, observer.models, scene.camera, r.images)
     right, wrong = np.concatenate([plane[:3], off[:7]]), off[7:10]
@@ -242,15 +248,8 @@ def test_unchecked_recognized_points_are_shown_only_once_their_sets_transfer_agr
     Observation; once it can (4 on the plane and 8 off it tracked: eq. 4 by resection), the exact
     one is shown as tracked and the wrong one is dropped as its transfer contradicts it, and
     placed where the transfer puts it."""
-    r = route("exp1", scenes)
-    scene, observer = scenes["object"], r.tracked
-    index = next(i for i, m in enumerate(observer.models) if not m.planar)
-    model, S = observer.models[index], r.path.sets[index]
-    pose = r.poses[index].copy()
-    pose[:3, 3] += pose[:3, 0] * 0.05
-    exact, visible = exact_pixels(r, scene, index, pose)
-    usable = visible & ~model.outliers
-    plane, off = np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
+    r, index, pose, exact, plane, off = beside_a_non_planar_set(scenes)
+    scene, observer, S = scenes["object"], r.tracked, r.path.sets[index]
     good, bad = off[0], off[1]
     image = r.renderer.render(pose)
     observer.tracker = ExactTracker(S.ids[plane[:3]], exact[plane[:3]])
@@ -295,15 +294,11 @@ def test_a_non_planar_set_with_few_tracked_points_on_its_plane_is_still_transfer
     3H1, plane_in_view) and 10 off it, at their exact projections. The resection of eq. 4
     places the set's other points within half a pixel of theirs, as the noise-free transfer
     tests do; without it they would stay unknown."""
-    r = route("exp1", scenes)
-    scene, observer = scenes["object"], r.tracked
-    index = next(i for i, m in enumerate(observer.models) if not m.planar)
-    model, S = observer.models[index], r.path.sets[index]
-    pose = r.poses[index].copy()
-    pose[:3, 3] += pose[:3, 0] * 0.05
-    exact, visible = exact_pixels(r, scene, index, pose)
-    usable = visible & ~model.outliers
-    tracked = np.concatenate([np.flatnonzero(usable & model.on_plane)[:4], np.flatnonzero(usable & ~model.on_plane)[:10]])
+    r, index, pose, exact, plane, off = beside_a_non_planar_set(scenes)
+    scene, observer, S = scenes["object"], r.tracked, r.path.sets[index]
+    usable = np.zeros(len(S), bool)
+    usable[np.concatenate([plane, off])] = True
+    tracked = np.concatenate([plane[:4], off[:10]])
     observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
     obs = observer.observe(r.renderer.render(pose))
     transferred = usable & ~obs.tracked[index]
