@@ -49,7 +49,6 @@ class TrackedObserver:
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
         self._pending = None  # the deferred part of the last observe() (prepare_next)
-        self._plane_only = set()  # the non-planar sets this frame placed by their plane alone
         self._unchecked = set()   # ids of the tracked points on probation (recognized, unchecked)
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
@@ -83,14 +82,14 @@ class TrackedObserver:
                 H[i] = chain_homographies(H[i - 1], self.backward[i])
         return H, own
 
-    def _parallax_geometry(self, index, model, m1_set, m1, m3, idx) -> tuple:
+    def _parallax_geometry(self, model, m1_set, m1, m3, idx) -> tuple:
         """3H'1, k c3 and the transferable points of a non-planar set from its tracked points.
 
         The paper's way (view_geometry): 3H1 from the tracked points on the reference plane, then
         c3 from the parallax of those off it. A set whose tracked points show no parallax (all on
         the plane, or the view too close to psi_index) gives no epipole: only its points on the
-        plane transfer, by 3H1 alone (beta'_j = 0), and the set is noted in _plane_only for the
-        recognizer to find the others (_recognize). With fewer than MIN_PLANE_POINTS tracked on
+        plane transfer, by 3H1 alone (beta'_j = 0), and c3 is None: the recognizer is to find
+        the others (_recognize). With fewer than MIN_PLANE_POINTS tracked on
         the plane, eq. 4 is fitted to all of them at once (resect_view): in tracked exp1 from a
         perturbed start (campaign run 67), M_i lost its transfer for want of 6 tracked points
         on its plane, the run re-planned and stalled 31 cm from psi_N; with the resection it
@@ -107,14 +106,14 @@ class TrackedObserver:
         try:
             return H31, epipole_in_view(model, H31, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool)
         except QvsNavError:
-            self._plane_only.add(index)
             return H31, None, model.on_plane & ~model.outliers
 
     def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
-        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), and tH_index."""
+        """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), tH_index, and
+        whether a non-planar set was placed by its reference plane alone (no epipole)."""
         S, model = self.path.sets[index], self.models[index]
         idx = np.flatnonzero(known)
-        unknown = (np.full((len(S), 2), np.nan), None)
+        unknown = (np.full((len(S), 2), np.nan), None, False)
         if model.planar:
             if H_image is None:
                 return unknown
@@ -123,7 +122,7 @@ class TrackedObserver:
             if len(idx) < self.min_fit:
                 return unknown
             try:
-                H31, c3, transferable = self._parallax_geometry(index, model, S.in_first, S.in_first[idx], positions[idx], idx)
+                H31, c3, transferable = self._parallax_geometry(model, S.in_first, S.in_first[idx], positions[idx], idx)
             except QvsNavError:
                 return unknown
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)
@@ -131,7 +130,7 @@ class TrackedObserver:
         # a point on the other side of the camera than the tracked ones is behind it: not in view
         reference = np.median(depth_sign[idx]) if len(idx) else 1.0
         predicted[depth_sign * reference <= 0] = np.nan
-        return predicted, H31
+        return predicted, H31, not model.planar and c3 is None
 
     def _contradicted(self, known: np.ndarray, predicted: np.ndarray, current: np.ndarray,
                       doubt: bool = True) -> np.ndarray:
@@ -159,7 +158,7 @@ class TrackedObserver:
         Returns (positions, found mask)."""
         return register(self.images[index], image, H31, self.camera, self.path.sets[index].in_first[new], predicted)
 
-    def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list, plane_only: set) -> dict:
+    def _recognize(self, image: np.ndarray, positions: list, known: list, visible: list, plane_only: set) -> tuple:
         """Points recognized in the image (recognition.py) of the sets that need them: the
         search_ahead sets after the furthest one located (at least located_share of its points
         with a position), the sets in view of whose points in the image fewer than
@@ -197,14 +196,15 @@ class TrackedObserver:
             known.append(k)
             positions.append(current)
         H_images, own_fit = self._image_homographies(known, positions)
-        self._plane_only = set()
-        visible, entries, inconsistent = [], [], set()
+        visible, entries, inconsistent, plane_only = [], [], set(), set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
             probation = k & np.isin(S.ids, list(self._unchecked))
             H31, held = None, np.zeros(len(S), bool)
             if not k.all() or probation.any():
-                predicted, H31 = self._predict(index, k, current, H_images[index])
+                predicted, H31, by_plane = self._predict(index, k, current, H_images[index])
+                if by_plane:
+                    plane_only.add(index)
                 wrong = self._contradicted(k, predicted, current, doubt=own_fit[index])
                 inconsistent.update(S.ids[wrong].tolist())
                 confirmed = probation & (np.linalg.norm(predicted - current, axis=1) <= self.reject)  # NaN: False
@@ -223,7 +223,7 @@ class TrackedObserver:
             visible.append(inside)
         self.frames += 1
         observation = Observation(positions, visible, known)
-        self._pending = (image, tracked, observation, entries, inconsistent, self._plane_only)
+        self._pending = (image, tracked, observation, entries, inconsistent, plane_only)
         if not defer:
             self.prepare_next()
         return observation
