@@ -89,12 +89,13 @@ def run_ros_campaign(name: str, method: str, runs: int, seed: int, conditions, s
     still going after `timeout` seconds is a timeout; its final speed is the last Twist before
     the nodes are stopped."""
     from .core.memory.build import BuildParams
+    from .core.memory.store import is_current
     from .demo import navigate
     from .memory_commands import teach
 
     scenario0 = _scenarios()[name]
     memory = out / "memory"
-    if not (memory / "memory.json").is_file():
+    if not is_current(memory):
         teach(scenario0.scene, None, memory, BuildParams(), progress)
     rows = []
     bar = tqdm(total=runs, desc=f"{name} {method} (ros)", disable=not progress, leave=False)
