@@ -6,6 +6,8 @@ of the plane in front of the camera is drawn: the plane's polygon is clipped aga
 plane z = NEAR in the camera frame, and the warped texture is copied inside that polygon only.
 Textures are sampled from a mip level matched to their footprint, so distant planes do not alias.
 """
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -42,6 +44,21 @@ def _composite(roi: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> None:
     roi[...] = cv2.blendLinear(np.ascontiguousarray(colour), np.ascontiguousarray(roi), a, 1.0 - a)
 
 
+@dataclass
+class _Layer:
+    """One plane or point to draw: its texture (the mip level's) warped by H (texture level 0 ->
+    image) inside its image polygon, within the box (rows, columns) of the image."""
+
+    depth: float
+    texture: np.ndarray
+    H: np.ndarray
+    level: int
+    polygon: np.ndarray
+    clipped: bool
+    rows: slice
+    columns: slice
+
+
 class Renderer:
     """Draws a Scene as seen from a camera pose (scene_T_camera), grey (mono8) or BGR."""
 
@@ -72,9 +89,10 @@ class Renderer:
         cam = self.camera
         shape = cam.shape + ((3,) if self.color else ())
         image = np.full(shape, self.scene.background, np.uint8)
-        cam_T_scene = invert(pose)
-        for _, draw in sorted(self._drawables(cam_T_scene), key=lambda item: -item[0]):
-            draw(image)
+        layers = sorted(self._layers(invert(pose)), key=lambda layer: -layer.depth)
+        for layer in layers:
+            warped = self._warp(layer)
+            _composite(image[layer.rows, layer.columns], warped[..., :-1], self._coverage(layer, warped[..., -1]))
         if self.blur_sigma > 0:
             cv2.GaussianBlur(image, (0, 0), self.blur_sigma, dst=image)
         if gain != 1.0 or noise_sigma > 0.0:
@@ -85,8 +103,8 @@ class Renderer:
             image = np.clip(out + 0.5, 0, 255).astype(np.uint8)
         return image
 
-    def _drawables(self, cam_T_scene: np.ndarray):
-        """(depth, draw function) for each plane and point in front of the camera."""
+    def _layers(self, cam_T_scene: np.ndarray):
+        """A _Layer for each plane and point in front of the camera whose footprint meets the image."""
         R, t = cam_T_scene[:3, :3], cam_T_scene[:3, 3]
         centre = -R.T @ t
         for index, plane in enumerate(self.scene.planes):
@@ -95,65 +113,71 @@ class Renderer:
             camera_corners = plane.corners @ R.T + t
             polygon = clip_polygon_near(camera_corners)
             if len(polygon) >= 3:
-                clipped = bool(np.any(camera_corners[:, 2] < NEAR))
-                yield float(polygon[:, 2].mean()), self._plane_drawer(index, R, t, polygon, clipped)
+                layer = self._plane_layer(index, R, t, polygon, bool(np.any(camera_corners[:, 2] < NEAR)))
+                if layer is not None:
+                    yield layer
         for point in self.scene.points:
             Xc = R @ point + t
             if Xc[2] > NEAR:
-                yield float(Xc[2]), self._point_drawer(Xc)
+                layer = self._point_layer(Xc)
+                if layer is not None:
+                    yield layer
 
-    def _plane_drawer(self, index, R, t, polygon, clipped):
+    def _plane_layer(self, index, R, t, polygon, clipped):
         cam, plane = self.camera, self.scene.planes[index]
-        H = cam.K @ np.column_stack([R @ plane.axis_u, R @ plane.axis_v, R @ plane.origin + t])
         image_polygon = cam.project(polygon)[0]
+        box = self._box(image_polygon)
+        if box is None:
+            return None
+        H = cam.K @ np.column_stack([R @ plane.axis_u, R @ plane.axis_v, R @ plane.origin + t])
+        level = self._mip_level(H, image_polygon, len(self._pyramids[index]))
+        return _Layer(float(polygon[:, 2].mean()), self._pyramids[index][level], H, level, image_polygon, clipped, *box)
 
-        def draw(image):
-            self._warp_into(image, self._pyramids[index], H, image_polygon, clipped)
-
-        return draw
-
-    def _point_drawer(self, Xc):
+    def _point_layer(self, Xc):
         cam = self.camera
         half = 0.5 * self.scene.point_size * cam.fx / Xc[2]
         centre = cam.project(Xc[None])[0][0]
+        square = centre + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+        box = self._box(square)
+        if half < 1.0 or box is None:
+            return None
         # sprite pixel (s, t) of the 64x64 checker maps to centre + (s - 32, t - 32) * half / 32
         scale = half / 32.0
         H = np.array([[scale, 0.0, centre[0] - 32.0 * scale], [0.0, scale, centre[1] - 32.0 * scale], [0, 0, 1]])
-        square = centre + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+        return _Layer(float(Xc[2]), self._checker, H, 0, square, False, *box)
 
-        def draw(image):
-            if half >= 1.0:
-                self._warp_into(image, [self._checker], H, square, clipped=False)
-
-        return draw
-
-    def _warp_into(self, image, pyramid, H, polygon, clipped=True):
-        """Warp the texture by H into the image, inside `polygon` (pixels) only.
-
-        Textures carry an alpha channel that bilinear warping turns into sub-pixel coverage at
-        their borders, so plane edges are anti-aliased and corners on them move smoothly.
-        When the plane was clipped by the near plane, coverage is also limited to the polygon.
-        """
-        height, width = image.shape[:2]
+    def _box(self, polygon: np.ndarray):
+        """(rows, columns) slices of the image the polygon (pixels) covers, None when it misses the image."""
+        height, width = self.camera.shape
         x0, y0 = np.floor(polygon.min(axis=0)).astype(int)
         x1, y1 = np.ceil(polygon.max(axis=0)).astype(int) + 1
         x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width), min(y1, height)
         if x1 <= x0 or y1 <= y0:
-            return
-        level = self._mip_level(H, polygon, len(pyramid))
-        scale = np.diag([2.0**level, 2.0**level, 1.0])
+            return None
+        return slice(y0, y1), slice(x0, x1)
+
+    @staticmethod
+    def _warp(layer) -> np.ndarray:
+        """The layer's texture warped by its H into its box of the image: colour and alpha.
+
+        Textures carry an alpha channel that bilinear warping turns into sub-pixel coverage at
+        their borders, so plane edges are anti-aliased and corners on them move smoothly."""
+        x0, y0 = layer.columns.start, layer.rows.start
+        scale = np.diag([2.0**layer.level, 2.0**layer.level, 1.0])
         shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
-        warped = cv2.warpPerspective(
-            pyramid[level], shift @ H @ scale, (x1 - x0, y1 - y0),
-            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0,
-        )
-        alpha = warped[..., -1]
-        if clipped:
-            mask = np.zeros_like(alpha)
-            vertices = np.round((polygon - [x0, y0]) * _SUBPIXEL).astype(np.int32)
-            cv2.fillConvexPoly(mask, vertices, 255, lineType=cv2.LINE_8, shift=_SUBPIXEL_BITS)
-            alpha = np.minimum(alpha, mask)
-        _composite(image[y0:y1, x0:x1], warped[..., :-1], alpha)
+        size = (layer.columns.stop - x0, layer.rows.stop - y0)
+        return cv2.warpPerspective(layer.texture, shift @ layer.H @ scale, size, flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+    @staticmethod
+    def _coverage(layer, alpha: np.ndarray) -> np.ndarray:
+        """The warped alpha, and where the plane was clipped by the near plane, within its polygon only."""
+        if not layer.clipped:
+            return alpha
+        mask = np.zeros_like(alpha)
+        vertices = np.round((layer.polygon - [layer.columns.start, layer.rows.start]) * _SUBPIXEL).astype(np.int32)
+        cv2.fillConvexPoly(mask, vertices, 255, lineType=cv2.LINE_8, shift=_SUBPIXEL_BITS)
+        return np.minimum(alpha, mask)
 
     @staticmethod
     def _mip_level(H, polygon, levels: int) -> int:
