@@ -7,7 +7,7 @@ import pytest
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
 from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homography, estimate_homography, plane_normals,
                                     homography_from_motion, normalized_homography)
-from qvs_nav.core.points import apply_homography
+from qvs_nav.core.points import apply_homography, collinear
 from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
 from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
 from qvs_nav.core.sim import truth
@@ -163,6 +163,22 @@ def test_degenerate_homography_inputs_raise():
         estimate_homography(np.vstack([x[:9], [np.inf, 0]]), x, 1.0)
     with pytest.raises(DegenerateInputError, match="first view but"):
         estimate_homography(x, x[:9], 1.0)
+
+
+def test_collinear_is_the_ratio_of_the_singular_values():
+    """collinear's closed form against numpy's SVD: points a little off a line (smaller singular
+    value 1e-5 of the larger) are not collinear, points 1e-8 off one (under rel_tol = 1e-6),
+    two points and coincident points are; rotated and shifted, the answer is the same."""
+    rng = np.random.default_rng(7)
+    t = rng.uniform(-1, 1, 50)
+    for offset, expected in ((1e-5, False), (1e-8, True), (0.3, False)):
+        points = np.column_stack([t, offset * rng.standard_normal(50)])
+        s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+        assert (s[1] <= 1e-6 * s[0]) == expected
+        c, d = np.cos(0.7), np.sin(0.7)
+        moved = points @ np.array([[c, -d], [d, c]]).T * 300.0 + [320.0, 240.0]
+        assert collinear(points) == expected and collinear(moved) == expected
+    assert collinear(np.array([[1.0, 2.0], [3.0, 5.0]])) and collinear(np.full((5, 2), 4.0))
 
 
 def test_homography_that_does_not_decompose_raises():

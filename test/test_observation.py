@@ -312,21 +312,27 @@ def test_a_deferred_observation_is_the_same_and_leaves_the_next_frames_work_pend
     """exp4 from psi_0 towards psi_2 in 30 frames: observing with `defer` (the tracker node's way,
     prepare_next called after publishing, or left to the next observe) gives the same
     Observations as observing at once, frame by frame, while points enter and sets are
-    recognized; before prepare_next the points found in a frame are not tracked yet."""
+    recognized; before prepare_next the points found in a frame are not tracked yet. So does
+    preparing on the worker thread (prepare_in_background, the experiments' way), whose work
+    the next observe waits for."""
     r = route("exp4", scenes)
     camera, models = scenes["planar"].camera, r.tracked.models
-    at_once, deferred = (TrackedObserver(r.path, models, camera, r.images) for _ in range(2))
+    at_once, deferred, background = (TrackedObserver(r.path, models, camera, r.images) for _ in range(3))
     start, end = pose_to_vector(r.poses[0]), pose_to_vector(r.poses[2])
     added = 0
     for n, s in enumerate(np.linspace(0.0, 1.0, 30)):
         image = r.renderer.render(pose_from_vector((1 - s) * start + s * end))
-        a, d = at_once.observe(image), deferred.observe(image, defer=True)
+        a, d, b = at_once.observe(image), deferred.observe(image, defer=True), background.observe(image, defer=True)
+        background.prepare_in_background()
         for field in ("positions", "visible", "tracked"):
-            for x, y in zip(getattr(a, field), getattr(d, field)):
+            for x, y, z in zip(getattr(a, field), getattr(d, field), getattr(b, field)):
                 np.testing.assert_array_equal(x, y)
+                np.testing.assert_array_equal(x, z)
         if n % 2:  # on the other frames the next observe runs it
             pending = set(at_once.tracker.ids.tolist()) - set(deferred.tracker.ids.tolist())
             deferred.prepare_next()
             assert np.array_equal(deferred.tracker.ids, at_once.tracker.ids)
             added += bool(pending)
+    background.prepare_next()
+    assert np.array_equal(background.tracker.ids, at_once.tracker.ids)
     assert added >= 3  # frames whose points found were tracked only after prepare_next

@@ -136,6 +136,23 @@ def test_the_check_on_a_worker_thread_is_the_check_in_line(renderers):
         assert positions.shape == (0, 2) and kept().shape == (0,)
 
 
+def test_the_deformation_check_is_the_solve_and_the_svd():
+    """The plausibility check's closed forms against numpy: the change before^-1 after - I by
+    LAPACK's solve and the anisotropy by its SVD, for shapes from near the identity to squeezed
+    (a singular value ratio up to 3) and mirrored, each verdict the same; with max_deformation
+    and max_anisotropy set between the extremes, both outcomes occur."""
+    rng = np.random.default_rng(11)
+    before = np.eye(2) + rng.normal(0, 0.15, (400, 2, 2))
+    after = before @ (np.eye(2) + rng.normal(0, 0.2, (400, 2, 2)))
+    after[::7] = after[::7] @ np.diag([1.0, -1.0])
+    tracker = PointTracker(max_deformation=0.25, max_anisotropy=1.5)
+    change = np.linalg.norm(np.linalg.solve(before, after) - np.eye(2), axis=(1, 2))
+    s = np.linalg.svd(after, compute_uv=False)
+    expected = (change < 0.25) & (s[:, 0] < 1.5 * s[:, 1])
+    assert 50 < expected.sum() < 350
+    np.testing.assert_array_equal(tracker._plausible_deformation(before, after), expected)
+
+
 def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
     """_compose_inverse(p, dp) maps x to W(p)(W(dp)^-1 x), here with W(dp)^-1 by the 3x3 matrix
     inverse, for warps and steps as large as the refinement's first iterations."""

@@ -42,12 +42,12 @@ class Camera:
     def to_normalized(self, pixels: np.ndarray) -> np.ndarray:
         """Pixels (n, 2) to normalized image coordinates x = K^-1 p, (n, 2)."""
         p = np.asarray(pixels, dtype=float)
-        return np.column_stack([(p[:, 0] - self.cx) / self.fx, (p[:, 1] - self.cy) / self.fy])
+        return (p - (self.cx, self.cy)) / (self.fx, self.fy)
 
     def to_pixels(self, normalized: np.ndarray) -> np.ndarray:
         """Normalized image coordinates (n, 2) to pixels (n, 2)."""
         x = np.asarray(normalized, dtype=float)
-        return np.column_stack([x[:, 0] * self.fx + self.cx, x[:, 1] * self.fy + self.cy])
+        return x * (self.fx, self.fy) + (self.cx, self.cy)
 
     def project(self, points_camera: np.ndarray) -> tuple:
         """Project camera-frame points (n, 3): returns (pixels (n, 2), depths Z (n,))."""

@@ -24,6 +24,7 @@ from .recognition import SetRecognizer
 from .registration import register
 from .tracking import PointTracker
 from .transfer import chain_homographies, epipole_in_view, plane_in_view, resect_view, resection_spread, transfer
+from .workers import worker
 
 
 class TrackedObserver:
@@ -49,6 +50,7 @@ class TrackedObserver:
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
         self._pending = None  # the deferred part of the last observe() (prepare_next)
+        self._preparing = None  # that part running on the worker thread (prepare_in_background)
         self._unchecked = set()   # ids of the tracked points on probation (recognized, unchecked)
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
@@ -231,9 +233,22 @@ class TrackedObserver:
     def prepare_next(self) -> None:
         """The deferred part of the last observe(): its contradicted points dropped, its entering
         points registered (in the order of their sets; a point of two sets once) and, every
-        search_every frames, the sets that need it recognized; the points found start tracking."""
-        if self._pending is None:
-            return
+        search_every frames, the sets that need it recognized; the points found start tracking.
+        When prepare_in_background() started it, this waits for it (and raises its error)."""
+        if self._preparing is not None:
+            preparing, self._preparing = self._preparing, None
+            preparing.result()
+        elif self._pending is not None:
+            self._prepare()
+
+    def prepare_in_background(self) -> None:
+        """prepare_next() on the worker thread (workers.py), while the caller does other work:
+        the next observe() or prepare_next() waits for it. The last Observation must not be
+        changed meanwhile (the search for sets reads it). The Observations are the same."""
+        if self._pending is not None and self._preparing is None:
+            self._preparing = worker().submit(self._prepare)
+
+    def _prepare(self) -> None:
         image, tracked, obs, entries, inconsistent, plane_only = self._pending
         self._pending = None
         entering = {}

@@ -30,10 +30,16 @@ def check_correspondences(x1, x2, needed: int, what: str) -> tuple:
 
 
 def collinear(points: np.ndarray, rel_tol: float = 1e-6) -> bool:
-    """True when all points lie on one line (or coincide), relative to their spread."""
+    """True when all (n, 2) points lie on one line (or coincide), relative to their spread: the
+    smaller singular value of the centred points is under rel_tol times the larger. Their
+    squares are the eigenvalues of the 2x2 scatter matrix, in closed form (a tenth of an SVD's
+    time; this runs for each homography fitted, several a frame)."""
+    if len(points) < 2:
+        return True
     centred = points - points.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
-    return s.size < 2 or s[0] == 0 or s[1] <= rel_tol * s[0]
+    (a, b), (_, c) = centred.T @ centred
+    mean, radius = 0.5 * (a + c), float(np.hypot(0.5 * (a - c), b))
+    return mean + radius == 0 or mean - radius <= rel_tol**2 * (mean + radius)
 
 
 def placed(points: np.ndarray) -> np.ndarray:

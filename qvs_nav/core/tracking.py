@@ -14,13 +14,14 @@ The refinement is the inverse-compositional image alignment of Baker and Matthew
 batched over all points; illumination is compensated by matching the mean and standard
 deviation of the warped patch to the template's at each iteration.
 """
-import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 
 import cv2
 import numpy as np
+
+from . import workers
 
 LK_PARAMS = dict(winSize=(11, 11), maxLevel=3,
                  criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
@@ -80,24 +81,6 @@ def _forward_backward(previous, current, p0, forward, status, from_start: bool, 
         & (forward[:, 0] >= border) & (forward[:, 0] <= w - 1 - border)
         & (forward[:, 1] >= border) & (forward[:, 1] <= h - 1 - border)
     )
-
-
-def _backward_worker() -> ThreadPoolExecutor:
-    """The one thread on which PointTracker runs the backward passes of its checks, started on
-    first use (and again in a forked child, which has no threads)."""
-    global _WORKER
-    if _WORKER is None:
-        _WORKER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="klt-backward")
-    return _WORKER
-
-
-def _forget_worker() -> None:
-    global _WORKER
-    _WORKER = None
-
-
-_WORKER = None
-os.register_at_fork(after_in_child=_forget_worker)
 
 
 @dataclass
@@ -225,14 +208,32 @@ def _standardize(patches: np.ndarray) -> np.ndarray:
     return (patches - patches.mean(axis=1, keepdims=True)) / (patches.std(axis=1, keepdims=True) + 1e-6)
 
 
+def _inverse_2x2(a, b, c, d) -> np.ndarray:
+    """(n, 2, 2) inverses of the matrices [[a, b], [c, d]] given by their (n,) entries."""
+    inverse = np.empty((len(a), 2, 2))
+    inverse[:, 0, 0], inverse[:, 0, 1], inverse[:, 1, 0], inverse[:, 1, 1] = d, -b, -c, a
+    inverse /= (a * d - b * c)[:, None, None]
+    return inverse
+
+
+def _entries(M: np.ndarray) -> tuple:
+    """The (n,) entries a, b, c, d of (n, 2, 2) matrices [[a, b], [c, d]]."""
+    return M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1]
+
+
+def _singular_values_2x2(M: np.ndarray) -> tuple:
+    """(largest, smallest) singular values of (n, 2, 2) matrices, in closed form: their squares
+    sum to the squared Frobenius norm and their product is |det M|."""
+    a, b, c, d = _entries(M)
+    frobenius2, det = a * a + b * b + c * c + d * d, np.abs(a * d - b * c)
+    root_sum, root_difference = np.sqrt(frobenius2 + 2.0 * det), np.sqrt(np.maximum(frobenius2 - 2.0 * det, 0.0))
+    return 0.5 * (root_sum + root_difference), 0.5 * (root_sum - root_difference)
+
+
 def _compose_inverse(affine: np.ndarray, dp: np.ndarray) -> np.ndarray:
     """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update):
     with W(p) x = A x + t and W(dp) x = D x + s, the composition is A D^-1 x + t - A D^-1 s."""
-    a, b, c, d = 1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3]
-    D_inv = np.empty((len(dp), 2, 2))
-    D_inv[:, 0, 0], D_inv[:, 0, 1], D_inv[:, 1, 0], D_inv[:, 1, 1] = d, -b, -c, a
-    D_inv /= (a * d - b * c)[:, None, None]
-    A = affine[:, :, :2] @ D_inv
+    A = affine[:, :, :2] @ _inverse_2x2(1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3])
     return np.concatenate([A, affine[:, :, 2:3] - A @ dp[:, 4:6, None]], axis=2)
 
 
@@ -287,9 +288,9 @@ class PointTracker:
 
     def track(self, image: np.ndarray) -> tuple:
         """Follow the live points into `image`: (ids, positions (n, 2)) of the points still tracked."""
-        # the backward pass of the check runs on a worker thread beside the refinement
+        # the backward pass of the check runs on the worker thread (workers.py) beside the refinement
         predicted, check = start_klt(self._image, image, self.points, self.fb_threshold, self.border,
-                                     worker=_backward_worker(), **self.lk_params)
+                                     worker=workers.worker(), **self.lk_params)
         self._image = image
         affine = self._affine.copy()
         affine[:, :, 2] = predicted
@@ -314,9 +315,9 @@ class PointTracker:
 
     def _plausible_deformation(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
         """The patch's affine shape changed little since the last frame and stays well-conditioned."""
-        change = np.linalg.norm(np.linalg.solve(before, after) - np.eye(2), axis=(1, 2))
-        singular = np.linalg.svd(after, compute_uv=False)
-        return (change < self.max_deformation) & (singular[:, 0] < self.max_anisotropy * singular[:, 1])
+        change = np.linalg.norm(_inverse_2x2(*_entries(before)) @ after - np.eye(2), axis=(1, 2))
+        largest, smallest = _singular_values_2x2(after)
+        return (change < self.max_deformation) & (largest < self.max_anisotropy * smallest)
 
     def _keep(self, kept: np.ndarray, affine: np.ndarray) -> None:
         if kept.all():  # no copy of the templates

@@ -186,7 +186,14 @@ class Route:
     def observe(self, frame: Frame) -> Observation:
         if self.features == "ideal":
             return ideal_observation(self.scene, self.scene.camera, frame.pose, self.path, self.X)
-        return self.tracked.observe(frame.image)
+        return self.tracked.observe(frame.image, defer=True)
+
+    def prepare_next(self) -> None:
+        """With tracked features, what prepares the next frame's tracking (the entering points'
+        registration, the search for sets) runs on the worker thread while the simulator renders
+        that frame (TrackedObserver.prepare_in_background); the run is the same."""
+        if self.features == "tracked":
+            self.tracked.prepare_in_background()
 
     def replan(self, frame: Frame) -> str:
         """Restart the path from this frame's view; '' when done, else why it failed."""
@@ -277,6 +284,7 @@ class Episode:
             command = self.navigator.step(observation, frame.stamp)
             self.min_visible = command.visible if self.min_visible is None else min(self.min_visible, command.visible)
             self.sim.send(command.velocity, frame.stamp + self.conditions.delay(self.rng))
+            self.route.prepare_next()
             if command.state == "done":
                 self.state = "done"
             elif command.state == "stalled":
