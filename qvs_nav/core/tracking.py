@@ -15,7 +15,7 @@ batched over all points; illumination is compensated by matching the mean and st
 deviation of the warped patch to the template's at each iteration.
 """
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import partial
 
 import cv2
@@ -91,6 +91,8 @@ class Templates:
     gain: np.ndarray     # (n, k, P) H^-1 SD^T: maps the patch error to the k warp parameters' step
     usable: np.ndarray   # (n,) enough texture for a well-posed alignment
     standard: np.ndarray  # (n, P) the values at zero mean and unit deviation (residual)
+    mean: np.ndarray       # (n, 1) the values' mean and
+    deviation: np.ndarray  # (n, 1) standard deviation + 1e-6, to which the warped patch's are matched
 
 
 class AffineRefiner:
@@ -115,8 +117,7 @@ class AffineRefiner:
     def empty(self) -> Templates:
         """No templates, to start a tracker with."""
         p, k = len(self.u), 6 if self.model == "affine" else 4
-        return Templates(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool),
-                         np.zeros((0, p), np.float32))
+        return _template_set(np.zeros((0, p), np.float32), np.zeros((0, k, p), np.float32), np.zeros(0, bool))
 
     @staticmethod
     def _sample(image: np.ndarray, affine: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -158,13 +159,12 @@ class AffineRefiner:
         hessian[~usable] = np.eye(hessian.shape[1])
         gain = (np.linalg.inv(hessian) @ steepest_t).astype(np.float32)
         values = patch[:, 1:-1, 1:-1].reshape(n, -1)
-        return Templates(values, gain, usable, _standardize(values))
+        return _template_set(values, gain, usable)
 
     def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
         """Align each template in `image` from the warps (n, 2, 3): (warps, normalized residual, inside)."""
         affine = affine.astype(np.float64).copy()
-        t_mean = templates.values.mean(axis=1, keepdims=True)
-        t_std = templates.values.std(axis=1, keepdims=True) + 1e-6
+        t_mean, t_std = templates.mean, templates.deviation
         active = np.ones(len(affine), bool)
         for _ in range(self.iterations):
             idx = np.flatnonzero(active)
@@ -329,10 +329,15 @@ class PointTracker:
         self._templates = _select_templates(self._templates, kept)
 
 
+def _template_set(values: np.ndarray, gain: np.ndarray, usable: np.ndarray) -> Templates:
+    """Templates of these values, with what refine() and residual() compute from them once."""
+    return Templates(values, gain, usable, _standardize(values), values.mean(axis=1, keepdims=True),
+                     values.std(axis=1, keepdims=True) + 1e-6)
+
+
 def _select_templates(t: Templates, keep: np.ndarray) -> Templates:
-    return Templates(t.values[keep], t.gain[keep], t.usable[keep], t.standard[keep])
+    return Templates(*(getattr(t, f.name)[keep] for f in fields(Templates)))
 
 
 def _concat_templates(a: Templates, b: Templates) -> Templates:
-    return Templates(*(np.concatenate([x, y]) for x, y in zip((a.values, a.gain, a.usable, a.standard),
-                                                               (b.values, b.gain, b.usable, b.standard))))
+    return Templates(*(np.concatenate([getattr(a, f.name), getattr(b, f.name)]) for f in fields(Templates)))
