@@ -116,6 +116,27 @@ def test_a_few_wrong_points_do_not_decide_the_end_of_the_final_ibvs():
     assert commands[20].state == "done" and np.all(commands[-1].velocity == 0.0)
 
 
+def test_the_final_ibvs_servoes_on_the_tracked_points_not_the_transferred_ones():
+    """M_{N-1}'s 20 points in view: 14 tracked at their goal positions, 6 transferred 0.01 (5 px)
+    right of theirs, as from a transfer that errs. The IBVS on psi_N servoes on the 14 tracked
+    (at least min_geometry_points, 12): RMS 0, done at once and standing still, although the
+    observation's points are not all home. With 10 tracked (under 12), on all 20 in view: the
+    10 transferred put its RMS at 0.005, over goal_tolerance, and it moves."""
+    path = one_set_path()
+    seen = path.sets[0].in_next.copy()
+    for tracked_count in (14, 10):
+        nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
+        tracked = np.arange(20) < tracked_count
+        observed = np.where(tracked[:, None], seen, seen + [0.01, 0.0])
+        command = nav.step(Observation([observed], [np.ones(20, bool)], [tracked]), 0.0)
+        if tracked_count == 14:
+            assert command.state == "done" and np.all(command.velocity == 0.0)
+            assert command.objectives["rms"] == pytest.approx(0.0, abs=1e-12)
+        else:
+            assert command.state == "ibvs" and np.linalg.norm(command.velocity) > 1e-3
+            assert command.objectives["rms"] == pytest.approx(np.sqrt(0.5 * 0.01**2 / 2), rel=1e-9)
+
+
 def _projections_after(motion: list, X: np.ndarray) -> tuple:
     """Exact normalized projections of X (camera frame of the goal) at the goal and after `motion`."""
     goal = dehomogenize(X)

@@ -382,9 +382,10 @@ class Navigator:
             near = np.median(np.linalg.norm(points[visible] - S.in_next[visible], axis=1)) < p.goal_depth_error
             rho = self._goal_depths(motion, rho, positions, near)
         inverse_depth = 1.0 / (rho * p.plane_distance)
-        used = visible.copy()
-        used[visible] = consistent_points(ibvs_term(points[visible], S.in_next[visible],
-                                                    np.full(visible.sum(), np.median(inverse_depth[visible])),
+        servoed = self._measured_points(visible, None if obs.tracked is None else obs.tracked[index]) if goal else visible
+        used = servoed.copy()
+        used[servoed] = consistent_points(ibvs_term(points[servoed], S.in_next[servoed],
+                                                    np.full(servoed.sum(), np.median(inverse_depth[servoed])),
                                                     p.ibvs_matrix), p.outlier_floor)
         term = ibvs_term(points[used], S.in_next[used], inverse_depth[used], p.ibvs_matrix)
         if rolls:
@@ -393,13 +394,12 @@ class Navigator:
             v = solve([term], p.gain, self.dof_mask)
         distances = np.linalg.norm(term.error.reshape(-1, 2), axis=1)
         errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
-                  "outliers": int(visible.sum() - used.sum())}
+                  "outliers": int(servoed.sum() - used.sum())}
         if rolls:
             errors["virtual_roll_deg"] = float(np.degrees(self._virtual_roll.angle))
         enough = goal and self._sees_the_goal(positions, visible)
         if goal and self._steering(errors["median"], enough):
-            bearing = self._bearing_points(visible, None if obs.tracked is None else obs.tracked[index])
-            steer = self._polar_velocity(S.in_next[bearing], positions[bearing])
+            steer = self._polar_velocity(S.in_next[servoed], positions[servoed])
             if steer is not None:
                 return Command(steer, state, index, int(visible.sum()), errors)
         if goal:
@@ -495,14 +495,18 @@ class Navigator:
             self._final.clear()  # the end conditions watch the IBVS from here
         return not self._handed_over
 
-    def _bearing_points(self, visible: np.ndarray, tracked) -> np.ndarray:
-        """The points whose positions give the polar law psi_N's bearing: those tracked in view,
-        when min_geometry_points are, else all in view. Transferred positions err together (the
-        transfer's homography and epipole), and the essential matrix takes that for a motion: on
-        tracked exp3 from a perturbed start, 1.5-3 m from psi_N, the 60 points in view (35 to 40
-        tracked) put psi_N's centre 1 to 5 deg from where it was, always towards the optical
-        axis, so that the robot drove on beside psi_N's axis; the tracked ones alone were
-        within 0.5 deg on most frames."""
+    def _measured_points(self, visible: np.ndarray, tracked) -> np.ndarray:
+        """The points of the IBVS on psi_N (eq. 6 on measured features, a deviation where the
+        transfer would give more) and of the polar law's bearing: those tracked in view, when
+        min_geometry_points are, else all in view. Transferred positions err together (the
+        transfer's homography and epipole). On tracked exp3 from a perturbed start, 1.5-3 m
+        from psi_N, the 60 points in view (35 to 40 tracked) put psi_N's centre 1 to 5 deg
+        from where it was, always towards the optical axis, so that the robot drove on beside
+        psi_N's axis; the tracked ones alone were within 0.5 deg on most frames. On tracked exp2
+        from a perturbed start, M_18's transfer placed 16 of its points 15 to 28 px from their
+        images, near the image's border, and contradicted the tracker each time it registered
+        them; the IBVS on all 60 settled at a median error of 4 px, 13 cm and 9 deg from psi_19,
+        and the end test was met there."""
         if tracked is None:
             return visible
         both = visible & tracked
