@@ -130,7 +130,7 @@ def test_the_object_scenarios_on_rendered_pixels_reach_the_goal(name):
     # 4 cm, what the end test accepts (a converged median point error under 5 px; views 1 m
     # from the object). The optical axis within 1.5 deg of psi_19's; not the roll about it: a
     # 5-DOF camera keeps the roll its route gave it (rotations about x and y do not commute,
-    # core/control/virtual_roll.py), 3.4 deg on exp1 here, 0.1 deg with other sets, 3.1 deg in
+    # core/control/virtual_roll.py), 3.7 deg on exp1 here, 0.1 deg with other sets, 3.1 deg in
     # a campaign run; the whole rotation error is the roll and the axis's together
     axis, roll = final_axis_and_roll_deg(r)
     assert r.final_translation_error < 0.04 and axis < 1.5
