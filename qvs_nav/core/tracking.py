@@ -330,9 +330,10 @@ class PointTracker:
 
 
 def _template_set(values: np.ndarray, gain: np.ndarray, usable: np.ndarray) -> Templates:
-    """Templates of these values, with what refine() and residual() compute from them once."""
-    return Templates(values, gain, usable, _standardize(values), values.mean(axis=1, keepdims=True),
-                     values.std(axis=1, keepdims=True) + 1e-6)
+    """Templates of these values, with what refine() and residual() compute from them once (the
+    standardized values as _standardize gives them, from the one mean and deviation)."""
+    mean, deviation = values.mean(axis=1, keepdims=True), values.std(axis=1, keepdims=True) + 1e-6
+    return Templates(values, gain, usable, (values - mean) / deviation, mean, deviation)
 
 
 def _select_templates(t: Templates, keep: np.ndarray) -> Templates:
