@@ -52,6 +52,7 @@ class TrackedObserver:
         self._pending = None  # the deferred part of the last observe() (prepare_next)
         self._preparing = None  # that part running on the worker thread (prepare_in_background)
         self._unchecked = set()   # ids of the tracked points on probation (recognized, unchecked)
+        self._id_bound = 1 + max(int(S.ids.max(initial=-1)) for S in path.sets)  # _by_set's table size
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
         self.tracker = PointTracker()
@@ -187,21 +188,14 @@ class TrackedObserver:
         Observations are the same."""
         self.prepare_next()
         ids, pixels = self.tracker.track(image)
-        tracked = dict(zip(ids.tolist(), self.camera.to_normalized(pixels)))
+        tracked = set(ids.tolist())
         self._unchecked.intersection_update(tracked)
-        known, positions = [], []
-        for S in self.path.sets:
-            k = np.array([i in tracked for i in S.ids.tolist()], bool)
-            current = np.full((len(S), 2), np.nan)
-            if k.any():
-                current[k] = np.array([tracked[i] for i in S.ids[k].tolist()])
-            known.append(k)
-            positions.append(current)
+        known, positions = self._by_set(ids, self.camera.to_normalized(pixels))
         H_images, own_fit = self._image_homographies(known, positions)
         visible, entries, inconsistent, plane_only = [], [], set(), set()
         for index, S in enumerate(self.path.sets):
             k, current = known[index], positions[index]
-            probation = k & np.isin(S.ids, list(self._unchecked))
+            probation = k & np.isin(S.ids, list(self._unchecked)) if self._unchecked else np.zeros(len(S), bool)
             H31, held = None, np.zeros(len(S), bool)
             if not k.all() or probation.any():
                 predicted, H31, by_plane = self._predict(index, k, current, H_images[index])
@@ -215,10 +209,10 @@ class TrackedObserver:
                 k &= ~wrong & ~held
                 current[~k] = predicted[~k]
             finite = placed(current)
-            inside = np.zeros(len(S), bool)
-            inside[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]))
-            entry = np.zeros(len(S), bool)
-            entry[finite] = self.camera.in_image(self.camera.to_pixels(current[finite]), self.entry_margin)
+            inside, entry = np.zeros(len(S), bool), np.zeros(len(S), bool)
+            in_pixels = self.camera.to_pixels(current[finite])
+            inside[finite] = self.camera.in_image(in_pixels)
+            entry[finite] = self.camera.in_image(in_pixels, self.entry_margin)
             new = np.flatnonzero(entry & ~k & ~held)
             if len(new) and H31 is not None:
                 entries.append((index, H31, new, current[new]))
@@ -229,6 +223,21 @@ class TrackedObserver:
         if not defer:
             self.prepare_next()
         return observation
+
+    def _by_set(self, ids: np.ndarray, normalized: np.ndarray) -> tuple:
+        """Each set's tracked mask and positions ((n, 2), NaN where not tracked) from the
+        tracker's ids and their (normalized) positions, through a table from id to row."""
+        row = np.full(max(self._id_bound, int(ids.max(initial=-1)) + 1), -1)
+        row[ids] = np.arange(len(ids))
+        known, positions = [], []
+        for S in self.path.sets:
+            rows = row[S.ids]
+            k = rows >= 0
+            current = np.full((len(S), 2), np.nan)
+            current[k] = normalized[rows[k]]
+            known.append(k)
+            positions.append(current)
+        return known, positions
 
     def prepare_next(self) -> None:
         """The deferred part of the last observe(): its contradicted points dropped, its entering
