@@ -336,3 +336,43 @@ def test_a_deferred_observation_is_the_same_and_leaves_the_next_frames_work_pend
     background.prepare_next()
     assert np.array_equal(background.tracker.ids, at_once.tracker.ids)
     assert added >= 3  # frames whose points found were tracked only after prepare_next
+
+
+def test_a_point_whose_registration_failed_is_tried_again_only_after_register_retry_frames(scenes):
+    """exp4's M_0 from 5 cm beside psi_0, 40 of its points tracked: the others in view enter
+    and are registered. When registration finds none of them (a stand-in for it), they are not
+    tried again in the next register_retry - 1 frames, then are (and, failing again, held
+    back again); a point found is not held back.
+    With register_retry 1, every frame tries them (the behaviour before the back-off: on tracked
+    exp1, 149 registrations a frame, 88 % of them failing)."""
+    r = route("exp4", scenes)
+    camera = scenes["planar"].camera
+    pose = r.poses[0].copy()
+    pose[0, 3] += 0.05
+    exact, visible = exact_pixels(r, scenes["planar"], 0, pose)
+    S, image = r.path.sets[0], r.renderer.render(pose)
+    tracked = np.flatnonzero(visible)[:40]
+
+    def attempts(retry, frames, found=lambda ids: np.zeros(len(ids), bool)):
+        observer = TrackedObserver(r.path, r.tracked.models, camera, r.images, register_retry=retry)
+        observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
+        tried = []
+
+        def spy(index, H31, image, new, predicted):
+            ids = r.path.sets[index].ids[new]
+            tried[-1].update(ids.tolist())
+            return camera.to_pixels(predicted), found(ids)
+        observer._register = spy
+        for _ in range(frames):
+            tried.append(set())
+            observer.observe(image)
+        return tried
+
+    held = attempts(5, 7)
+    entering = held[0]
+    assert len(entering) >= 5 and not entering & set(S.ids[tracked].tolist())
+    assert [entering & t for t in held[1:]] == [set()] * 4 + [entering, set()]  # failed again: 5 more
+    assert all(entering <= t for t in attempts(1, 3))
+    odd = {int(i) for i in entering if i % 2}  # these are found (and ExactTracker does not track them)
+    retried = attempts(5, 2, lambda ids: np.isin(ids, list(odd)))
+    assert retried[1] & entering == odd

@@ -3,7 +3,9 @@
 In each frame the path's points in view are tracked (KLT with template refinement), and the
 points of each M_i that are not tracked are transferred into the current view from the tracked
 ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are
-registered against the path image warped into the view, then tracked. A tracked point that its
+registered against the path image warped into the view, then tracked; one whose registration
+fails is tried again register_retry frames later, not in every frame (tracked exp1: 149
+registrations a frame, 88 % failing, about 1 % of them found the next frame). A tracked point that its
 set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
 transferred position, unless over a quarter of the set's tracked points are and the transfer
 was fitted to them: then the transfer is doubted, not the points. Every search_every frames
@@ -39,7 +41,7 @@ class TrackedObserver:
     def __init__(self, path: ImagePath, models: list, camera: Camera, images: list,
                  threshold_px: float = 2.0, entry_margin_px: float = 8.0, min_fit: int = 10,
                  reject_px: float = 6.0, doubt_share: float = 0.25, search_every: int = 5, search_ahead: int = 2,
-                 located_share: float = 0.5):
+                 located_share: float = 0.5, register_retry: int = 5):
         self.path, self.models, self.camera, self.images = path, models, camera, images
         first_image = images[0]
         self.threshold = threshold_px / camera.fx
@@ -47,6 +49,8 @@ class TrackedObserver:
         self.min_fit = min_fit
         self.reject, self.doubt_share = reject_px / camera.fx, doubt_share
         self.search_every, self.search_ahead, self.located_share = search_every, search_ahead, located_share
+        self.register_retry = register_retry
+        self._retry_at = {}  # id -> the frame from which a point whose registration failed is tried again
         self.recognizer = SetRecognizer(path, models, camera, images, threshold_px, min_fit, reject_px)
         self.frames = 0
         self._pending = None  # the deferred part of the last observe() (prepare_next)
@@ -263,7 +267,8 @@ class TrackedObserver:
         entering = {}
         for index, H31, new, predicted in entries:
             ids = self.path.sets[index].ids
-            fresh = np.array([int(ids[j]) not in entering for j in new])
+            fresh = np.array([int(ids[j]) not in entering and self._retry_at.get(int(ids[j]), 0) <= self.frames
+                              for j in new])
             if not fresh.any():
                 continue
             new, predicted = new[fresh], predicted[fresh]
@@ -271,6 +276,8 @@ class TrackedObserver:
             for j, position, ok in zip(new, located, found):
                 if ok:
                     entering[int(ids[j])] = position
+                else:
+                    self._retry_at[int(ids[j])] = self.frames + self.register_retry
         if inconsistent:
             self.tracker.drop(list(inconsistent))
             self._unchecked.difference_update(inconsistent)
