@@ -6,6 +6,7 @@ of the plane in front of the camera is drawn: the plane's polygon is clipped aga
 plane z = NEAR in the camera frame, and the warped texture is copied inside that polygon only.
 Textures are sampled from a mip level matched to their footprint, so distant planes do not alias.
 """
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -23,6 +24,8 @@ _SUBPIXEL = float(1 << _SUBPIXEL_BITS)
 
 def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
     """Sutherland-Hodgman clip of a camera-frame polygon (n, 3) to the half-space z >= near."""
+    if np.all(points[:, 2] >= near):
+        return points
     out = []
     n = len(points)
     for i in range(n):
@@ -36,12 +39,15 @@ def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _composite(roi: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> None:
-    """roi <- colour * a + roi * (1 - a), with a = alpha / 255 (painter's compositing, in place)."""
-    if roi.ndim == 2:
-        colour = colour[..., 0]
-    a = alpha.astype(np.float32) * np.float32(1.0 / 255.0)
-    roi[...] = cv2.blendLinear(np.ascontiguousarray(colour), np.ascontiguousarray(roi), a, 1.0 - a)
+_WEIGHT = np.arange(256, dtype=np.float32) * np.float32(1.0 / 255.0)  # alpha -> a, as float32
+_REST = np.float32(1.0) - _WEIGHT  # alpha -> 1 - a
+
+
+def _composite(roi: np.ndarray, warped: np.ndarray, alpha: np.ndarray) -> None:
+    """roi <- colour * a + roi * (1 - a), with a = alpha / 255 and colour the warped layer's
+    channels but the last (painter's compositing, in place; the weights looked up per grey level)."""
+    colour = cv2.extractChannel(warped, 0) if roi.ndim == 2 else np.ascontiguousarray(warped[..., :-1])
+    roi[...] = cv2.blendLinear(colour, np.ascontiguousarray(roi), cv2.LUT(alpha, _WEIGHT), cv2.LUT(alpha, _REST))
 
 
 @dataclass
@@ -68,6 +74,10 @@ class Renderer:
         self.camera = camera or scene.camera
         self.color = color
         self._pyramids = [mip_pyramid(self._with_alpha(p.texture)) for p in scene.planes]
+        self._K = self.camera.K
+        # what _layers needs of each plane, computed once: corners, origin, texel axes, normal (None: two-sided)
+        self._planes = [(p.corners, p.origin, p.axis_u, p.axis_v, None if p.two_sided else p.normal)
+                        for p in scene.planes]
         self._checker = self._point_sprite()
 
     def _with_alpha(self, bgr: np.ndarray) -> np.ndarray:
@@ -92,7 +102,7 @@ class Renderer:
         layers = sorted(self._layers(invert(pose)), key=lambda layer: -layer.depth)
         for layer in layers:
             warped = self._warp(layer)
-            _composite(image[layer.rows, layer.columns], warped[..., :-1], self._coverage(layer, warped[..., -1]))
+            _composite(image[layer.rows, layer.columns], warped, self._coverage(layer, cv2.extractChannel(warped, 3)))
         if self.blur_sigma > 0:
             cv2.GaussianBlur(image, (0, 0), self.blur_sigma, dst=image)
         if gain != 1.0 or noise_sigma > 0.0:
@@ -107,13 +117,14 @@ class Renderer:
         """A _Layer for each plane and point in front of the camera whose footprint meets the image."""
         R, t = cam_T_scene[:3, :3], cam_T_scene[:3, 3]
         centre = -R.T @ t
-        for index, plane in enumerate(self.scene.planes):
-            if not plane.two_sided and plane.normal @ (centre - plane.origin) <= 0:
+        for index, (corners, origin, axis_u, axis_v, normal) in enumerate(self._planes):
+            if normal is not None and normal @ (centre - origin) <= 0:
                 continue
-            camera_corners = plane.corners @ R.T + t
+            camera_corners = corners @ R.T + t
             polygon = clip_polygon_near(camera_corners)
             if len(polygon) >= 3:
-                layer = self._plane_layer(index, R, t, polygon, bool(np.any(camera_corners[:, 2] < NEAR)))
+                layer = self._plane_layer(index, R, t, polygon, bool(np.any(camera_corners[:, 2] < NEAR)),
+                                          origin, axis_u, axis_v)
                 if layer is not None:
                     yield layer
         for point in self.scene.points:
@@ -123,13 +134,12 @@ class Renderer:
                 if layer is not None:
                     yield layer
 
-    def _plane_layer(self, index, R, t, polygon, clipped):
-        cam, plane = self.camera, self.scene.planes[index]
-        image_polygon = cam.project(polygon)[0]
+    def _plane_layer(self, index, R, t, polygon, clipped, origin, axis_u, axis_v):
+        image_polygon = self.camera.project(polygon)[0]
         box = self._box(image_polygon)
         if box is None:
             return None
-        H = cam.K @ np.column_stack([R @ plane.axis_u, R @ plane.axis_v, R @ plane.origin + t])
+        H = self._K @ np.column_stack([R @ axis_u, R @ axis_v, R @ origin + t])
         level = self._mip_level(H, image_polygon, len(self._pyramids[index]))
         return _Layer(float(polygon[:, 2].mean()), self._pyramids[index][level], H, level, image_polygon, clipped, *box)
 
@@ -148,10 +158,9 @@ class Renderer:
 
     def _box(self, polygon: np.ndarray):
         """(rows, columns) slices of the image the polygon (pixels) covers, None when it misses the image."""
-        height, width = self.camera.shape
-        x0, y0 = np.floor(polygon.min(axis=0)).astype(int)
-        x1, y1 = np.ceil(polygon.max(axis=0)).astype(int) + 1
-        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width), min(y1, height)
+        (x0, y0), (x1, y1) = polygon.min(axis=0).tolist(), polygon.max(axis=0).tolist()
+        x0, y0 = max(math.floor(x0), 0), max(math.floor(y0), 0)
+        x1, y1 = min(math.ceil(x1) + 1, self.camera.width), min(math.ceil(y1) + 1, self.camera.height)
         if x1 <= x0 or y1 <= y0:
             return None
         return slice(y0, y1), slice(x0, x1)
