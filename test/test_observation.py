@@ -5,7 +5,7 @@ import numpy as np
 from qvs_nav.core.experiments.runner import Route, RunSettings
 from qvs_nav.core.experiments.scenarios import load_scenarios
 from qvs_nav.core.homography import estimate_homography
-from qvs_nav.core.observation import TrackedObserver
+from qvs_nav.core.observation import TrackedObserver, _median_sign
 from qvs_nav.core.path import subsample_chained, subsample_spread
 from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.recognition import SetRecognizer
@@ -59,6 +59,19 @@ class ExactTracker:
 
     def add(self, pixels, ids):
         self.added += list(ids)
+
+
+def test_the_median_sign_from_counts_is_the_sign_of_numpys_median():
+    """The sign that tells the points behind the camera (_predict), from counts: the same as
+    np.sign(np.median) for every mix of -1, 0, 1 (and NaN) of one to eleven values, odd and even."""
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        signs = rng.choice([-1.0, 0.0, 1.0], rng.integers(1, 12), p=rng.dirichlet([1, 1, 1]))
+        if rng.random() < 0.05:
+            signs[rng.integers(len(signs))] = np.nan
+        expected = np.sign(np.median(signs))
+        assert _median_sign(signs) == expected or np.isnan(expected) and np.isnan(_median_sign(signs))
+    assert _median_sign(np.array([-1.0, 1.0])) == 0.0 and _median_sign(np.array([0.0, 1.0, 1.0, -1.0])) == 1.0
 
 
 def test_chained_subsampling_keeps_the_points_that_continue_into_the_next_set():
@@ -149,7 +162,7 @@ def test_a_fitted_transfer_that_most_tracked_points_contradict_is_doubted_not_th
         k = np.arange(40) < known
         predicted = current.copy()
         predicted[:off] += [9.0 / fx, 0.0]
-        return int(observer._contradicted(k, predicted, current, doubt).sum())
+        return int(observer._contradicted(k, np.linalg.norm(predicted - current, axis=1), doubt).sum())
 
     assert dropped(8, 7) == 0 and dropped(8, 7, doubt=False) == 7
     assert dropped(40, 1) == 1 and dropped(40, 10) == 10 and dropped(40, 11) == 0

@@ -120,28 +120,29 @@ class TrackedObserver:
         whether a non-planar set was placed by its reference plane alone (no epipole)."""
         S, model = self.path.sets[index], self.models[index]
         idx = np.flatnonzero(known)
-        unknown = (np.full((len(S), 2), np.nan), None, False)
+        unknown = lambda: (np.full((len(S), 2), np.nan), None, False)  # noqa: E731
         if model.planar:
             if H_image is None:
-                return unknown
-            H31, c3, transferable = H_image, None, np.ones(len(S), bool)
+                return unknown()
+            H31, c3, transferable = H_image, None, None
         else:
             if len(idx) < self.min_fit:
-                return unknown
+                return unknown()
             try:
                 H31, c3, transferable = self._parallax_geometry(model, S.in_first, S.in_first[idx], positions[idx], idx)
             except QvsNavError:
-                return unknown
+                return unknown()
         predicted, depth_sign = transfer(H31, c3, S.in_first, model.beta, with_sign=True)
-        predicted[~transferable] = np.nan
+        if transferable is not None:
+            predicted[~transferable] = np.nan
         # a point on the other side of the camera than the tracked ones is behind it: not in view
-        reference = np.median(depth_sign[idx]) if len(idx) else 1.0
+        reference = _median_sign(depth_sign[idx]) if len(idx) else 1.0
         predicted[depth_sign * reference <= 0] = np.nan
         return predicted, H31, not model.planar and c3 is None
 
-    def _contradicted(self, known: np.ndarray, predicted: np.ndarray, current: np.ndarray,
-                      doubt: bool = True) -> np.ndarray:
-        """The tracked points that the set's transfer places over reject_px away, which are dropped
+    def _contradicted(self, known: np.ndarray, distance: np.ndarray, doubt: bool = True) -> np.ndarray:
+        """The tracked points that the set's transfer places over reject_px away (`distance`
+        between transferred and tracked positions, NaN where one is unknown), which are dropped
         as tracking errors; none when they are over doubt_share of the set's tracked points and
         the transfer may be `doubt`ed.
 
@@ -154,7 +155,7 @@ class TrackedObserver:
         projection, 8 to 10 px from it): its 8 tracked points kept among 52 chained ones, a set no
         homography fits, made the qualitative law's path 4.42 m instead of 3.25.
         """
-        wrong = known & (np.linalg.norm(predicted - current, axis=1) > self.reject)  # NaN: False
+        wrong = known & (distance > self.reject)  # NaN: False
         return wrong if not doubt or wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
 
     def _register(self, index: int, H31: np.ndarray, image: np.ndarray, new: list, predicted: np.ndarray) -> tuple:
@@ -205,19 +206,20 @@ class TrackedObserver:
                 predicted, H31, by_plane = self._predict(index, k, current, H_images[index])
                 if by_plane:
                     plane_only.add(index)
-                wrong = self._contradicted(k, predicted, current, doubt=own_fit[index])
+                distance = np.linalg.norm(predicted - current, axis=1)  # NaN where either is unknown
+                wrong = self._contradicted(k, distance, doubt=own_fit[index])
                 inconsistent.update(S.ids[wrong].tolist())
-                confirmed = probation & (np.linalg.norm(predicted - current, axis=1) <= self.reject)  # NaN: False
-                self._unchecked.difference_update(S.ids[confirmed].tolist())
-                held = probation & ~confirmed & ~wrong  # tracked, not shown until the transfer agrees
-                k &= ~wrong & ~held
+                if probation.any():
+                    confirmed = probation & (distance <= self.reject)  # NaN: False
+                    self._unchecked.difference_update(S.ids[confirmed].tolist())
+                    held = probation & ~confirmed & ~wrong  # tracked, not shown until the transfer agrees
+                    k &= ~held
+                k &= ~wrong
                 current[~k] = predicted[~k]
-            finite = placed(current)
-            inside, entry = np.zeros(len(S), bool), np.zeros(len(S), bool)
-            in_pixels = self.camera.to_pixels(current[finite])
-            inside[finite] = self.camera.in_image(in_pixels)
-            entry[finite] = self.camera.in_image(in_pixels, self.entry_margin)
-            new = np.flatnonzero(entry & ~k & ~held)
+            # NaN positions compare False: neither in the image nor entering
+            in_pixels = self.camera.to_pixels(current)
+            inside = self.camera.in_image(in_pixels)
+            new = np.flatnonzero(self.camera.in_image(in_pixels, self.entry_margin) & ~k & ~held)
             if len(new) and H31 is not None:
                 entries.append((index, H31, new, current[new]))
             visible.append(inside)
@@ -290,3 +292,15 @@ class TrackedObserver:
                         self._unchecked.add(point)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
+
+
+def _median_sign(signs: np.ndarray) -> float:
+    """np.sign(np.median(signs)) of values in {-1, 0, 1}, from their counts instead of a sort
+    (NaN when one is NaN): the median of the sorted run -1 ... 0 ... 1 is its middle element, or
+    the mean of its two middle ones."""
+    n, negative, zero = len(signs), int(np.count_nonzero(signs < 0)), int(np.count_nonzero(signs == 0))
+    if negative + zero + int(np.count_nonzero(signs > 0)) < n:
+        return np.nan
+    sorted_at = lambda rank: -1 if rank < negative else 0 if rank < negative + zero else 1  # noqa: E731
+    return float(np.sign(sorted_at((n - 1) // 2) + sorted_at(n // 2)))
+
