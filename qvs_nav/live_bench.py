@@ -5,7 +5,8 @@ A probe node receives every camera/image_raw frame and every controller status; 
 stamps the status of a command with the stamp of the tracked points it came from, which the
 tracker stamps with the image's. The latency of a frame is the probe's wall time at the status
 minus its wall time at the image: image transport, tracking and transfer, the point cloud's
-transport, the law, the Twist and the status published right after it. The robot goes back and
+transport, the law, the Twist and the status published right after it; the probe also takes
+the tracked points, which splits it into the tracker's part and the controller's. The robot goes back and
 forth between the exp4 start and goal views (a new goal image and a plan_path call at each end),
 so the loop is measured while it navigates. CPU use per node is read from /proc for each node's
 process group. `replay_speed` times the replay of the reference navigation bag.
@@ -61,13 +62,16 @@ def _cpu_seconds(pgid: int) -> float:
 
 
 class Probe(Observer):
-    """The demo's observer, plus the wall time at which each image and each command status came,
-    and the size of the plan's point sets."""
+    """The demo's observer, plus the wall time at which each image, each frame's tracked points
+    and each command status came, and the size of the plan's point sets."""
 
     def __init__(self, context):
         super().__init__(context)
-        self.image_wall, self.commands, self.plan_points = {}, [], []
+        self.image_wall, self.points_wall, self.commands, self.plan_points = {}, {}, [], []
         self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.node.create_subscription(PointCloud2, "tracked_points",
+                                      lambda m: self.points_wall.setdefault(from_time(m.header.stamp),
+                                                                            time.perf_counter()), SENSOR_QOS)
         self.node.create_subscription(PointCloud2, "path/sets", lambda m: self.plan_points.append(m.width * m.height),
                                       LATCHED_QOS)
 
@@ -81,17 +85,21 @@ class Probe(Observer):
 
 
 def _latencies(probe: Probe, legs: list) -> tuple:
-    """(latencies in ms, frames dropped): per navigation leg (a range of probe.commands), each
-    frame the probe saw between the leg's first and last command that got none counts as dropped."""
-    latencies, dropped = [], 0
+    """(latencies in ms, frames dropped, their parts): per navigation leg (a range of
+    probe.commands), each frame the probe saw between the leg's first and last command that got
+    none counts as dropped. The parts, of the commanded frames whose tracked points the probe
+    saw: (image to tracked points, tracked points to command) in ms, the tracker's share with
+    the image's transport to it and the points', and the controller's with the status's."""
+    latencies, dropped, parts = [], 0, []
     for first, last in legs:
-        commanded = {stamp: (wall - probe.image_wall[stamp]) * 1e3
-                     for stamp, wall in probe.commands[first:last] if stamp in probe.image_wall}
+        commanded = {stamp: wall for stamp, wall in probe.commands[first:last] if stamp in probe.image_wall}
         if commanded:
             lo, hi = min(commanded), max(commanded)
             dropped += sum(1 for s in probe.image_wall if lo <= s <= hi and s not in commanded)
-            latencies += list(commanded.values())
-    return np.array(latencies), dropped
+            latencies += [(wall - probe.image_wall[s]) * 1e3 for s, wall in commanded.items()]
+            parts += [((probe.points_wall[s] - probe.image_wall[s]) * 1e3, (wall - probe.points_wall[s]) * 1e3)
+                      for s, wall in commanded.items() if s in probe.points_wall]
+    return np.array(latencies), dropped, np.array(parts).reshape(-1, 2)
 
 
 def exp4_ends(cache: Path) -> tuple:
@@ -143,11 +151,13 @@ def _measure(probe: Probe, processes: dict, ends: list, seconds: float, log_dir:
     wall = time.perf_counter() - start
     legs.append((leg_start, len(probe.commands)))
     cpu = {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
-    latencies, dropped = _latencies(probe, legs)
+    latencies, dropped, parts = _latencies(probe, legs)
     if len(latencies) == 0:
         raise QvsNavError(f"no command came from any frame; see {log_dir}")
     results = {"live_latency_median_ms": float(np.median(latencies)),
                "live_latency_p99_ms": float(np.percentile(latencies, 99)),
+               **({"live_to_points_median_ms": float(np.median(parts[:, 0])),
+                   "live_points_to_command_median_ms": float(np.median(parts[:, 1]))} if len(parts) else {}),
                "live_frames_commanded": len(latencies), "live_frames_dropped": dropped,
                "live_plan_points_max": max(probe.plan_points, default=0),
                "live_legs_completed": len(legs) - 1, "live_stops": stops["count"], "live_seconds": wall,

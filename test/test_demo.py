@@ -4,6 +4,7 @@ same commands, to the last bit, on the machine that recorded it."""
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -80,6 +81,23 @@ def test_the_soaks_latency_growth_compares_thirds_of_its_full_minutes():
     flat = {m: 20.0 for m in range(31)} | {17: 34.0, 30: 26.0}
     assert latency_thirds(flat, 30) == [20.0, 20.0, 20.0]
     assert latency_thirds({0: 20.0, 1: 20.0, 2: 20.0, 3: 20.0}, 3) == []  # minutes 1-2: too few
+
+
+def test_the_live_bench_splits_each_latency_at_the_tracked_points_and_counts_the_frames_without_command():
+    """Images at 0.1 s steps; frame 0.2 got no command (dropped), frame 0.3's points were not
+    seen (in the latencies, not in the split); the frame after the leg's last command is not counted."""
+    from types import SimpleNamespace
+
+    from qvs_nav import live_bench
+
+    image_wall = {0.0: 10.0, 0.1: 10.1, 0.2: 10.2, 0.3: 10.3, 0.4: 10.4}
+    points_wall = {0.0: 10.006, 0.1: 10.108, 0.2: 10.207}
+    commands = [(0.0, 10.009), (0.1, 10.112), (0.3, 10.311)]
+    probe = SimpleNamespace(image_wall=image_wall, points_wall=points_wall, commands=commands)
+    latencies, dropped, parts = live_bench._latencies(probe, [(0, 3)])
+    np.testing.assert_allclose(latencies, [9.0, 12.0, 11.0], atol=1e-6)
+    np.testing.assert_allclose(parts, [[6.0, 3.0], [8.0, 4.0]], atol=1e-6)
+    assert dropped == 1
 
 
 def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_a_loss(monkeypatch, tmp_path):
