@@ -61,7 +61,9 @@ def image_array(msg: Image) -> np.ndarray:
     if len(msg.data) != msg.step * msg.height:
         raise MessageError(f"image data has {len(msg.data)} bytes, {msg.step * msg.height} expected "
                            f"(step {msg.step} x height {msg.height})")
-    rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)
+    # a view of the message's own buffer (array.array), copied once below: through bytes() first,
+    # a second 300 KB copy cost 0.5 to 0.7 ms a 640x480 frame here, against 0.015 without
+    rows = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)
     pixels = rows[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
     if channels == 1:
         return pixels[:, :, 0].copy()
@@ -144,7 +146,7 @@ def cloud_array(msg: PointCloud2, fields: tuple) -> np.ndarray:
         raise MessageError(f"point cloud fields {names}, expected float32 {list(fields)}")
     if msg.point_step != 4 * len(fields) or len(msg.data) != msg.point_step * msg.width * msg.height:
         raise MessageError(f"point cloud of {msg.width}x{msg.height} points has {len(msg.data)} bytes")
-    return np.frombuffer(bytes(msg.data), np.float32).reshape(-1, len(fields))
+    return np.frombuffer(msg.data, np.float32).reshape(-1, len(fields)).copy()
 
 
 def sets_message(path: ImagePath, stamp, frame_id: str) -> PointCloud2:
