@@ -303,4 +303,3 @@ def _median_sign(signs: np.ndarray) -> float:
         return np.nan
     sorted_at = lambda rank: -1 if rank < negative else 0 if rank < negative + zero else 1  # noqa: E731
     return float(np.sign(sorted_at((n - 1) // 2) + sorted_at(n // 2)))
-

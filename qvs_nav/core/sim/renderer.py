@@ -42,7 +42,7 @@ def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
 def _composite(roi: np.ndarray, warped: np.ndarray, alpha: np.ndarray) -> None:
     """roi <- colour * a + roi * (1 - a), with a = alpha / 255 and colour the warped layer's
     channels but the last (painter's compositing, in place). The weights are made in float32
-    by one ufunc each (a tenth of the time of alpha.astype(np.float32) * (1 / 255), the same values)."""
+    by one ufunc each, without a float32 copy of the alpha first (the same values)."""
     colour = cv2.extractChannel(warped, 0) if roi.ndim == 2 else np.ascontiguousarray(warped[..., :-1])
     a = np.multiply(alpha, np.float32(1.0 / 255.0), dtype=np.float32)
     roi[...] = cv2.blendLinear(colour, np.ascontiguousarray(roi), a, np.subtract(np.float32(1.0), a))
