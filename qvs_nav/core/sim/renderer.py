@@ -23,7 +23,8 @@ _SUBPIXEL = float(1 << _SUBPIXEL_BITS)
 
 
 def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
-    """Sutherland-Hodgman clip of a camera-frame polygon (n, 3) to the half-space z >= near."""
+    """Sutherland-Hodgman clip of a camera-frame polygon (n, 3) to the half-space z >= near
+    (the polygon itself when no vertex is behind that plane)."""
     if np.all(points[:, 2] >= near):
         return points
     out = []
@@ -115,14 +116,13 @@ class Renderer:
         """A _Layer for each plane and point in front of the camera whose footprint meets the image."""
         R, t = cam_T_scene[:3, :3], cam_T_scene[:3, 3]
         centre = -R.T @ t
-        for index, (corners, origin, axis_u, axis_v, normal) in enumerate(self._planes):
+        for index, (corners, origin, _, _, normal) in enumerate(self._planes):
             if normal is not None and normal @ (centre - origin) <= 0:
                 continue
             camera_corners = corners @ R.T + t
             polygon = clip_polygon_near(camera_corners)
             if len(polygon) >= 3:
-                layer = self._plane_layer(index, R, t, polygon, bool(np.any(camera_corners[:, 2] < NEAR)),
-                                          origin, axis_u, axis_v)
+                layer = self._plane_layer(index, R, t, polygon, bool(np.any(camera_corners[:, 2] < NEAR)))
                 if layer is not None:
                     yield layer
         for point in self.scene.points:
@@ -132,7 +132,8 @@ class Renderer:
                 if layer is not None:
                     yield layer
 
-    def _plane_layer(self, index, R, t, polygon, clipped, origin, axis_u, axis_v):
+    def _plane_layer(self, index, R, t, polygon, clipped):
+        _, origin, axis_u, axis_v, _ = self._planes[index]
         image_polygon = self.camera.project(polygon)[0]
         box = self._box(image_polygon)
         if box is None:
