@@ -111,12 +111,17 @@ def _control_law_200():
     return step
 
 
-def measure_run(features: str, scenario_name: str = "exp4") -> dict:
+def measure_run(features: str, scenario_name: str = "exp4", period: float = None, sleep=time.sleep) -> dict:
     """One closed-loop run of the scenario end to end, from psi_0 to its end: the setup (the
     path's sets; with tracked features, rendering the path images and matching them), then
     every iteration (rendering, observation, geometry, law, the robot's motion) timed. Returns
     the iterations' median and 95th percentile in milliseconds, the wall time and the setup
-    time in seconds, the iteration count and whether the goal was reached."""
+    time in seconds, the iteration count and whether the goal was reached.
+
+    period: start the iterations that many seconds apart, idle in between (`sleep`), as a
+    camera's frames come, instead of back to back; the time of an iteration is still its own
+    work. On a machine whose cores slow down while idle (a shared virtual machine; README,
+    *The live loop*), paced iterations take longer than back-to-back ones."""
     from .core.control.navigator import ControlParams
     from .core.experiments.runner import Episode
     from .core.experiments.scenarios import load_scenarios
@@ -127,11 +132,14 @@ def measure_run(features: str, scenario_name: str = "exp4") -> dict:
     begin = time.perf_counter()
     episode = Episode(scenario, scene, ControlParams(), features=features)
     setup = time.perf_counter() - begin
-    times = []
+    times, due = [], time.perf_counter()
     while not episode.ended:
+        if period is not None:
+            sleep(max(0.0, due - time.perf_counter()))
         start = time.perf_counter()
         episode.tick()
         times.append(time.perf_counter() - start)
+        due = start + (period or 0.0)
     return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3),
             "wall_s": time.perf_counter() - begin, "setup_s": setup, "iterations": len(times),
             "success": episode.state == "done"}
@@ -163,8 +171,10 @@ BENCHMARKS = {
     "control_law_200": _control_law_200,
     "localize_planar": _localize_planar,
 }
-# Whole runs (measure_run): the per-iteration figures are over every iteration of one run.
-RUNS = {"exp4_ideal_run": "ideal", "exp4_tracked_run": "tracked"}
+# Whole runs (measure_run's arguments): the per-iteration figures are over every iteration of
+# one run; exp4_tracked_paced's iterations start 1/30 s apart, as the live loop's frames.
+RUNS = {"exp4_ideal_run": {"features": "ideal"}, "exp4_tracked_run": {"features": "tracked"},
+        "exp4_tracked_paced": {"features": "tracked", "period": 1.0 / 30.0}}
 
 
 def measure(step, repeat: int, warmup: int = 3) -> dict:
@@ -194,7 +204,7 @@ def run(names=None, repeat: int = 100, json_path=None, echo=print, memory_cache=
     results = {}
     echo(f"{'benchmark':<20} {'median ms':>10} {'p95 ms':>10} {'target ms':>10}")
     for name in names:
-        results[name] = measure(BENCHMARKS[name](), repeat) if name in BENCHMARKS else measure_run(RUNS[name])
+        results[name] = measure(BENCHMARKS[name](), repeat) if name in BENCHMARKS else measure_run(**RUNS[name])
         target = TARGETS_MS.get(name)
         echo(f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "
              f"{'' if target is None else f'{target:.1f}':>10}")

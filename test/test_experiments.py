@@ -1,4 +1,6 @@
 """The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on rendered pixels."""
+import time
+
 import numpy as np
 import pytest
 
@@ -186,3 +188,19 @@ def test_the_whole_run_benchmark_times_every_iteration_of_the_run_to_the_goal():
     timed = bench.measure_run("ideal")
     assert timed["success"] and timed["iterations"] == result("exp4").iterations
     assert 0 < timed["setup_s"] < timed["wall_s"] and 0 < timed["median_ms"] <= timed["p95_ms"]
+
+
+def test_the_paced_run_benchmark_starts_each_iteration_a_period_after_the_last_and_runs_the_same_run():
+    """exp4_tracked_paced's pacing: before each iteration it idles until `period` after the last
+    one started (never a negative wait), and the run is the unpaced one. The sleep is recorded,
+    not slept: asked at `now` for `wait`, it aims at now + wait, which must be the previous
+    call's time (the previous iteration's start, to within the call) plus the period."""
+    from qvs_nav import bench
+
+    period, calls = 0.05, []
+    timed = bench.measure_run("ideal", period=period, sleep=lambda wait: calls.append((time.perf_counter(), wait)))
+    assert timed["success"] and timed["iterations"] == result("exp4").iterations == len(calls)
+    now, wait = np.array(calls).T
+    assert wait[0] == 0.0 and np.all((wait >= 0.0) & (wait <= period))
+    aimed = now[1:] + wait[1:]
+    np.testing.assert_allclose(aimed[wait[1:] > 0], (now[:-1] + period)[wait[1:] > 0], atol=2e-3)
