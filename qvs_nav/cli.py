@@ -83,15 +83,15 @@ def cmd_selfcheck(args) -> int:
 
 
 def cmd_experiment(args) -> int:
-    from .experiments import run_experiments
+    from .experiments import run_experiments, write_plots
 
-    runs = run_experiments(args.scenarios, args.methods, args.features, plot=args.plot, progress=not args.quiet,
+    runs = run_experiments(args.scenarios, args.methods, args.features, progress=not args.quiet,
                            overrides=dict(args.param), memory=args.memory)
     if args.json:
         payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
         _write_json(args.json, payload)
-    if args.plot:
-        print(f"wrote {args.plot}")
+    for path in write_plots(runs, args.plot) if args.plot else []:
+        print(f"wrote {path}")
     return 0 if all(r.success for r in runs) else 1
 
 
@@ -397,7 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
                             help="tracked (default): rendered pixels, detection, matching, KLT and transfer; "
                                  "ideal: exact projections, as the paper's simulations")
     experiment.add_argument("--json", type=Path, help="the run's result (several runs: {runs: [...]})")
-    experiment.add_argument("--plot", type=Path, help="trajectory and pose plot; several runs: one comparison")
+    experiment.add_argument("--plot", type=Path, help="trajectory and pose plot; several runs: one comparison "
+                                                      "(runs in several scenes: one per scene, PLOT_<scene>.png)")
     experiment.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                             help="override a control parameter (ControlParams), e.g. orientation=thetau")
     experiment.add_argument("--quiet", action="store_true", help="no progress bar, no table")

@@ -14,9 +14,9 @@ TABLE_COLUMNS = ("scenario", "method", "success", "iterations", "path_length", "
                  "final_rotation_error_deg", "min_visible_points", "stalls")
 
 
-def run_experiments(names, methods, features="ideal", plot=None, progress=True, settings=None, overrides=None,
+def run_experiments(names, methods, features="ideal", progress=True, settings=None, overrides=None,
                     memory=None) -> list:
-    """Run every scenario with every method; print a table; plot one run or compare several.
+    """Run every scenario with every method; print a table.
 
     overrides: ControlParams fields to change from their defaults, for every run; memory: a
     memory directory whose planned path replaces the scenario's.
@@ -41,15 +41,28 @@ def run_experiments(names, methods, features="ideal", plot=None, progress=True, 
             results.append(result)
     if progress:
         print_table(results)
-    if plot:
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        scene = load_scene(scene_path(scenarios[names[0]].scene))
-        if len(results) == 1:
-            plots.plot_run(results[0], scene, plot)
-        else:
-            labels = [f"{r.scenario} {r.method} ({r.path_length:.2f} m)" for r in results]
-            plots.plot_comparison(results, scene, plot, " vs ".join(dict.fromkeys(names)), labels)
     return results
+
+
+def write_plots(results, path) -> list:
+    """Plot one run (trajectory and pose components) or compare several on one trajectory plot;
+    runs in different scenes get one comparison per scene, path_<scene>.png. Returns the paths."""
+    scenarios = load_scenarios(config_dir() / "experiments.yaml")
+    by_scene = {}
+    for r in results:
+        by_scene.setdefault(scenarios[r.scenario].scene, []).append(r)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    for scene_name, runs in by_scene.items():
+        out = path if len(by_scene) == 1 else path.with_name(f"{path.stem}_{scene_name}{path.suffix}")
+        scene = load_scene(scene_path(scene_name))
+        if len(runs) == 1:
+            plots.plot_run(runs[0], scene, out)
+        else:
+            labels = [f"{r.scenario} {r.method} ({r.path_length:.2f} m)" for r in runs]
+            plots.plot_comparison(runs, scene, out, " vs ".join(dict.fromkeys(r.scenario for r in runs)), labels)
+        written.append(out)
+    return written
 
 
 def table_rows(results) -> list:

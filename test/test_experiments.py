@@ -11,6 +11,7 @@ from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.sim.scene import load_scene
+from qvs_nav.experiments import write_plots
 from qvs_nav.resources import config_dir, scene_path
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
@@ -105,6 +106,17 @@ def test_exp3_stays_away_from_the_shifted_path_images():
     for index in (2, 4):  # psi_2 and psi_4 are 0.35 m to the left of the route
         shifted = np.array(r.path_poses[index][:3])
         assert np.min(np.linalg.norm(traj - shifted, axis=1)) > 0.2
+
+
+def test_the_plots_of_runs_in_several_scenes_are_one_comparison_per_scene(tmp_path):
+    exp3, exp4, rotated = result("exp3"), result("exp4"), result("exp4-rotated")
+    written = write_plots([exp3, exp4, rotated], tmp_path / "r.png")
+    assert written == [tmp_path / "r_corridor.png", tmp_path / "r_planar.png"]  # the corridor's, then the planar scene's
+    assert not (tmp_path / "r.png").exists()
+    # the two planar runs on one comparison, the corridor's run alone: its trajectory beside its pose components
+    assert write_plots([exp4, rotated], tmp_path / "fig23.png") == [tmp_path / "fig23.png"]
+    assert write_plots([exp3], tmp_path / "exp3.png") == [tmp_path / "exp3.png"]
+    assert all(p.stat().st_size > 20_000 for p in written + [tmp_path / "fig23.png", tmp_path / "exp3.png"])
 
 
 def test_exp4_on_rendered_pixels_reaches_the_goal():
