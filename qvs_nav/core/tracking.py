@@ -100,14 +100,13 @@ class AffineRefiner:
 
     model 'affine' (6 parameters) or 'similarity' (4: scale, rotation, translation), which
     cannot squeeze a partly occluded patch onto its visible part. A point stops iterating when
-    its translation step is under `step_tolerance` pixels: at 0.03 the tracked points are as
-    close to their exact projections as at 0.01 (median 0.028-0.032 px, p99 0.2-0.3 px over the
-    100-frame motions of test_tracking.py, either way), in 55 % of 0.01's refinement time
-    (tracked exp4's frames: 1.13 against 2.04 ms a frame), the iterations of the last few
-    slowly converging points being what 0.01 adds.
+    its translation step is under `step_tolerance` pixels. 0.03 gives points as close to their
+    exact projections (median 0.028-0.032 px over the motions of test_tracking.py) in 55 % of
+    the refinement time, but through the nodes it turned the corridor's run into a 6.26 m
+    path instead of 3.49 (README, *Where qvs_nav departs*, Tracking): 0.01 is kept.
     """
 
-    def __init__(self, radius: int = 7, iterations: int = 12, step_tolerance: float = 0.03, model: str = "affine"):
+    def __init__(self, radius: int = 7, iterations: int = 12, step_tolerance: float = 0.01, model: str = "affine"):
         if model not in ("affine", "similarity"):
             raise ValueError(f"unknown warp model {model!r}: use 'affine' or 'similarity'")
         self.model = model
