@@ -19,6 +19,7 @@ from sensor_msgs.msg import PointCloud2
 from qvs_nav.core.control.navigator import Observation
 from qvs_nav.core.experiments.runner import RunSettings, ideal_observation, ideal_path
 from qvs_nav.core.pose import pose_from_vector
+from qvs_nav.nodes import common
 from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.nodes.convert import (POINT_FIELDS, cloud_message, observation_message, sets_message, to_time,
                                    twist_array)
@@ -160,6 +161,27 @@ def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
     for S, T in zip(path.sets, back_path.sets):
         np.testing.assert_array_equal(S.ids, T.ids)
         np.testing.assert_allclose(T.in_first, S.in_first, atol=1e-7)
+
+
+def test_a_node_going_down_stops_its_executor_first_and_prints_its_stacks_when_it_hangs(monkeypatch, capfd):
+    order = []
+
+    class Executor:
+        def shutdown(self, timeout_sec=None):
+            order.append("executor")
+
+    class Node:
+        def destroy_node(self):
+            order.append("node")
+            time.sleep(0.5)  # a hang, for a report due after 0.1 s
+
+    monkeypatch.setattr(common, "SHUTDOWN_REPORT_S", 0.1)
+    common._go_down(Node(), Executor())
+    assert order == ["executor", "node"]
+    assert "in destroy_node" in capfd.readouterr().err  # the stack of where it hung
+    common._go_down(None, None)  # the node never came up: nothing to stop, and no report after
+    time.sleep(0.2)
+    assert "destroy_node" not in capfd.readouterr().err
 
 
 @pytest.mark.parametrize("signum, executor", [(signal.SIGINT, "events"), (signal.SIGTERM, "events"),

@@ -1,6 +1,7 @@
 """What every qvs_nav node shares: parameters declared with descriptors and the defaults of
 config/nodes.yaml, QoS profiles, and main()."""
 import argparse
+import faulthandler
 import functools
 import signal
 import sys
@@ -24,6 +25,7 @@ LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, dura
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
+SHUTDOWN_REPORT_S = 5.0  # seconds of going down after which a node prints its stacks
 
 
 def path_images_qos(depth: int) -> QoSProfile:
@@ -89,7 +91,7 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     rclpy.init(args=[name] + args, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: stop.append(number))
-    node = None
+    node = executor = None
     try:
         node = factory()
         executor = EXECUTORS[options.executor]()
@@ -100,7 +102,18 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     except ExternalShutdownException:
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _go_down(node, executor)
     return 0
+
+
+def _go_down(node, executor) -> None:
+    """The executor shut down (its timers stopped) before the node is destroyed, then rclpy.
+    A process killed for not ending in time (the demo's 10 s after SIGINT: the simulator once,
+    on a slow machine) leaves where it hung in its log: the Python stacks after SHUTDOWN_REPORT_S."""
+    faulthandler.dump_traceback_later(SHUTDOWN_REPORT_S)
+    if executor is not None:
+        executor.shutdown(timeout_sec=1.0)
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    faulthandler.cancel_dump_traceback_later()
