@@ -11,6 +11,7 @@ from qvs_nav.core.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.recognition import SetRecognizer
 from qvs_nav.core.sim import truth
 from qvs_nav.core.tracking import track_klt
+from qvs_nav.core.transfer import view_geometry
 from qvs_nav.resources import config_dir
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
@@ -319,6 +320,32 @@ def test_a_non_planar_set_with_few_tracked_points_on_its_plane_is_still_transfer
     errors = np.linalg.norm(positions - exact[transferred], axis=1)
     assert transferred.sum() >= 20 and np.all(np.isfinite(errors))
     assert errors.max() < 0.5
+
+
+def test_a_plane_and_epipole_that_the_sets_tracked_points_contradict_give_way_to_the_resection(scenes):
+    """exp1, a view 5 cm beside psi_i: M_i tracked at 6 points on its reference plane, the 6
+    nearest one of them (a 21 x 23 px patch) with 0.5 px of tracking noise, and at its 10
+    points off the plane, exactly. 3H1 fitted to the patch extrapolates badly, and the
+    epipole with it: their transfer puts most of the tracked points over reject_px from where
+    they are, and used anyway it placed the untracked points a median 30 px (at most 2,964 px)
+    from their projections. The resection fitted to all 16 places them within 2 px (0.9 px
+    measured, the noise of the patch carried across the image)."""
+    r, index, pose, exact, plane, off = beside_a_non_planar_set(scenes)
+    scene, observer, S, model = scenes["object"], r.tracked, r.path.sets[index], r.tracked.models[index]
+    patch = plane[np.argsort(np.linalg.norm(exact[plane] - exact[plane[0]], axis=1))[:6]]
+    tracked = np.concatenate([patch, off])
+    pixels = exact[tracked].copy()
+    pixels[:6] += np.random.default_rng(0).normal(0.0, 0.5, (6, 2))
+    m1, m3 = S.in_first[tracked], scene.camera.to_normalized(pixels)
+    paper = view_geometry(model, m1, m3, tracked, observer.threshold)
+    used = observer._parallax_geometry(model, S.in_first, m1, m3, tracked)[:2]
+    observer.tracker = ExactTracker(S.ids[tracked], pixels)
+    obs = observer.observe(r.renderer.render(pose))
+    placed = ~obs.tracked[index] & np.isfinite(obs.positions[index][:, 0]) & np.isfinite(exact[:, 0])
+    errors = np.linalg.norm(scene.camera.to_pixels(obs.positions[index][placed]) - exact[placed], axis=1)
+    assert observer._contradicts(model, *paper, m1, m3, tracked) and not observer._contradicts(model, *used, m1, m3, tracked)
+    assert not observer.tracker.dropped and placed.sum() >= 20
+    assert errors.max() < 2.0
 
 
 def test_a_deferred_observation_is_the_same_and_leaves_the_next_frames_work_pending(scenes):

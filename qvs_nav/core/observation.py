@@ -18,7 +18,7 @@ import numpy as np
 
 from .camera import Camera
 from .control.navigator import Observation
-from .errors import QvsNavError
+from .errors import DegenerateInputError, QvsNavError
 from .homography import estimate_homography
 from .path import ImagePath
 from .points import placed
@@ -103,17 +103,45 @@ class TrackedObserver:
         ends 6 mm away. Only the points the resection determines are transferred: those that
         move by at most reject_px between its fits to subsets of its inliers (resection_spread;
         placing all of them switched exp3's runs 34 and 37 to the final IBVS 3 m from psi_N on
-        points 17 px off, and both stalled). Raises QvsNavError when neither fits."""
+        points 17 px off, and both stalled).
+
+        The plane and epipole are fitted to a few of the tracked points (those on the plane,
+        those off it that the epipole supports), and a transfer they give that over doubt_share
+        of the set's tracked points contradict (_contradicts) is not used: eq. 4 is fitted to
+        all of them instead (the resection), and the set is not transferred when that is
+        contradicted too. Through the nodes, the corridor's M_3 in frames 30-39 of one run had
+        7 tracked points on its plane; the plane and epipole fitted to them placed 28 of its 34
+        tracked points over 6 px away (median 40 px), and its 84 other points, shown in view
+        there, drew the robot 0.9 m back. Raises QvsNavError when nothing fits."""
         try:
             H31 = plane_in_view(model, m1, m3, idx, self.threshold)
         except QvsNavError:
-            H31, c3 = resect_view(model, m1, m3, idx, self.threshold)
-            spread = resection_spread(model, m1, m3, idx, H31, c3, m1_set, self.threshold)
-            return H31, c3, spread <= self.reject
+            return self._resection(model, m1_set, m1, m3, idx)
         try:
-            return H31, epipole_in_view(model, H31, m1, m3, idx, self.threshold), np.ones(len(model.beta), bool)
+            c3 = epipole_in_view(model, H31, m1, m3, idx, self.threshold)
         except QvsNavError:
             return H31, None, model.on_plane & ~model.outliers
+        if self._contradicts(model, H31, c3, m1, m3, idx):
+            return self._resection(model, m1_set, m1, m3, idx)
+        return H31, c3, np.ones(len(model.beta), bool)
+
+    def _resection(self, model, m1_set, m1, m3, idx) -> tuple:
+        """3H'1, k c3 of eq. 4 fitted to all the tracked points (resect_view) and the points it
+        determines (resection_spread); raises QvsNavError when it cannot be fitted or the tracked
+        points among those it determines contradict it (_contradicts)."""
+        H31, c3 = resect_view(model, m1, m3, idx, self.threshold)
+        transferable = resection_spread(model, m1, m3, idx, H31, c3, m1_set, self.threshold) <= self.reject
+        if self._contradicts(model, H31, c3, m1, m3, idx, transferable[idx]):
+            raise DegenerateInputError("transfer to a new view: the set's tracked points contradict the resection")
+        return H31, c3, transferable
+
+    def _contradicts(self, model, H31, c3, m1, m3, idx, placed=True) -> bool:
+        """Whether over doubt_share of the tracked points that (H31, c3) places (`placed`, and
+        not the model's outliers) are transferred over reject_px from where they are tracked:
+        the rule by which observe() doubts a transfer rather than its points (_contradicted)."""
+        usable = ~model.outliers[idx] & placed
+        distance = np.linalg.norm(transfer(H31, c3, m1[usable], model.beta[idx][usable]) - m3[usable], axis=1)
+        return bool(_too_many(np.count_nonzero(~(distance <= self.reject)), usable.sum(), self.doubt_share))
 
     def _predict(self, index: int, known: np.ndarray, positions: np.ndarray, H_image) -> tuple:
         """Positions of M_index's points in the current view (eq. 21 or eqs. 1-4), tH_index, and
@@ -156,7 +184,7 @@ class TrackedObserver:
         homography fits, made the qualitative law's path 4.42 m instead of 3.25.
         """
         wrong = known & (distance > self.reject)  # NaN: False
-        return wrong if not doubt or wrong.sum() <= self.doubt_share * known.sum() else np.zeros_like(wrong)
+        return np.zeros_like(wrong) if doubt and _too_many(wrong.sum(), known.sum(), self.doubt_share) else wrong
 
     def _register(self, index: int, H31: np.ndarray, image: np.ndarray, new: list, predicted: np.ndarray) -> tuple:
         """Entering points located in the current image (registration.register: psi_index warped
@@ -292,6 +320,11 @@ class TrackedObserver:
                         self._unchecked.add(point)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
+
+
+def _too_many(wrong: int, count: int, share: float) -> bool:
+    """Whether `wrong` of `count` points is over `share` of them: a transfer is doubted, not its points."""
+    return wrong > share * count
 
 
 def _median_sign(signs: np.ndarray) -> float:
