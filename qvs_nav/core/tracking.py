@@ -101,14 +101,15 @@ class AffineRefiner:
     model 'affine' (6 parameters) or 'similarity' (4: scale, rotation, translation), which
     cannot squeeze a partly occluded patch onto its visible part. A point stops iterating when
     its translation step is under `step_tolerance` pixels. 0.03 gives points as close to their
-    exact projections (median 0.028-0.032 px over the motions of test_tracking.py) in 55 % of
-    the refinement time, but through the nodes it turned the corridor demo's run into a 6.26 m
-    path instead of 3.49; over six perturbed starts through the nodes it did no worse than 0.01
-    (README, *Where qvs_nav departs*, Tracking): the corridor's transfer is fragile either way.
-    0.01 is kept, with the demo's run and the recorded figures, until that is settled.
+    exact projections as 0.01 (median 0.028-0.032 px over the motions of test_tracking.py) in
+    55 % of the refinement time. It was first tried before a non-planar set's plane and
+    epipole were checked against the set's tracked points (observation._parallax_geometry):
+    then, through the nodes, it turned the corridor demo's run into a 6.26 m path instead of
+    3.49, a few hundredths of a pixel tipping one set's transfer (README, *Where qvs_nav
+    departs*, Tracking).
     """
 
-    def __init__(self, radius: int = 7, iterations: int = 12, step_tolerance: float = 0.01, model: str = "affine"):
+    def __init__(self, radius: int = 7, iterations: int = 12, step_tolerance: float = 0.03, model: str = "affine"):
         if model not in ("affine", "similarity"):
             raise ValueError(f"unknown warp model {model!r}: use 'affine' or 'similarity'")
         self.model = model
