@@ -111,7 +111,8 @@ def _control_law_200():
     return step
 
 
-def measure_run(features: str, scenario_name: str = "exp4", period: float = None, sleep=time.sleep) -> dict:
+def measure_run(features: str, scenario_name: str = "exp4", period: float = None, sleep=time.sleep,
+                clock=time.perf_counter) -> dict:
     """One closed-loop run of the scenario end to end, from psi_0 to its end: the setup (the
     path's sets; with tracked features, rendering the path images and matching them), then
     every iteration (rendering, observation, geometry, law, the robot's motion) timed. Returns
@@ -121,7 +122,8 @@ def measure_run(features: str, scenario_name: str = "exp4", period: float = None
     period: start the iterations that many seconds apart, idle in between (`sleep`), as a
     camera's frames come, instead of back to back; the time of an iteration is still its own
     work. On a machine whose cores slow down while idle (a shared virtual machine; README,
-    *The live loop*), paced iterations take longer than back-to-back ones."""
+    *The live loop*), paced iterations take longer than back-to-back ones. `clock` reads the
+    time in seconds."""
     from .core.control.navigator import ControlParams
     from .core.experiments.runner import Episode
     from .core.experiments.scenarios import load_scenarios
@@ -129,19 +131,19 @@ def measure_run(features: str, scenario_name: str = "exp4", period: float = None
 
     scenario = load_scenarios(config_dir() / "experiments.yaml")[scenario_name]
     scene = load_scene(scene_path(scenario.scene))
-    begin = time.perf_counter()
+    begin = clock()
     episode = Episode(scenario, scene, ControlParams(), features=features)
-    setup = time.perf_counter() - begin
-    times, due = [], time.perf_counter()
+    setup = clock() - begin
+    times, due = [], clock()
     while not episode.ended:
         if period is not None:
-            sleep(max(0.0, due - time.perf_counter()))
-        start = time.perf_counter()
+            sleep(max(0.0, due - clock()))
+        start = clock()
         episode.tick()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
         due = start + (period or 0.0)
     return {"median_ms": float(np.median(times) * 1e3), "p95_ms": float(np.percentile(times, 95) * 1e3),
-            "wall_s": time.perf_counter() - begin, "setup_s": setup, "iterations": len(times),
+            "wall_s": clock() - begin, "setup_s": setup, "iterations": len(times),
             "success": episode.state == "done"}
 
 

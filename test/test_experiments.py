@@ -203,16 +203,35 @@ def test_the_whole_run_benchmark_times_every_iteration_of_the_run_to_the_goal():
 
 
 def test_the_paced_run_benchmark_starts_each_iteration_a_period_after_the_last_and_runs_the_same_run():
-    """exp4_tracked_paced's pacing: before each iteration it idles until `period` after the last
-    one started (never a negative wait), and the run is the unpaced one. The sleep is recorded,
-    not slept: asked at `now` for `wait`, it aims at now + wait, which must be the previous
-    call's time (the previous iteration's start, to within the call) plus the period."""
+    """exp4_tracked_paced's pacing, on a fake clock that each reading advances by `tick` and
+    each sleep by its wait: before each iteration it idles until `period` after the last one
+    started: every wait ends exactly a period after the last start (the next reading starts
+    the iteration); when an iteration's readings outlast the period, it does not wait at all
+    (never a negative wait); and the run is the unpaced one."""
     from qvs_nav import bench
 
-    period, calls = 0.05, []
-    timed = bench.measure_run("ideal", period=period, sleep=lambda wait: calls.append((time.perf_counter(), wait)))
-    assert timed["success"] and timed["iterations"] == result("exp4").iterations == len(calls)
-    now, wait = np.array(calls).T
-    assert wait[0] == 0.0 and np.all((wait >= 0.0) & (wait <= period))
-    aimed = now[1:] + wait[1:]
-    np.testing.assert_allclose(aimed[wait[1:] > 0], (now[:-1] + period)[wait[1:] > 0], atol=2e-3)
+    class Clock:
+        def __init__(self, tick):
+            self.t, self.tick, self.waits = 0.0, tick, []
+
+        def __call__(self):
+            self.t += self.tick
+            return self.t
+
+        def sleep(self, wait):
+            self.waits.append((self.t, wait))  # asked at t, the reading that computed the wait
+            self.t += wait
+
+    for period, tick in ((0.05, 0.01), (0.01, 0.01)):
+        clock = Clock(tick)
+        timed = bench.measure_run("ideal", period=period, sleep=clock.sleep, clock=clock)
+        assert timed["success"] and timed["iterations"] == result("exp4").iterations == len(clock.waits)
+        asked, wait = np.array(clock.waits).T
+        woken = asked + wait
+        starts = woken + tick  # the reading after the sleep starts the iteration
+        assert wait[0] == 0.0 and np.all(wait >= 0.0)
+        if period > 3 * tick:  # the start's, the end's and the wait's readings fit in the period
+            np.testing.assert_allclose(woken[1:], starts[:-1] + period, rtol=0, atol=1e-9)
+            assert np.all(wait[1:] > 0.0)
+        else:
+            assert np.all(wait == 0.0) and np.all(np.diff(starts) > period)
