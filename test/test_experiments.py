@@ -1,5 +1,4 @@
 """The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on rendered pixels."""
-import time
 
 import numpy as np
 import pytest
