@@ -137,8 +137,9 @@ class TrackedObserver:
 
     def _contradicts(self, model, H31, c3, m1, m3, idx, placed=True) -> bool:
         """Whether over doubt_share of the tracked points that (H31, c3) places (`placed`, and
-        not the model's outliers) are transferred over reject_px from where they are tracked:
-        the rule by which observe() doubts a transfer rather than its points (_contradicted)."""
+        not the model's outliers) are transferred over reject_px from where they are tracked, or
+        to infinity: the rule by which observe() doubts a transfer rather than its points
+        (_contradicted)."""
         usable = ~model.outliers[idx] & placed
         distance = np.linalg.norm(transfer(H31, c3, m1[usable], model.beta[idx][usable]) - m3[usable], axis=1)
         return bool(_too_many(np.count_nonzero(~(distance <= self.reject)), usable.sum(), self.doubt_share))
