@@ -5,6 +5,7 @@ import pytest
 
 from qvs_nav.core.control import smoothing
 from qvs_nav.core.control.objectives import (
+    area_measure, centred_moments,
     normalized_area, normalized_area_interaction, optical_axis_tilt, optical_axis_tilt_interaction, orientation_term,
     point_interaction, progress_term,
     thetau_interaction, visibility_term,
@@ -96,6 +97,21 @@ def test_visibility_gradient_is_the_derivative_of_vs():
         down = visibility_term((points.ravel() - d).reshape(-1, 2), np.ones(15), free, 10.0).value
         fd.append((up - down) / (2 * h))
     np.testing.assert_allclose(term.error, fd, atol=1e-6)
+
+
+def test_centred_moments_are_the_sums_of_their_definition():
+    """mu_ij = sum (x - xg)^i (y - yg)^j for every i + j of 2 and 3 (section 2.3.2), each
+    summed term by term here, and a = mu_20 + mu_02; a skewed cloud, so that no moment is zero
+    and a swapped index shows."""
+    rng = np.random.default_rng(4)
+    points = rng.gamma(2.0, 0.1, (40, 2)) + [0.1, -0.3]
+    m = centred_moments(points)
+    dx, dy = points[:, 0] - points[:, 0].mean(), points[:, 1] - points[:, 1].mean()
+    assert (m["xg"], m["yg"]) == pytest.approx(tuple(points.mean(axis=0)), abs=1e-15)
+    assert set(m["mu"]) == {(2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)}
+    for (i, j), value in m["mu"].items():
+        assert value == pytest.approx(sum(a**i * b**j for a, b in zip(dx, dy)), rel=1e-12, abs=1e-15)
+    assert area_measure(points) == pytest.approx(m["mu"][(2, 0)] + m["mu"][(0, 2)], rel=1e-14)
 
 
 def test_normalized_area_interaction_exact_for_a_parallel_plane_at_z_star():

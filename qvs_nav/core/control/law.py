@@ -8,14 +8,21 @@ def solve(terms: list, gain: float, dof_mask: np.ndarray) -> np.ndarray:
     """v = -lambda L+ e with L and e the stacks of the terms' matrices and errors (eq. 7, section 2.3.5).
 
     Only the columns of the controlled degrees of freedom enter the pseudo-inverse; the other
-    components of v are exactly zero.
+    components of v are exactly zero. L+ e is computed as pseudo_solve does, without L+ itself.
     """
     L = np.vstack([t.L for t in terms])
     e = np.concatenate([t.error for t in terms])
     mask = np.asarray(dof_mask, bool)
     v = np.zeros(6)
-    v[mask] = -gain * np.linalg.pinv(L[:, mask]) @ e
+    v[mask] = -gain * pseudo_solve(L[:, mask], e)
     return v
+
+
+def pseudo_solve(L: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """L+ e, the least-squares solution of least norm: LAPACK's SVD-based solver (gelsd), which
+    gives np.linalg.pinv(L) @ e (singular values under 1e-15 of the largest treated as zero, as
+    pinv's default does) in about half the time for a few hundred rows."""
+    return np.linalg.lstsq(L, e, rcond=1e-15)[0]
 
 
 def saturate(v: np.ndarray, limits: np.ndarray) -> np.ndarray:
@@ -55,7 +62,7 @@ def consistent_points(term: Term, floor: float) -> np.ndarray:
     residual, not the error itself, is screened: a roll the robot cannot remove puts up to 60 px
     of error on the points at the image's border, and hides among them a point 20 px off.
     """
-    residual = term.error - term.L @ (np.linalg.pinv(term.L) @ term.error)
+    residual = term.error - term.L @ pseudo_solve(term.L, term.error)
     r = np.linalg.norm(residual.reshape(-1, 2), axis=1)
     median = np.median(r)
     return r <= median + max(5.2 * np.median(np.abs(r - median)), floor)

@@ -5,6 +5,7 @@ visual measure, the feature that replaces s in eq. 6) and the interaction matrix
 gives for it (rows over (vx, vy, vz, wx, wy, wz), camera frame). All image coordinates are
 normalized (x = K^-1 p).
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,20 +28,24 @@ class Term:
 
 # ---------------------------------------------------------------- V_an, progress along the path
 def centred_moments(points: np.ndarray) -> dict:
-    """Centre of gravity and centred moments mu_ij = sum (x - xg)^i (y - yg)^j, i + j <= 3 (section 2.3.2)."""
-    x, y = np.asarray(points, float).T
-    xg, yg = x.mean(), y.mean()
-    dx, dy = x - xg, y - yg
-    px, py = [None, dx, dx**2, dx**3], [None, dy, dy**2, dy**3]  # dx^0 dy^j is dy^j
-    mu = {(i, j): float(np.sum(px[i] * py[j] if i and j else px[i] if i else py[j]))
-          for i in range(4) for j in range(4) if 2 <= i + j <= 3}
-    return {"xg": float(xg), "yg": float(yg), "mu": mu}
+    """Centre of gravity and centred moments mu_ij = sum (x - xg)^i (y - yg)^j, i + j <= 3 (section 2.3.2).
+
+    With d = (x - xg, y - yg) the (n, 2) centred points, d^T d holds the second-order moments
+    and (d * d)^T d the third-order ones: two matrix products for the seven sums."""
+    points = np.asarray(points, float)
+    centre = points.mean(axis=0)
+    d = points - centre
+    (m20, m11), (_, m02) = (d.T @ d).tolist()
+    (m30, m21), (m12, m03) = ((d * d).T @ d).tolist()
+    mu = {(2, 0): m20, (1, 1): m11, (0, 2): m02, (3, 0): m30, (2, 1): m21, (1, 2): m12, (0, 3): m03}
+    return {"xg": float(centre[0]), "yg": float(centre[1]), "mu": mu}
 
 
 def area_measure(points: np.ndarray) -> float:
     """a = mu_20 + mu_02 (section 2.3.2)."""
-    x, y = np.asarray(points, float).T
-    return float(np.sum((x - x.mean()) ** 2)) + float(np.sum((y - y.mean()) ** 2))
+    points = np.asarray(points, float)
+    d = points - points.mean(axis=0)
+    return float(np.vdot(d, d))
 
 
 def normalized_area(points: np.ndarray, desired_points: np.ndarray) -> float:
@@ -131,21 +136,24 @@ def optical_axis_tilt(R: np.ndarray) -> np.ndarray:
 
 
 def optical_axis_tilt_interaction(R: np.ndarray) -> np.ndarray:
-    """(2, 6) interaction matrix of optical_axis_tilt: z = R^T e_z moves as dz/dt = [z]x omega."""
-    z = np.asarray(R, float)[2]
-    s = np.hypot(z[0], z[1])
-    L = np.zeros((2, 6))
+    """(2, 6) interaction matrix of optical_axis_tilt: z = R^T e_z moves as dz/dt = [z]x omega,
+    so row r of d tilt / dz gives the row r^T [z]x = (r x z)^T of the rotation columns. In
+    scalars: the 2x3 derivative of a 3-vector's function costs less so than as small arrays."""
+    z0, z1, z2 = np.asarray(R, float)[2].tolist()
+    s = math.hypot(z0, z1)
     if s < 1e-9:
-        dfdz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]) / z[2]
+        rows = ((0.0, -1.0 / z2, 0.0), (1.0 / z2, 0.0, 0.0))
     else:
-        r2 = s * s + z[2] * z[2]
-        phi = np.arctan2(s, z[2])
-        dphi = np.array([z[2] * z[0] / (s * r2), z[2] * z[1] / (s * r2), -s / r2])
-        ds = np.array([z[0] / s, z[1] / s, 0.0])
-        dc = (dphi * s - phi * ds) / (s * s)
-        a = np.array([-z[1], z[0]])
-        dfdz = np.outer(a, dc) + phi / s * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
-    L[:, 3:] = dfdz @ skew(z)
+        r2 = s * s + z2 * z2
+        phi = math.atan2(s, z2)
+        # c = phi / s as a function of z, and its gradient dc = (dphi s - phi ds) / s^2
+        dphi = (z2 * z0 / (s * r2), z2 * z1 / (s * r2), -s / r2)
+        ds = (z0 / s, z1 / s, 0.0)
+        dc = [(dp * s - phi * d) / (s * s) for dp, d in zip(dphi, ds)]
+        c = phi / s
+        rows = ((-z1 * dc[0], -z1 * dc[1] - c, -z1 * dc[2]), (z0 * dc[0] + c, z0 * dc[1], z0 * dc[2]))
+    L = np.zeros((2, 6))
+    L[:, 3:] = [[a1 * z2 - a2 * z1, a2 * z0 - a0 * z2, a0 * z1 - a1 * z0] for a0, a1, a2 in rows]
     return L
 
 

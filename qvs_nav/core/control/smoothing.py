@@ -48,12 +48,12 @@ def interval_gradient(x, low, high, k: float):
 def interval(x, low, high, k: float) -> tuple:
     """(V(x), dV/dx) of interval_penalty and interval_gradient together, h_k and k pi x
     evaluated once for both (the law needs both at every iteration). low and high broadcast
-    against x."""
+    against x. With x - low = -(low - x), dV/dx = g'(x - high) - g'(low - x)."""
     x = np.asarray(x, float)
     above, below = x - high, low - x
     kpi = k * np.pi
     kpi_above, kpi_below = kpi * above, kpi * below
     h_above, h_below = _h(kpi_above), _h(kpi_below)
     penalty = 0.5 * above * above * h_above + 0.5 * below * below * h_below
-    gradient = above * h_above + _O(above, kpi_above, k) + (x - low) * h_below - _O(below, kpi_below, k)
+    gradient = above * h_above - below * h_below + _O(above, kpi_above, k) - _O(below, kpi_below, k)
     return penalty, gradient
