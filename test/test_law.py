@@ -3,14 +3,14 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.camera import Camera
-from qvs_nav.core.control.law import consistent_points, ibvs_term, saturate, solve
+from qvs_nav.core.control.law import consistent_points, ibvs_term, position_based_twist, saturate, solve
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.homography import decompose_homography, estimate_homography
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.points import dehomogenize
-from qvs_nav.core.pose import pose_from_vector, twist_exponential
-from qvs_nav.core.rotation import angle_between_rotations_deg
+from qvs_nav.core.pose import invert, pose_from_vector, twist_exponential
+from qvs_nav.core.rotation import angle_between_rotations_deg, thetau_from_rotation
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.robot import dof_mask
 
@@ -72,8 +72,10 @@ def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int
     """Method 1 on a one-set path (IBVS on psi_N from the start), the camera held still: the same
     observation, every point `observed_offset` (normalized) right of its goal position, the first
     `wrong` of them also 0.1 below it, the first `in_view` of the 20 in view, the first `placed`
-    with a position (the others unknown: NaN)."""
+    with a position (the others unknown: NaN). No recovery from a stall (final_recoveries 0,
+    unless given): the camera is held still, whatever it is commanded."""
     path = one_set_path()
+    params = {"final_recoveries": 0, **params}
     nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0, **params))
     seen = path.sets[0].in_next + [observed_offset, 0.0]
     seen[:wrong] += [0.0, 0.1]
@@ -283,23 +285,27 @@ def test_unknown_choices_are_rejected():
             ControlParams(**bad)
 
 
-def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05):
+def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05, history: list = None,
+                     depths=(1.0, 1.5), **params):
     """Method 1 on a one-set path to psi_N = the identity pose, 30 points on the planes Z = 1 and
-    Z = 1.5 (on one plane a lateral offset and a tilt look alike to first order), the camera
+    Z = 1.5, 15 each (`depths`; on one plane a lateral offset and a tilt look alike to first order), the camera
     moved by each command's twist exponential (exact projections, no delay). Returns the last
     command, the last pose and, per iteration, the pose of the camera the IBVS servoed: the
-    virtual one, turned by phi, for a camera that cannot roll."""
-    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat([1.0, 1.5], 15)])
+    virtual one, turned by phi, for a camera that cannot roll. `history`: each iteration's
+    (command, pose it was computed at) is appended to it."""
+    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat(depths, 15)])
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
-    nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each"))
+    nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each", **params))
     pose, servoed = pose_from_vector(start), []
     for k in range(steps):
         command = nav.step(Observation([project(pose)], [np.ones(30, bool)]), k * dt)
         roll = 0.0 if nav._virtual_roll is None else nav._virtual_roll.angle
         servoed.append(pose @ pose_from_vector([0, 0, 0, 0, 0, roll]))
-        if command.state != "ibvs":
+        if history is not None:
+            history.append((command, pose))
+        if command.state not in ("ibvs", "recovery"):
             break
         pose = pose @ twist_exponential(command.velocity, dt)
     return command, pose, servoed
@@ -327,6 +333,58 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has():
     assert command.objectives["virtual_roll_deg"] == pytest.approx(-roll_deg(pose), abs=0.2)  # the status shows phi
     command, pose, _ = _ibvs_on_a_plane("arm6", start)
     assert command.state == "done" and abs(roll_deg(pose)) < 0.2
+
+
+def test_the_position_based_twist_makes_its_error_decrease_exponentially():
+    """s = (c*t_c, theta u(c*R_c)), the camera's position and orientation in the desired frame:
+    moved by the twist for h, ds/dh = -lambda s (Chaumette and Hutchinson 2006), by central
+    differences of the camera's twist exponential, from poses up to 40 cm and 50 deg off. Any
+    wrong sign or frame of t or theta u makes some component grow instead."""
+    rng = np.random.default_rng(5)
+    desired = pose_from_vector([0.1, -0.2, 0.3, 0.2, -0.1, 0.3])
+    h, gain = 1e-6, 0.7
+
+    def s(camera):
+        error = invert(desired) @ camera
+        return np.concatenate([error[:3, 3], thetau_from_rotation(error[:3, :3])])
+
+    for _ in range(10):
+        camera = desired @ pose_from_vector(np.concatenate([rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.5, 0.5, 3)]))
+        relative = invert(camera) @ desired  # X_current = R X_desired + t
+        twist = position_based_twist(relative[:3, :3], relative[:3, 3], gain)
+        rate = (s(camera @ twist_exponential(twist, h)) - s(camera @ twist_exponential(twist, -h))) / (2 * h)
+        np.testing.assert_allclose(rate, -gain * s(camera), atol=1e-7)
+
+
+def test_a_stalled_final_ibvs_recovers_by_position_then_ends_done():
+    """The final IBVS is made to stall wherever it is after 0.95 stall_time (final_progress 1:
+    no fall of the error counts as progress; stall_speed beyond any speed), 25 cm and 14 deg
+    from psi_N, its 30 points on the plane Z = 1 (d = plane_distance). The stall is reported
+    and the recovery drives the camera by the decomposition of the homography to psi_N: its
+    first twist is the exact position-based one (exact projections: the decomposition is
+    exact); each recovery step brings the camera nearer, the error falling as exp(-lambda t)
+    (to under 2 % in 8 s at lambda = 0.5); after final_recovery_time the IBVS takes over, and
+    its first frame is done (under 1 px). With final_recoveries 0 the stall ends the run."""
+    start = [0.15, -0.1, -0.17, 0.12, -0.15, 0.1]
+    forced = dict(stall_time=1.0, final_progress=1.0, stall_speed=1e9, plateau_tolerance=1e-6,
+                  final_recovery_time=8.0, final_recovery_share=0.0)
+    history = []
+    command, pose, _ = _ibvs_on_a_plane("arm6", start, steps=600, history=history, depths=(1.0, 1.0), **forced)
+    states = [c.state for c, _ in history]
+    first = states.index("recovery")
+    assert set(states[:first]) == {"ibvs"} and first == 19  # t = 0.95 s: 0.95 stall_time, as the watch allows
+    recovery = [pose for c, pose in history if c.state == "recovery"]
+    assert len(recovery) == 160 and states[first + 160:] == ["done"]  # the IBVS's first frame is under 1 px
+    distances = [np.linalg.norm(p[:3, 3]) for p in recovery]
+    assert np.all(np.diff(distances) < 0) and distances[-1] < 0.02 * distances[0]
+    relative = invert(history[first][1])  # psi_N is the identity pose
+    exact = position_based_twist(relative[:3, :3], relative[:3, 3], 0.5)
+    v = history[first][0].velocity
+    assert np.degrees(np.arccos(v[:3] @ exact[:3] / np.linalg.norm(v[:3]) / np.linalg.norm(exact[:3]))) < 0.5
+    np.testing.assert_allclose(v, exact, atol=1e-6)
+    assert command.state == "done" and np.linalg.norm(pose[:3, 3]) < 0.01
+    without = _ibvs_on_a_plane("arm6", start, steps=600, depths=(1.0, 1.0), final_recoveries=0, **forced)[0]
+    assert without.state == "stalled"
 
 
 def test_the_virtual_camera_of_a_robot_that_cannot_roll_moves_as_a_6_dof_camera_would():

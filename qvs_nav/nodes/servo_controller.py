@@ -37,7 +37,7 @@ PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
     "camera": "fx, fy, cx, cy, width, height of the camera",
 }
 LEVELS = {"done": DiagnosticStatus.OK, "lost": DiagnosticStatus.ERROR, "stalled": DiagnosticStatus.ERROR,
-          "stopped": DiagnosticStatus.WARN,
+          "stopped": DiagnosticStatus.WARN, "recovery": DiagnosticStatus.WARN,  # the final IBVS had stalled
           "replanning": DiagnosticStatus.WARN}
 
 

@@ -1,6 +1,7 @@
 """Stacking the terms and solving for the velocity (section 2.3.5, eqs. 6-7), on the controlled DOFs."""
 import numpy as np
 
+from ..rotation import thetau_from_rotation
 from .objectives import Term, point_interaction
 
 
@@ -44,6 +45,21 @@ def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray
     elif matrix != "current":
         raise ValueError(f"IBVS interaction matrix must be 'current' or 'mean', got {matrix!r}")
     return Term(float(0.5 * error @ error), error, L)
+
+
+def position_based_twist(R: np.ndarray, t: np.ndarray, gain: float) -> np.ndarray:
+    """Position-based visual servoing to the desired camera: v = lambda t, w = lambda theta u(R),
+    camera frame, with X_current = R X_desired + t (the desired camera's pose in the current
+    frame, as a homography's decomposition gives it). Not in the paper: the final IBVS's
+    recovery from a stall (Navigator._recover).
+
+    It is PBVS with s = (c*t_c, theta u(c*R_c)), the current camera's position and orientation
+    in the desired frame (Chaumette and Hutchinson 2006, section 5.2): v = -lambda c*R_c^T
+    c*t_c, w = -lambda theta u(c*R_c), with c*R_c = R^T and c*t_c = -R^T t. Then ds/dt =
+    -lambda s: the camera's centre goes to the desired one in a straight line, whatever the
+    image (no local minimum), as long as R and t are right.
+    """
+    return gain * np.concatenate([np.asarray(t, float), thetau_from_rotation(R)])
 
 
 def consistent_points(term: Term, floor: float) -> np.ndarray:

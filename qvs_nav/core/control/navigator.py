@@ -20,7 +20,7 @@ from ..path import ImagePath
 from ..points import placed
 from ..rotation import thetau_from_rotation
 from ..structure import depth_in_view1, depth_in_view2, depth_ratio_rho, triangulated_depths
-from .law import consistent_points, ibvs_term, saturate, solve
+from .law import consistent_points, ibvs_term, position_based_twist, saturate, solve
 from .objectives import orientation_term, progress_term, tilt_term, visibility_term
 from .unicycle import goal_bearing, polar_velocity
 from .virtual_roll import VirtualRoll
@@ -58,6 +58,10 @@ class ControlParams:
                                       # then done if that error is under plateau_tolerance ...
     plateau_tolerance: float = 0.01   # ... (5 px at f = 500: a planar robot cannot remove a lateral offset),
                                       # else `stalled` (stopped)
+    final_recoveries: int = 2         # a final IBVS stalled over plateau_tolerance: position-based approaches
+                                      # to psi_N (_recover) before it ends `stalled` (0: none) ...
+    final_recovery_time: float = 4.0  # ... each for at most this long (s) ...
+    final_recovery_share: float = 0.5 # ... or until the median point error is under this share of the stall's
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
     recovery: str = "advance"         # on a stall: "advance" to M_{i+1}, or "tighten" I_free by tighten_px
@@ -142,6 +146,7 @@ class Navigator:
         self._forced = False      # the interest set was made so by a stall, not by step 4
         self._recent = deque()
         self._final = deque()
+        self._recovery = None     # (start time, median point error at the stall) while _recover drives
         self._normal = None
         self._threshold = self.params.homography_threshold_px / camera.fx   # normalized
         # the candidate normals of each M_i's plane in psi_{i+1}'s frame by the path's own pair
@@ -403,12 +408,17 @@ class Navigator:
             if steer is not None:
                 return Command(steer, state, index, int(visible.sum()), errors)
         if goal:
+            recovery = self._recover(motion, errors["median"], t)
+            if recovery is not None:
+                return Command(recovery, "recovery", index, int(visible.sum()), errors)
             # with too few of the points in view the task cannot end done, but a motion that no
             # longer reduces the error still stops (stalled), not servo forever
             reached = enough and errors["rms"] < p.goal_tolerance
             ended = "done" if reached else self._watch_plateau(errors["median"], v, t)
             if ended == "done" and not enough:
                 ended = "stalled"
+            if ended == "stalled" and self._start_recovery(motion, errors["median"], t, index):
+                return Command(self._recover(motion, errors["median"], t), "recovery", index, int(visible.sum()), errors)
             if ended:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
@@ -535,6 +545,47 @@ class Navigator:
         off the plane, without a position; counted against the 60 the run was stalled).
         """
         return visible.sum() >= max(self.params.final_share * placed(positions).sum(), 0.5 * len(positions))
+
+    def _start_recovery(self, motion, error: float, t: float, index: int) -> bool:
+        """Whether a stall of the final IBVS starts a recovery (_recover): not for a planar robot
+        (its stall is a lateral offset it cannot remove), nor without a decomposition to psi_N,
+        nor after final_recoveries. The stall is reported (self.stalls, "final")."""
+        p = self.params
+        done_before = sum(1 for stall in self.stalls if stall.get("final"))
+        if motion is None or done_before >= p.final_recoveries or not self.dof_mask[:5].all():
+            return False
+        self.stalls.append({"t": t, "interest": index, "final": True})
+        self._recovery = (t, error)
+        return True
+
+    def _recover(self, motion, error: float, t: float):
+        """The twist of a recovery from a stall of the final IBVS, or None when none is running or
+        it has just ended (the IBVS goes on, its plateau watched afresh).
+
+        Not in the paper, whose IBVS on psi_N (eq. 6) has the local minima of any IBVS: on tracked
+        exp1 from one perturbed start it settled 18 cm and 9 deg from psi_19 with a median point
+        error of 7 px, the points tracked within 0.6 px of their exact images and their depths
+        right, the velocity under 2 cm/s with each interaction matrix. The recovery servoes the
+        camera to psi_N by position (law.position_based_twist) from the decomposition of the
+        homography to psi_N that the IBVS already computes (geometry; t = d t/d with d =
+        plane_distance, as in L_s), which no image minimum holds, for at most
+        final_recovery_time or until the median point error is under final_recovery_share of the
+        stall's; then the IBVS takes over again from nearer. A robot that cannot roll does not
+        turn about the optical axis (its w_z is zero, phi of the virtual camera is kept).
+        """
+        if self._recovery is None:
+            return None
+        p = self.params
+        started, stalled_error = self._recovery
+        if self._virtual_roll is not None:
+            self._virtual_roll.hold()  # the IBVS's twist computed this iteration is not carried out
+        if motion is None or error < p.final_recovery_share * stalled_error or t - started >= p.final_recovery_time:
+            self._recovery = None
+            self._final.clear()
+            return None
+        v = position_based_twist(motion.R, p.plane_distance * motion.t_over_d, p.gain)
+        v[~self.dof_mask] = 0.0
+        return v
 
     def _watch_plateau(self, error: float, velocity: np.ndarray, t: float):
         """'done' or 'stalled' once the IBVS on psi_N no longer reduces its error, else None.

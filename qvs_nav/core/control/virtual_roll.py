@@ -36,6 +36,11 @@ class VirtualRoll:
             self._last = None
         return np.asarray(points, float) @ _roll(self.angle)[:2, :2]
 
+    def hold(self) -> None:
+        """The last command was not carried out (the robot moved by another law, without w_z):
+        phi stays as it is."""
+        self._last = None
+
     def command(self, twist: np.ndarray, t: float, limits) -> np.ndarray:
         """The real camera's twist for the virtual camera's `twist`, saturated per axis (w_z, which
         turns phi, included) keeping the direction; its w_z is zero."""
