@@ -387,6 +387,27 @@ def test_a_stalled_final_ibvs_recovers_by_position_then_ends_done():
     assert without.state == "stalled"
 
 
+def test_a_recovery_that_takes_the_view_away_from_psi_n_ends_and_the_ibvs_goes_on():
+    """The final IBVS made to stall after 0.95 s (as above), every point 0.01 (5 px) right of its
+    goal; from the stall on, the observed offset grows by 0.002 a frame, as if the recovery
+    drove the camera off: the recovery ends on the first frame whose median error is over
+    final_recovery_growth (2.5 here) times the stall's, 0.025, and the IBVS goes on."""
+    path = one_set_path()
+    params = ControlParams(method="ibvs-each", stall_time=1.0, final_progress=1.0, stall_speed=1e9,
+                           plateau_tolerance=1e-6, final_recovery_growth=2.5)
+    nav = Navigator(path, Camera(), dof_mask("arm6"), params)
+    offset, states = 0.01, []
+    for k in range(60):
+        command = nav.step(Observation([path.sets[0].in_next + [offset, 0.0]], [np.ones(20, bool)]), k * 0.05)
+        states.append((command.state, round(offset, 6)))
+        if states[-1][0] == "recovery" or offset > 0.01:
+            offset += 0.002
+    first = [state for state, _ in states].index("recovery")
+    assert states[first] == ("recovery", 0.01) and nav.stalls[-1]["final"]
+    end = first + [state for state, _ in states[first:]].index("ibvs")
+    assert states[end] == ("ibvs", 0.026) and states[end - 1] == ("recovery", 0.024)
+
+
 def test_the_virtual_camera_of_a_robot_that_cannot_roll_moves_as_a_6_dof_camera_would():
     """From 12 deg of roll, 20 cm and 10 deg of tilt off psi_N: the virtual camera (the camera5
     turned by phi) follows the 6-DOF camera's IBVS iteration by iteration. They differ by the

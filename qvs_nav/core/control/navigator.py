@@ -61,7 +61,8 @@ class ControlParams:
     final_recoveries: int = 2         # a final IBVS stalled over plateau_tolerance: position-based approaches
                                       # to psi_N (_recover) before it ends `stalled` (0: none) ...
     final_recovery_time: float = 4.0  # ... each for at most this long (s) ...
-    final_recovery_share: float = 0.5 # ... or until the median point error is under this share of the stall's
+    final_recovery_share: float = 0.5 # ... or until the median point error is under this share of the stall's,
+    final_recovery_growth: float = 3.0  # or over this multiple of it (the decomposition misleads it)
     stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
     stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
     recovery: str = "advance"         # on a stall: "advance" to M_{i+1}, or "tighten" I_free by tighten_px
@@ -570,7 +571,9 @@ class Navigator:
         homography to psi_N that the IBVS already computes (geometry; t = d t/d with d =
         plane_distance, as in L_s), which no image minimum holds, for at most
         final_recovery_time or until the median point error is under final_recovery_share of the
-        stall's; then the IBVS takes over again from nearer. A robot that cannot roll does not
+        stall's; then the IBVS takes over again from nearer. A wrong decomposition would drive
+        the camera off, at up to the saturation's speed: the recovery also ends once the error
+        is over final_recovery_growth times the stall's. A robot that cannot roll does not
         turn about the optical axis (its w_z is zero, phi of the virtual camera is kept).
         """
         if self._recovery is None:
@@ -579,7 +582,8 @@ class Navigator:
         started, stalled_error = self._recovery
         if self._virtual_roll is not None:
             self._virtual_roll.hold()  # the IBVS's twist computed this iteration is not carried out
-        if motion is None or error < p.final_recovery_share * stalled_error or t - started >= p.final_recovery_time:
+        if motion is None or t - started >= p.final_recovery_time \
+                or not p.final_recovery_share * stalled_error <= error <= p.final_recovery_growth * stalled_error:
             self._recovery = None
             self._final.clear()
             return None
