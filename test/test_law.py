@@ -280,7 +280,8 @@ def test_a_set_seen_only_by_a_few_points_it_cannot_place_the_others_from_is_no_i
 
 def test_unknown_choices_are_rejected():
     for bad in (dict(method="teleport"), dict(orientation="euler"), dict(recovery="pray"), dict(points_in_vs="all"),
-                dict(polar_handover_frames=0)):
+                dict(polar_handover_frames=0), dict(final_recovery_share=1.5), dict(final_recovery_growth=0.5),
+                dict(final_recovery_time=0.0), dict(final_recoveries=-1)):
         with pytest.raises(ValueError):
             ControlParams(**bad)
 

@@ -95,6 +95,12 @@ class ControlParams:
             raise ValueError(f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}")
         if self.planar_approach not in ("polar", "ibvs"):
             raise ValueError(f"planar_approach must be 'polar' or 'ibvs', got {self.planar_approach!r}")
+        if not (self.final_recoveries >= 0 and self.final_recovery_time > 0
+                and 0 <= self.final_recovery_share <= 1 <= self.final_recovery_growth):
+            raise ValueError("final recoveries need final_recoveries >= 0, final_recovery_time > 0 and "
+                             "final_recovery_share <= 1 <= final_recovery_growth, got "
+                             f"{self.final_recoveries}, {self.final_recovery_time}, {self.final_recovery_share}, "
+                             f"{self.final_recovery_growth}")
         if self.polar_handover_frames < 1:
             raise ValueError(f"polar_handover_frames must be at least 1, got {self.polar_handover_frames}")
         if self.points_in_vs not in ("predicted", "visible"):
