@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotation import sinc, skew
+from ..rotation import cross, sinc, skew
 from .smoothing import interval
 
 
@@ -139,7 +139,7 @@ def optical_axis_tilt_interaction(R: np.ndarray) -> np.ndarray:
     """(2, 6) interaction matrix of optical_axis_tilt: z = R^T e_z moves as dz/dt = [z]x omega,
     so row r of d tilt / dz gives the row r^T [z]x = (r x z)^T of the rotation columns. In
     scalars: the 2x3 derivative of a 3-vector's function costs less so than as small arrays."""
-    z0, z1, z2 = np.asarray(R, float)[2].tolist()
+    z = z0, z1, z2 = np.asarray(R, float)[2].tolist()
     s = math.hypot(z0, z1)
     if s < 1e-9:
         rows = ((0.0, -1.0 / z2, 0.0), (1.0 / z2, 0.0, 0.0))
@@ -153,7 +153,7 @@ def optical_axis_tilt_interaction(R: np.ndarray) -> np.ndarray:
         c = phi / s
         rows = ((-z1 * dc[0], -z1 * dc[1] - c, -z1 * dc[2]), (z0 * dc[0] + c, z0 * dc[1], z0 * dc[2]))
     L = np.zeros((2, 6))
-    L[:, 3:] = [[a1 * z2 - a2 * z1, a2 * z0 - a0 * z2, a0 * z1 - a1 * z0] for a0, a1, a2 in rows]
+    L[:, 3:] = [cross(row, z) for row in rows]
     return L
 
 
