@@ -586,13 +586,13 @@ class Navigator:
             return None
         p = self.params
         started, stalled_error = self._recovery
-        if self._virtual_roll is not None:
-            self._virtual_roll.hold()  # the IBVS's twist computed this iteration is not carried out
         if motion is None or t - started >= p.final_recovery_time \
                 or not p.final_recovery_share * stalled_error <= error <= p.final_recovery_growth * stalled_error:
             self._recovery = None
             self._final.clear()
             return None
+        if self._virtual_roll is not None:
+            self._virtual_roll.hold()  # the IBVS's twist computed this iteration is not carried out
         v = position_based_twist(motion.R, p.plane_distance * motion.t_over_d, p.gain)
         v[~self.dof_mask] = 0.0
         return v
