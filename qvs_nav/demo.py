@@ -20,7 +20,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import Image
 from tqdm import tqdm
 
@@ -109,7 +109,9 @@ class Observer:
         self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.node.create_client(GetPlan, "plan_path")
-        self.executor = SingleThreadedExecutor(context=context)
+        # the nodes' executor (nodes/common.py): the live bench's probe, an Observer, takes each
+        # status 0.2 ms sooner than through the SingleThreadedExecutor (README, *The live loop*)
+        self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
 
     def on_status(self, msg: DiagnosticArray) -> None:

@@ -10,7 +10,7 @@ from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.scene import parse_scene
-from qvs_nav.core.tracking import PointTracker, _compose_inverse, start_klt, track_klt
+from qvs_nav.core.tracking import AffineRefiner, PointTracker, _compose_inverse, _standardize, start_klt, track_klt
 
 
 def surface_corners(scene, pose, image, radius=5):
@@ -164,3 +164,26 @@ def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
         W_dp = np.array([[1 + step[0], step[1], step[4]], [step[2], 1 + step[3], step[5]], [0, 0, 1]])
         expected = warp @ np.linalg.solve(W_dp, x)
         np.testing.assert_allclose(composed @ x, expected, atol=1e-9)
+
+
+def test_the_residual_is_the_rms_of_the_standardized_patch_and_template(renderers):
+    """AffineRefiner.residual against its definition, by np.std: the RMS difference of the warped
+    patch and the template, each at zero mean and unit deviation, for several warp sets sampled
+    together (each set's rows its own points'); zero for the templates' own warps, and a patch
+    standardized as np.std gives it bit for bit (the templates' are, _template_set)."""
+    image = renderers["planar"].render(pose_from_vector(MOTIONS["planar"](0)))
+    points = features.corners(image)[:40]
+    refiner = AffineRefiner()
+    templates = refiner.templates(image, points)
+    rng = np.random.default_rng(2)
+    at_points = np.concatenate([np.tile(np.eye(2), (len(points), 1, 1)), points[:, :, None]], axis=2)
+    moved = at_points + np.concatenate([rng.normal(0, 0.05, (len(points), 2, 2)),
+                                        rng.normal(0, 1.5, (len(points), 2, 1))], axis=2)
+    own, shifted = refiner.residual(image, templates, at_points, moved)
+    np.testing.assert_allclose(own[templates.usable], 0.0, atol=1e-5)
+    patch = refiner._sample(image, moved, refiner._grid)
+    standard = (patch - patch.mean(axis=1, keepdims=True)) / (patch.std(axis=1, keepdims=True) + 1e-6)
+    np.testing.assert_array_equal(_standardize(patch), standard)
+    expected = np.sqrt(np.mean((standard - templates.standard) ** 2, axis=1))
+    np.testing.assert_allclose(shifted, expected, rtol=1e-6)
+    assert np.median(shifted) > 0.1  # a pixel and a half off: clearly not the template

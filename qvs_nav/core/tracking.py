@@ -135,7 +135,7 @@ class AffineRefiner:
         maps = np.concatenate([a[:, 0], a[:, 1]]) @ grid  # x rows of every warp, then y rows: one product
         return cv2.remap(image, maps[:n], maps[n:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
 
-    def _inside(self, image: np.ndarray, affine: np.ndarray) -> np.ndarray:
+    def inside(self, image: np.ndarray, affine: np.ndarray) -> np.ndarray:
         """Whether each warped patch lies in the image: its corners do (an affine map keeps the
         patch a parallelogram)."""
         r = self.radius
@@ -168,8 +168,8 @@ class AffineRefiner:
         values = patch[:, 1:-1, 1:-1].reshape(n, -1)
         return _template_set(values, gain, usable)
 
-    def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
-        """Align each template in `image` from the warps (n, 2, 3): (warps, normalized residual, inside)."""
+    def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> np.ndarray:
+        """Align each template in `image` from the warps (n, 2, 3): the aligned warps (n, 2, 3)."""
         affine = affine.astype(np.float64).copy()
         t_mean, t_std = templates.mean, templates.deviation
         active = np.ones(len(affine), bool)
@@ -189,13 +189,14 @@ class AffineRefiner:
                 dp = np.column_stack([dp[:, 0], -dp[:, 1], dp[:, 1], dp[:, 0], dp[:, 2], dp[:, 3]])
             affine[idx] = _compose_inverse(affine[idx], dp)
             active[idx] = np.linalg.norm(dp[:, 4:], axis=1) > self.step_tolerance
-        residual, inside = self.residual(image, templates, affine)
-        return affine, residual, inside
+        return affine
 
-    def residual(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
-        """RMS difference of the zero-mean, unit-variance patch and template: (residual (n,), inside (n,))."""
-        warped = _standardize(self._sample(image, affine, self._grid))
-        return np.sqrt(np.mean((warped - templates.standard) ** 2, axis=1)), self._inside(image, affine)
+    def residual(self, image: np.ndarray, templates: Templates, *affines: np.ndarray) -> list:
+        """RMS difference of the zero-mean, unit-variance patch and template under each set of
+        warps (n, 2, 3) given: one (n,) array per set, their patches sampled together."""
+        warped = _standardize(self._sample(image, np.concatenate(affines), self._grid))
+        warped = warped.reshape(len(affines), len(templates.values), -1)
+        return list(np.sqrt(np.mean((warped - templates.standard) ** 2, axis=2)))
 
 
 def _homogeneous_grid(offsets: np.ndarray) -> np.ndarray:
@@ -212,7 +213,10 @@ def _identity_warps(points: np.ndarray) -> np.ndarray:
 
 
 def _standardize(patches: np.ndarray) -> np.ndarray:
-    return (patches - patches.mean(axis=1, keepdims=True)) / (patches.std(axis=1, keepdims=True) + 1e-6)
+    """(patches - mean) / (std + 1e-6) per row, the deviation as np.std computes it, from the
+    centred values."""
+    centred = patches - patches.mean(axis=1, keepdims=True)
+    return centred / (np.sqrt(np.sum(centred * centred, axis=1, keepdims=True) / patches.shape[1]) + 1e-6)
 
 
 def _inverse_2x2(a, b, c, d) -> np.ndarray:
@@ -302,15 +306,16 @@ class PointTracker:
         affine = self._affine.copy()
         affine[:, :, 2] = predicted
         if self.refine and len(affine):
-            affine, residual, inside = self.refiner.refine(image, self._templates, affine)
-            correction = np.linalg.norm(affine[:, :, 2] - predicted, axis=1)
-            kept = check() & inside & (residual < self.max_residual) & (correction < self.max_correction)
-            kept &= self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
+            affine = self.refiner.refine(image, self._templates, affine)
             # a partly occluded patch can be fitted by squeezing the warp onto its visible part;
             # with the last frame's shape at the new position it no longer matches its template
             rigid = self._affine.copy()
             rigid[:, :, 2] = affine[:, :, 2]
-            kept &= self.refiner.residual(image, self._templates, rigid)[0] < self.max_residual
+            residual, rigid_residual = self.refiner.residual(image, self._templates, affine, rigid)
+            correction = np.linalg.norm(affine[:, :, 2] - predicted, axis=1)
+            kept = (check() & self.refiner.inside(image, affine) & (residual < self.max_residual)
+                    & (rigid_residual < self.max_residual) & (correction < self.max_correction))
+            kept &= self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
         else:
             kept = check()
         self._keep(kept, affine)
