@@ -3,8 +3,11 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
+from qvs_nav.core.control.navigator import Observation
+from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.nodes.convert import (MessageError, from_time, image_array, image_message, pose_array, pose_message,
+from qvs_nav.nodes.convert import (MessageError, PlanMismatchError, from_time, image_array, image_message,
+                                   observation_from_message, observation_message, pose_array, pose_message,
                                    to_time, twist_array, twist_message)
 
 
@@ -63,3 +66,23 @@ def test_config_nodes_yaml_holds_exactly_the_declared_parameters():
         declared = importlib.import_module(f"qvs_nav.nodes.{name}").PARAMETERS
         assert set(defaults[name]) == set(declared), name
         assert all(isinstance(d, str) and d for d in declared.values())
+
+
+def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set():
+    """An Observation through its cloud and back, positions to float32 (the cloud's type), NaN
+    kept; a cloud of as many points whose set 2 holds another point id is refused naming set 2."""
+    rng = np.random.default_rng(5)
+    sets = [MatchedSet(np.arange(10 * i, 10 * i + n), rng.normal(0, 0.3, (n, 2)), rng.normal(0, 0.3, (n, 2)))
+            for i, n in enumerate((4, 7, 5))]
+    path = ImagePath(sets)
+    positions = [rng.normal(0, 0.3, (len(S), 2)) for S in sets]
+    positions[1][3] = np.nan
+    obs = Observation(positions, [rng.random(len(S)) > 0.5 for S in sets], [rng.random(len(S)) > 0.5 for S in sets])
+    back = observation_from_message(observation_message(obs, path, 1.5, "camera"), path)
+    for got, sent in zip(back.positions, obs.positions):
+        np.testing.assert_array_equal(got, sent.astype(np.float32))
+    for got, sent in zip(back.visible + back.tracked, obs.visible + obs.tracked):
+        np.testing.assert_array_equal(got, sent)
+    other = ImagePath(sets[:2] + [MatchedSet(sets[2].ids + np.eye(5, dtype=int)[4], sets[2].in_first, sets[2].in_next)])
+    with pytest.raises(PlanMismatchError, match="set 2 "):
+        observation_from_message(observation_message(obs, other, 1.5, "camera"), path)

@@ -178,8 +178,9 @@ def observation_from_message(msg: PointCloud2, path: ImagePath) -> Observation:
     sizes = [len(S) for S in path.sets]
     if len(rows) != sum(sizes):
         raise PlanMismatchError(f"tracked points: {len(rows)} points for a path of {sum(sizes)}")
+    expected = np.column_stack([np.repeat(np.arange(len(sizes)), sizes), np.concatenate([S.ids for S in path.sets])])
+    wrong = np.flatnonzero(np.any(rows[:, :2] != expected, axis=1))
+    if len(wrong):
+        raise PlanMismatchError(f"tracked points of set {int(expected[wrong[0], 0])} do not match the path's (another plan?)")
     parts = np.split(rows, np.cumsum(sizes)[:-1])
-    for i, (S, part) in enumerate(zip(path.sets, parts)):
-        if not (np.all(part[:, 0] == i) and np.array_equal(part[:, 1].astype(int), S.ids)):
-            raise PlanMismatchError(f"tracked points of set {i} do not match the path's (another plan?)")
     return Observation([p[:, 2:4].copy() for p in parts], [p[:, 5] > 0.5 for p in parts], [p[:, 4] > 0.5 for p in parts])
