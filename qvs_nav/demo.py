@@ -214,13 +214,27 @@ def navigate(scenario, memory: Path, method: str, out: Path, timeout: float = 60
     return outcome
 
 
+def iterations(status: list) -> int:
+    """The commands the controller computed in a run: its statuses (DiagnosticStatus) up to the
+    first in an ENDED state, without the `waiting` one of each new path. Not all the statuses
+    received: after the end the controller answers each frame with `done` while the demo spins on
+    for half a second, as many frames as the machine renders then."""
+    count = 0
+    for s in status:
+        state = s.values[0].value
+        count += state != "waiting"
+        if state in ENDED:
+            break
+    return count
+
+
 def _outcome(observer: Observer, scenario, method: str, frames: list, goal: np.ndarray) -> dict:
     final = observer.truth[-1] if observer.truth else scenario.start
     lengths = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(observer.truth[:-1], observer.truth[1:])]
     return {
         "success": observer.state() == "done", "end_state": observer.state(),
         "status": observer.status[-1].message if observer.status else "", "scenario": scenario.name,
-        "method": method, "path": frames, "iterations": len(observer.status),
+        "method": method, "path": frames, "iterations": iterations(observer.status),
         "path_length": float(np.sum(lengths)),
         "final_translation_error": float(np.linalg.norm(final[:3, 3] - goal[:3, 3])),
         "final_rotation_error_deg": angle_between_rotations_deg(final[:3, :3], goal[:3, :3]),

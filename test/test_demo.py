@@ -9,7 +9,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from qvs_nav.demo import run_demo
+from qvs_nav.demo import iterations, run_demo
 from qvs_nav.replay import replay
 from qvs_nav.soak import latency_thirds
 
@@ -35,6 +35,18 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
     replayed = replay(Path(outcome["bag"]), check=True, progress=False)
     assert replayed.first_divergence is None, replayed.divergence
     assert replayed.commands >= outcome["iterations"] - 2
+
+
+def test_a_runs_iterations_are_its_commands_up_to_its_end():
+    """The statuses after the first terminal one (the controller answers every later frame with
+    `done`) and the `waiting` of each new path are not iterations; a re-plan's are."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    states = ["waiting", "qualitative", "qualitative", "replanning", "waiting", "qualitative", "final", "done",
+              "done", "done"]
+    status = [DiagnosticStatus(values=[KeyValue(key="state", value=s)]) for s in states]
+    assert iterations(status) == 6
+    assert iterations(status[:3]) == 2  # a run cut short: every command so far
+    assert iterations([]) == 0
 
 
 def _processes_mentioning(text: str) -> list:
