@@ -110,7 +110,7 @@ class Observer:
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.node.create_client(GetPlan, "plan_path")
         # the nodes' executor (nodes/common.py): the live bench's probe, an Observer, takes each
-        # status 0.2 ms sooner than through the SingleThreadedExecutor (README, *The live loop*)
+        # status 0.3 ms sooner than through the SingleThreadedExecutor (README, *The live loop*)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
 

@@ -181,6 +181,7 @@ def observation_from_message(msg: PointCloud2, path: ImagePath) -> Observation:
     expected = np.column_stack([np.repeat(np.arange(len(sizes)), sizes), np.concatenate([S.ids for S in path.sets])])
     wrong = np.flatnonzero(np.any(rows[:, :2] != expected, axis=1))
     if len(wrong):
-        raise PlanMismatchError(f"tracked points of set {int(expected[wrong[0], 0])} do not match the path's (another plan?)")
+        first = int(expected[wrong[0], 0])
+        raise PlanMismatchError(f"tracked points of set {first} do not match the path's (another plan?)")
     parts = np.split(rows, np.cumsum(sizes)[:-1])
     return Observation([p[:, 2:4].copy() for p in parts], [p[:, 5] > 0.5 for p in parts], [p[:, 4] > 0.5 for p in parts])
