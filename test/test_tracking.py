@@ -10,7 +10,8 @@ from qvs_nav.core.pose import pose_from_vector
 from qvs_nav.core.sim import truth
 from qvs_nav.core.sim.renderer import Renderer
 from qvs_nav.core.sim.scene import parse_scene
-from qvs_nav.core.tracking import AffineRefiner, PointTracker, _compose_inverse, _standardize, start_klt, track_klt
+from qvs_nav.core.tracking import (AffineRefiner, PointTracker, _compose_inverse, _identity_warps, _standardize,
+                                   start_klt, track_klt)
 
 
 def surface_corners(scene, pose, image, radius=5):
@@ -176,7 +177,7 @@ def test_the_residual_is_the_rms_of_the_standardized_patch_and_template(renderer
     refiner = AffineRefiner()
     templates = refiner.templates(image, points)
     rng = np.random.default_rng(2)
-    at_points = np.concatenate([np.tile(np.eye(2), (len(points), 1, 1)), points[:, :, None]], axis=2)
+    at_points = _identity_warps(points)
     moved = at_points + np.concatenate([rng.normal(0, 0.05, (len(points), 2, 2)),
                                         rng.normal(0, 1.5, (len(points), 2, 1))], axis=2)
     own, shifted = refiner.residual(image, templates, at_points, moved)

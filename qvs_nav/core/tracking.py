@@ -180,9 +180,7 @@ class AffineRefiner:
             if idx.size == len(active):
                 idx = slice(None)  # every point: views, not copies of the templates
             warped = self._sample(image, affine[idx], self._grid)
-            centred = warped - warped.mean(axis=1, keepdims=True)
-            # the standard deviation as np.std computes it, from the centred values already at hand
-            w_std = np.sqrt(np.sum(centred * centred, axis=1, keepdims=True) / centred.shape[1]) + 1e-6
+            centred, w_std = _centred(warped)
             error = centred * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
             dp = (templates.gain[idx] @ error[:, :, None])[:, :, 0].astype(np.float64)
             if self.model == "similarity":
@@ -212,11 +210,17 @@ def _identity_warps(points: np.ndarray) -> np.ndarray:
     return affine
 
 
-def _standardize(patches: np.ndarray) -> np.ndarray:
-    """(patches - mean) / (std + 1e-6) per row, the deviation as np.std computes it, from the
-    centred values."""
+def _centred(patches: np.ndarray) -> tuple:
+    """Each row less its mean, and its standard deviation + 1e-6 ((n, 1)) as np.std computes
+    it, from those centred values."""
     centred = patches - patches.mean(axis=1, keepdims=True)
-    return centred / (np.sqrt(np.sum(centred * centred, axis=1, keepdims=True) / patches.shape[1]) + 1e-6)
+    return centred, np.sqrt(np.sum(centred * centred, axis=1, keepdims=True) / patches.shape[1]) + 1e-6
+
+
+def _standardize(patches: np.ndarray) -> np.ndarray:
+    """(patches - mean) / (std + 1e-6) per row."""
+    centred, deviation = _centred(patches)
+    return centred / deviation
 
 
 def _inverse_2x2(a, b, c, d) -> np.ndarray:
