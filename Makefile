@@ -28,6 +28,8 @@ demo: install
 	$(BIN)/qvs-nav experiment exp4 exp4-rotated --plot out/exp4_rotated.png --json out/exp4_rotated.json
 
 test: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
 
 bench: install

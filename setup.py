@@ -6,6 +6,7 @@ them there too, the wheel also installs one small wrapper per node into <prefix>
 that executes <prefix>/bin/<node>. The wrappers are left out of colcon builds, where the
 console scripts themselves are in lib/qvs_nav.
 """
+
 import sys
 from glob import glob
 from pathlib import Path
@@ -25,7 +26,8 @@ def ros2_run_wrappers():
         path = WRAPPER_DIR / node
         path.write_text(
             "#!/bin/sh\n"
-            f"# ros2 run {PACKAGE} {node}: runs the console script pip installed in <prefix>/bin.\n"
+            f"# ros2 run {PACKAGE} {node}: runs the console script pip installed in "
+            f"<prefix>/bin.\n"
             f'exec "$(dirname "$(readlink -f "$0")")/../../bin/{node}" "$@"\n'
         )
         path.chmod(0o755)
@@ -55,7 +57,7 @@ setup(
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={
-        "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES]
+        "console_scripts": [f"{node} = {PACKAGE}.ros.{node}:main" for node in NODES]
         + ["qvs-nav = qvs_nav.cli:main"],
     },
 )

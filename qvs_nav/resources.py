@@ -1,4 +1,6 @@
-"""Where qvs_nav's installed data lives: config/ in a source tree, share/qvs_nav/config installed."""
+"""Where qvs_nav's installed data lives: config/ in a source tree, share/qvs_nav/config
+installed."""
+
 import os
 import sys
 from pathlib import Path
@@ -7,7 +9,8 @@ _SOURCE_CONFIG = Path(__file__).resolve().parent.parent / "config"
 
 
 def config_dir() -> Path:
-    """The config directory: $QVS_NAV_CONFIG, the source tree's, or <prefix>/share/qvs_nav/config."""
+    """The config directory: $QVS_NAV_CONFIG, the source tree's, or
+    <prefix>/share/qvs_nav/config."""
     candidates = []
     if os.environ.get("QVS_NAV_CONFIG"):
         candidates.append(Path(os.environ["QVS_NAV_CONFIG"]))
@@ -17,7 +20,9 @@ def config_dir() -> Path:
     for candidate in candidates:
         if (candidate / "scenes").is_dir():
             return candidate
-    raise FileNotFoundError(f"qvs_nav config directory not found; looked in {[str(c) for c in candidates]}")
+    raise FileNotFoundError(
+        f"qvs_nav config directory not found; looked in {[str(c) for c in candidates]}"
+    )
 
 
 def scene_path(name_or_path: str) -> Path:
@@ -27,7 +32,9 @@ def scene_path(name_or_path: str) -> Path:
         return path
     shipped = config_dir() / "scenes" / f"{name_or_path}.yaml"
     if not shipped.exists():
-        raise FileNotFoundError(f"unknown scene {name_or_path!r}; shipped scenes: {', '.join(scene_names())}")
+        raise FileNotFoundError(
+            f"unknown scene {name_or_path!r}; shipped scenes: {', '.join(scene_names())}"
+        )
     return shipped
 
 

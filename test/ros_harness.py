@@ -4,6 +4,7 @@ Every node is created with use_sim_time=True (SIM_TIME); `advance` publishes /cl
 and spins, so simulated time passes only when the test says so. `spin_until` waits for DDS to
 deliver (a bound in wall seconds on message transport, not a wait for a simulated event).
 """
+
 import time
 
 import rclpy
@@ -11,8 +12,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from qvs_nav.nodes.common import COMMAND_QOS
-from qvs_nav.nodes.convert import from_time, to_time
+from qvs_nav.ros.common import COMMAND_QOS
+from qvs_nav.ros.convert import from_time, to_time
 
 SIM_TIME = Parameter("use_sim_time", value=True)
 
@@ -49,7 +50,9 @@ class Harness:
     def on_clock(self, node) -> bool:
         """The node's clock reads the test's /clock, not the wall clock."""
         self.advance(0.05)
-        self.spin_until(lambda: abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9, 5.0)
+        self.spin_until(
+            lambda: abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9, 5.0
+        )
         return abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9
 
     def close(self) -> None:

@@ -1,5 +1,6 @@
 """Recorded bags: the reference bags of bags/ replay exactly, teach from a bag, bad bags, and
 bags that other MCAP tools read and write."""
+
 import os
 import shutil
 from pathlib import Path
@@ -10,25 +11,27 @@ import yaml
 from geometry_msgs.msg import Twist
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
-from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 
-from qvs_nav.bags import TYPESTORE, BagWriter, messages, navigation_topics
 from qvs_nav.cli import main
+from qvs_nav.cli.memory import build_from_bag
 from qvs_nav.core.memory.build import BuildParams
 from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.store import load_memory
-from qvs_nav.core.sim.scene import load_scene
-from qvs_nav.memory_commands import build_from_bag
-from qvs_nav.nodes.convert import from_time, image_array, twist_array
-from qvs_nav.replay import _topics, replay, schedule
 from qvs_nav.resources import scene_path
+from qvs_nav.ros.bags import TYPESTORE, BagWriter, messages, navigation_topics
+from qvs_nav.ros.convert import from_time, image_array, twist_array
+from qvs_nav.ros.replay import _topics, replay, schedule
+from qvs_nav.sim.scene import load_scene
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 TEACH, NAV = BAGS / "planar_teach", BAGS / "exp4_nav"
-REMAKE = "the reference bags are remade with `make bags` (bags/README.md) when a change is intended"
+REMAKE = (
+    "the reference bags are remade with `make bags` (bags/README.md) when a change is intended"
+)
 # The reference bag replays to the last bit on the machine that recorded it (test_demo checks
 # that on a bag recorded in the test), not on another: rounding differences there grew to
 # 6.7e-4 over its 95 frames (replay.py). 1e-2 is 15 times that and a tenth of the commands
@@ -40,8 +43,15 @@ ACROSS_MACHINES = 1e-2
 def bag_memory(tmp_path_factory):
     """The memory built from the recorded teach run, every 5th frame (the live teach's images)."""
     root = tmp_path_factory.mktemp("bag_memory") / "mem"
-    build_from_bag(TEACH, "/camera/image_raw", root, load_scene(scene_path("planar")).camera,
-                   BuildParams(verification="homography"), every_s=0.5, progress=False)
+    build_from_bag(
+        TEACH,
+        "/camera/image_raw",
+        root,
+        load_scene(scene_path("planar")).camera,
+        BuildParams(verification="homography"),
+        every_s=0.5,
+        progress=False,
+    )
     return root
 
 
@@ -50,7 +60,11 @@ def test_the_recorded_navigation_replays_to_the_same_commands():
     assert result.first_divergence is None, f"{result.divergence}; {REMAKE}"
     # the first 100 frames were recorded; those the live tracker skipped (depth-1 subscription,
     # a loaded machine) have no tracked points and are not replayed
-    assert result.frames >= 85 and result.commands >= result.frames - 1 and result.max_difference <= ACROSS_MACHINES
+    assert (
+        result.frames >= 85
+        and result.commands >= result.frames - 1
+        and result.max_difference <= ACROSS_MACHINES
+    )
 
 
 def test_the_first_plan_is_replayed_before_frames_the_recorder_got_first():
@@ -65,18 +79,32 @@ def test_the_first_plan_is_replayed_before_frames_the_recorder_got_first():
     recorded = [(i[0], i[1] if i[0] == "plan" else None) for i in schedule(records)]
     first, first_recorded = kinds.index(("frame", None)), recorded.index(("frame", None))
     assert ("plan", "/path/start_image") in kinds[:first]
-    assert sorted(kinds[:first]) == sorted(recorded[:first_recorded]) and kinds[first:] == recorded[first_recorded:]
+    assert (
+        sorted(kinds[:first]) == sorted(recorded[:first_recorded])
+        and kinds[first:] == recorded[first_recorded:]
+    )
 
 
 def test_a_memory_built_from_the_teach_bag_plans_the_recorded_path(bag_memory):
     """The navigation bag was planned through a live-taught memory; the teach bag's memory plans
     the same path from the recorded start and goal views."""
-    records, _ = messages(NAV, {"/path": "nav_msgs/msg/Path", "/path/start_image": "sensor_msgs/msg/Image",
-                                "/path/goal_image": "sensor_msgs/msg/Image"})
+    records, _ = messages(
+        NAV,
+        {
+            "/path": "nav_msgs/msg/Path",
+            "/path/start_image": "sensor_msgs/msg/Image",
+            "/path/goal_image": "sensor_msgs/msg/Image",
+        },
+    )
     parts = {topic: msg for topic, _, msg in records}
     recorded = [p.header.frame_id for p in parts["/path"].poses]
-    planned = plan(load_memory(bag_memory), image_array(parts["/path/start_image"]),
-                   image_array(parts["/path/goal_image"]), max_per_set=60, seed=1)
+    planned = plan(
+        load_memory(bag_memory),
+        image_array(parts["/path/start_image"]),
+        image_array(parts["/path/goal_image"]),
+        max_per_set=60,
+        seed=1,
+    )
     assert [f"memory/{v}" for v in planned.nodes[1:-1]] == recorded[1:-1]
 
 
@@ -84,9 +112,19 @@ def _copy(source: Path, target: Path, change=None) -> None:
     """Rewrite a bag with rosbags' default writer (uncompressed MCAP chunks, not our zstd ones);
     change(topic, index, raw) may return other bytes for a message."""
     counts = {}
-    with Reader(source) as reader, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        out = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=TYPESTORE,
-                                           offered_qos_profiles=c.ext.offered_qos_profiles) for c in reader.connections}
+    with (
+        Reader(source) as reader,
+        Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as writer,
+    ):
+        out = {
+            c.id: writer.add_connection(
+                c.topic,
+                c.msgtype,
+                typestore=TYPESTORE,
+                offered_qos_profiles=c.ext.offered_qos_profiles,
+            )
+            for c in reader.connections
+        }
         for connection, stamp, raw in reader.messages():
             index = counts[connection.topic] = counts.get(connection.topic, -1) + 1
             raw = (change and change(connection.topic, index, raw)) or raw
@@ -104,7 +142,10 @@ def _keep_custom_data(source: Path, target: Path) -> None:
 def test_a_bag_from_another_writer_configuration_replays_and_a_changed_command_is_caught(tmp_path):
     plain = tmp_path / "plain"
     _copy(NAV, plain)
-    assert replay(plain, check=True, tolerance=ACROSS_MACHINES, progress=False).first_divergence is None
+    assert (
+        replay(plain, check=True, tolerance=ACROSS_MACHINES, progress=False).first_divergence
+        is None
+    )
 
     def nudge(topic, index, raw):  # the 41st recorded command, off by 5 tolerances in x
         if topic != "/cmd_vel" or index != 40:
@@ -124,21 +165,37 @@ def test_a_bag_from_another_writer_configuration_replays_and_a_changed_command_i
 
 
 def test_the_independent_mcap_reader_decodes_an_image_and_a_twist():
-    records, _ = messages(NAV, {"/camera/image_raw": "sensor_msgs/msg/Image", "/cmd_vel": "geometry_msgs/msg/Twist"})
-    ours = {"/camera/image_raw": [m for t, _, m in records if t == "/camera/image_raw"],
-            "/cmd_vel": [m for t, _, m in records if t == "/cmd_vel"]}
+    records, _ = messages(
+        NAV, {"/camera/image_raw": "sensor_msgs/msg/Image", "/cmd_vel": "geometry_msgs/msg/Twist"}
+    )
+    ours = {
+        "/camera/image_raw": [m for t, _, m in records if t == "/camera/image_raw"],
+        "/cmd_vel": [m for t, _, m in records if t == "/cmd_vel"],
+    }
     (mcap_file,) = NAV.glob("*.mcap")
     with open(mcap_file, "rb") as f:
         decoded = {}
-        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=list(ours)):
+        for _, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages(topics=list(ours)):
             decoded.setdefault(channel.topic, []).append(msg)
     image, theirs = ours["/camera/image_raw"][5], decoded["/camera/image_raw"][5]
     assert (theirs.width, theirs.height, theirs.encoding) == (640, 480, "mono8")
-    np.testing.assert_array_equal(np.frombuffer(theirs.data, np.uint8).reshape(480, 640), image_array(image))
+    np.testing.assert_array_equal(
+        np.frombuffer(theirs.data, np.uint8).reshape(480, 640), image_array(image)
+    )
     twist = decoded["/cmd_vel"][10]
-    np.testing.assert_array_equal([twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.x, twist.angular.y,
-                                   twist.angular.z], twist_array(ours["/cmd_vel"][10]))
+    np.testing.assert_array_equal(
+        [
+            twist.linear.x,
+            twist.linear.y,
+            twist.linear.z,
+            twist.angular.x,
+            twist.angular.y,
+            twist.angular.z,
+        ],
+        twist_array(ours["/cmd_vel"][10]),
+    )
     assert np.any(twist_array(ours["/cmd_vel"][10]) != 0)
 
 
@@ -159,20 +216,64 @@ def test_bad_bags_give_a_clear_error_and_exit_code_2(tmp_path, capsys):
     _fails(["replay", str(truncated)], capsys, str(truncated), "not a readable rosbag2 bag")
     (mcap_file,) = corrupt.glob("*.mcap")
     data = bytearray(mcap_file.read_bytes())
-    for part in (1, 2, 3):  # three places, so that one lands in a compressed chunk whatever the layout
+    for part in (
+        1,
+        2,
+        3,
+    ):  # three places, so that one lands in a compressed chunk whatever the layout
         at = len(data) * part // 4
-        data[at:at + 4096] = np.random.default_rng(part).integers(0, 256, 4096, dtype=np.uint8).tobytes()
+        data[at : at + 4096] = (
+            np.random.default_rng(part).integers(0, 256, 4096, dtype=np.uint8).tobytes()
+        )
     mcap_file.write_bytes(bytes(data))
     _fails(["replay", str(corrupt)], capsys, str(corrupt), "damaged")
 
     out = str(tmp_path / "mem")
-    _fails(["memory", "build", "--bag", str(TEACH), "--topic", "/camera/nope", "--every-s", "1", "--out", out],
-           capsys, "no topic /camera/nope", "/camera/image_raw", "/ground_truth/pose")  # lists what is there
-    _fails(["memory", "build", "--bag", str(TEACH), "--topic", "/ground_truth/pose", "--every-s", "1", "--out", out],
-           capsys, "geometry_msgs/msg/PoseStamped", "expected sensor_msgs/msg/Image")
+    _fails(
+        [
+            "memory",
+            "build",
+            "--bag",
+            str(TEACH),
+            "--topic",
+            "/camera/nope",
+            "--every-s",
+            "1",
+            "--out",
+            out,
+        ],
+        capsys,
+        "no topic /camera/nope",
+        "/camera/image_raw",
+        "/ground_truth/pose",
+    )  # lists what is there
+    _fails(
+        [
+            "memory",
+            "build",
+            "--bag",
+            str(TEACH),
+            "--topic",
+            "/ground_truth/pose",
+            "--every-s",
+            "1",
+            "--out",
+            out,
+        ],
+        capsys,
+        "geometry_msgs/msg/PoseStamped",
+        "expected sensor_msgs/msg/Image",
+    )
     mono16 = tmp_path / "mono16"
     writer = BagWriter(mono16, {"/camera/image_raw": navigation_topics()["/camera/image_raw"]})
-    writer.write("/camera/image_raw", 1, Image(height=4, width=4, encoding="mono16", step=8, data=bytes(32)))
+    writer.write(
+        "/camera/image_raw", 1, Image(height=4, width=4, encoding="mono16", step=8, data=bytes(32))
+    )
     writer.close()
-    _fails(["memory", "build", "--bag", str(mono16), "--every-s", "1", "--out", out], capsys, "mono16", "not supported")
+    _fails(
+        ["memory", "build", "--bag", str(mono16), "--every-s", "1", "--out", out],
+        capsys,
+        "mono16",
+        "not supported",
+    )
     assert not Path(out).exists()  # nothing written

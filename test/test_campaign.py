@@ -1,33 +1,39 @@
 """Runs under faults and campaigns: the start perturbation, the fault text, delayed commands,
 lost frames, safe stops, re-planning, and a reduced campaign with the issue's targets."""
+
 import numpy as np
 import pytest
 
-from qvs_nav.campaign import run_campaign
 from qvs_nav.core.control.navigator import ControlParams
-from qvs_nav.core.experiments import campaign
-from qvs_nav.core.experiments.campaign import StartSpread, parse_conditions, perturbed_start
-from qvs_nav.core.experiments.runner import Conditions, Episode, Route, RunSettings, run
-from qvs_nav.core.experiments.scenarios import load_scenarios
-from qvs_nav.core.pose import pose_from_vector, relative_motion
-from qvs_nav.core.rotation import thetau_from_rotation
-from qvs_nav.core.sim.faults import Faults
-from qvs_nav.core.sim.simulator import Frame, Simulator
+from qvs_nav.core.geometry.pose import pose_from_vector, relative_motion
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
+from qvs_nav.eval import campaign
+from qvs_nav.eval.campaign import StartSpread, parse_conditions, perturbed_start
+from qvs_nav.eval.campaign_runner import run_campaign
+from qvs_nav.eval.runner import Conditions, Episode, Route, RunSettings, run
+from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir
+from qvs_nav.sim.faults import Faults
+from qvs_nav.sim.simulator import Frame, Simulator
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
 
 
-@pytest.mark.parametrize("kinematics, moving, turning", [("planar", [0, 2], [1]), ("camera5", [0, 1, 2], [0, 1]),
-                                                         ("arm6", [0, 1, 2], [0, 1, 2])])
-def test_perturbed_starts_stay_within_the_spread_and_the_robot_s_degrees_of_freedom(kinematics, moving, turning):
+@pytest.mark.parametrize(
+    "kinematics, moving, turning",
+    [("planar", [0, 2], [1]), ("camera5", [0, 1, 2], [0, 1]), ("arm6", [0, 1, 2], [0, 1, 2])],
+)
+def test_perturbed_starts_stay_within_the_spread_and_the_robot_s_degrees_of_freedom(
+    kinematics, moving, turning
+):
     start = pose_from_vector([0.1, -0.2, -0.8, 0.1, 0.2, 0.3])
     spread = StartSpread(position=0.05, rotation_deg=4.0)
     rng = np.random.default_rng(3)
     offsets, angles = [], []
     for _ in range(300):
         R, t = relative_motion(start, perturbed_start(start, kinematics, spread, rng))
-        # relative_motion gives the start's coordinates in the new frame; the offset in psi_0's frame:
+        # relative_motion gives the start's coordinates in the new frame; the offset in psi_0's
+        # frame:
         offset, thetau = -R.T @ t, thetau_from_rotation(R.T)
         frozen_t = [a for a in range(3) if a not in moving]
         frozen_r = [a for a in range(3) if a not in turning]
@@ -50,8 +56,14 @@ def test_the_combined_faults_are_the_issue_s():
     assert 0.03 <= min(delays) < 0.035 and 0.065 < max(delays) <= 0.07
 
 
-@pytest.mark.parametrize("text, message", [("noise=3,fog=1", "unknown fault 'fog'"), ("drop=x", "drop=x: expected numbers"),
-                                           ("gain=0.7", "expected 2 to 3 numbers")])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("noise=3,fog=1", "unknown fault 'fog'"),
+        ("drop=x", "drop=x: expected numbers"),
+        ("gain=0.7", "expected 2 to 3 numbers"),
+    ],
+)
 def test_a_bad_fault_text_names_the_fault(text, message):
     with pytest.raises(ValueError, match=message):
         parse_conditions(text)
@@ -82,8 +94,13 @@ def test_commands_arrive_in_the_order_they_were_sent(scenes):
 
 def test_a_delayed_command_moves_the_robot_only_after_its_latency(scenes):
     conditions = Conditions(command_latency=(0.1, 0.0))
-    episode = Episode(SCENARIOS["exp4"], scenes["planar"], ControlParams(), RunSettings(max_iterations=5),
-                      conditions=conditions)
+    episode = Episode(
+        SCENARIOS["exp4"],
+        scenes["planar"],
+        ControlParams(),
+        RunSettings(max_iterations=5),
+        conditions=conditions,
+    )
     while not episode.ended:
         episode.tick()
     positions = np.array([row[1:4] for row in episode.trajectory])
@@ -94,8 +111,13 @@ def test_a_delayed_command_moves_the_robot_only_after_its_latency(scenes):
 
 
 def test_when_no_frame_arrives_the_run_times_out_with_the_robot_stopped(scenes):
-    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), RunSettings(max_iterations=40),
-                 conditions=Conditions(faults=Faults(drop_share=1.0)))
+    result = run(
+        SCENARIOS["exp4"],
+        scenes["planar"],
+        ControlParams(),
+        RunSettings(max_iterations=40),
+        conditions=Conditions(faults=Faults(drop_share=1.0)),
+    )
     assert not result.success and result.failure == "timeout"
     assert result.frames_lost == 40 and result.path_length == 0.0
     assert result.final_speed == 0.0 and "out of iterations" in result.reason
@@ -103,8 +125,13 @@ def test_when_no_frame_arrives_the_run_times_out_with_the_robot_stopped(scenes):
 
 def test_dropped_frames_give_no_command_and_the_last_one_holds(scenes):
     settings = RunSettings(max_iterations=200)
-    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), settings,
-                 conditions=Conditions(faults=Faults(drop_share=0.3, seed=5)))
+    result = run(
+        SCENARIOS["exp4"],
+        scenes["planar"],
+        ControlParams(),
+        settings,
+        conditions=Conditions(faults=Faults(drop_share=0.3, seed=5)),
+    )
     assert 0.2 * 200 < result.frames_lost < 0.4 * 200  # 30 % of 200 frames, binomial sd 6.5
     steps = np.linalg.norm(np.diff(np.array(result.trajectory)[:, 1:4], axis=0), axis=1)
     assert np.count_nonzero(steps < 1e-12) < 5  # the robot keeps moving through the lost frames
@@ -115,7 +142,13 @@ def test_a_lost_run_re_plans_from_the_current_view_and_reaches_the_goal(scenes):
     tracking is lost; the run relocalizes in the path images and resumes from where it is.
     (With the spread sets, freezes of 2.5 to 5 s from 3 or 4 s no longer lose the tracking.)"""
     conditions = Conditions(faults=Faults(freeze_start=6.0, freeze_duration=3.0), max_replans=3)
-    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), features="tracked", conditions=conditions)
+    result = run(
+        SCENARIOS["exp4"],
+        scenes["planar"],
+        ControlParams(),
+        features="tracked",
+        conditions=conditions,
+    )
     assert result.replans >= 1
     assert result.success, result.reason
     assert result.final_translation_error < 0.02 and result.final_rotation_error_deg < 2.0
@@ -127,9 +160,18 @@ def test_a_re_plan_that_fails_under_an_occluder_is_tried_again_once_it_has_gone(
     robot waits, stopped; once the scene is back the run goes on (here the points are found
     again before the third try) and reaches the goal. Ending at the first failed re-plan, as
     the runner did before, fails this run."""
-    conditions = Conditions(faults=Faults(occluder_share=1.0, occluder_start=3.0, occluder_duration=0.8),
-                            max_replans=3, replan_interval=0.5)
-    result = run(SCENARIOS["exp4"], scenes["planar"], ControlParams(), features="tracked", conditions=conditions)
+    conditions = Conditions(
+        faults=Faults(occluder_share=1.0, occluder_start=3.0, occluder_duration=0.8),
+        max_replans=3,
+        replan_interval=0.5,
+    )
+    result = run(
+        SCENARIOS["exp4"],
+        scenes["planar"],
+        ControlParams(),
+        features="tracked",
+        conditions=conditions,
+    )
     assert result.replans >= 2
     assert result.success, result.reason
     assert result.final_translation_error < 0.02 and result.final_rotation_error_deg < 2.0
@@ -144,7 +186,9 @@ def test_a_re_plan_restarts_from_the_path_image_most_like_the_current_view(scene
     shares more than MIN_MATCHES with that view; a re-plan to it (the furthest such image) left
     one wide-baseline set for the whole approach."""
     scenario = SCENARIOS["exp1"]
-    route = Route(scenario, scenes["object"], RunSettings(), "tracked", renderer=renderers["object"])
+    route = Route(
+        scenario, scenes["object"], RunSettings(), "tracked", renderer=renderers["object"]
+    )
     psi_3 = scenario.path[2]
     assert route.replan(Frame(0, 0.0, renderers["object"].render(psi_3), psi_3)) == ""
     assert len(route.poses) == 1 + 17 and np.array_equal(route.poses[1], psi_3)
@@ -152,9 +196,20 @@ def test_a_re_plan_restarts_from_the_path_image_most_like_the_current_view(scene
 
 
 def test_a_run_ended_done_away_from_psi_n_is_a_failure_by_the_simulator_s_truth():
-    """exp1's run 71 without faults: the controller's end test met 1.54 m and 85 deg from psi_19."""
-    row = {"run": 71, "success": True, "failure": "", "reason": "", "final_translation_error": 1.5427,
-           "final_rotation_error_deg": 85.3, "final_speed": 0.0, "replans": 0, "path_length": 5.7, "iterations": 784}
+    """exp1's run 71 without faults: the controller's end test met 1.54 m and 85 deg from
+    psi_19."""
+    row = {
+        "run": 71,
+        "success": True,
+        "failure": "",
+        "reason": "",
+        "final_translation_error": 1.5427,
+        "final_rotation_error_deg": 85.3,
+        "final_speed": 0.0,
+        "replans": 0,
+        "path_length": 5.7,
+        "iterations": 784,
+    }
     near = {**row, "final_translation_error": 0.085, "final_rotation_error_deg": 2.0}
     judged = [campaign.judged(r) for r in (row, near, {**near, "final_rotation_error_deg": 12.0})]
     assert [r["success"] for r in judged] == [False, True, False]
@@ -168,22 +223,52 @@ def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_
     faults and every run under the combined faults reaches the goal (the targets are 100 % and
     95 %; on 2 runs anything under 100 % is a failure of the 95 % too, at 2 of 2 needed)."""
     for faults in ("none", "combined"):
-        c = run_campaign("exp4", "qualitative", 2, 1, parse_conditions(faults), StartSpread(), jobs=2, progress=False)
-        assert c["runs"] == 2 and c["success_rate"] == 1.0, (faults, [r["reason"] for r in c["rows"]])
-        assert all(r["final_translation_error"] < 0.02 and r["final_speed"] == 0.0 for r in c["rows"])
-        assert c["failures"] == {"lost tracking": 0, "left the view": 0, "stall": 0, "timeout": 0, "done away": 0}
+        c = run_campaign(
+            "exp4",
+            "qualitative",
+            2,
+            1,
+            parse_conditions(faults),
+            StartSpread(),
+            jobs=2,
+            progress=False,
+        )
+        assert c["runs"] == 2 and c["success_rate"] == 1.0, (
+            faults,
+            [r["reason"] for r in c["rows"]],
+        )
+        assert all(
+            r["final_translation_error"] < 0.02 and r["final_speed"] == 0.0 for r in c["rows"]
+        )
+        assert c["failures"] == {
+            "lost tracking": 0,
+            "left the view": 0,
+            "stall": 0,
+            "timeout": 0,
+            "done away": 0,
+        }
         if faults == "combined":
-            assert all(0.1 < r["frames_lost"] / r["iterations"] < 0.3 for r in c["rows"])  # 20 % dropped
+            assert all(
+                0.1 < r["frames_lost"] / r["iterations"] < 0.3 for r in c["rows"]
+            )  # 20 % dropped
 
 
 def test_a_failed_run_is_named_above_the_progress_bar_as_it_ends(capsys):
     from tqdm import tqdm
 
-    from qvs_nav.campaign import _update
+    from qvs_nav.eval.campaign_runner import _update
+
     rows = [{"run": 4, "success": True}]
     with tqdm(total=2) as bar:
         _update(bar, rows)
-        rows.append({"run": 7, "success": False, "failure": "stall", "reason": "the IBVS on psi_N stopped converging"})
+        rows.append(
+            {
+                "run": 7,
+                "success": False,
+                "failure": "stall",
+                "reason": "the IBVS on psi_N stopped converging",
+            }
+        )
         _update(bar, rows)
         assert bar.n == 2 and bar.postfix == "1/2 reached"
     err = capsys.readouterr().err

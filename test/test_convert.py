@@ -1,14 +1,26 @@
 """Message conversions: exact round trips, and malformed messages refused with the reason."""
+
 import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
 from qvs_nav.core.control.navigator import Observation
+from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.path import ImagePath, MatchedSet
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.nodes.convert import (MessageError, PlanMismatchError, from_time, image_array, image_message,
-                                   observation_from_message, observation_message, pose_array, pose_message,
-                                   to_time, twist_array, twist_message)
+from qvs_nav.ros.convert import (
+    MessageError,
+    PlanMismatchError,
+    from_time,
+    image_array,
+    image_message,
+    observation_from_message,
+    observation_message,
+    pose_array,
+    pose_message,
+    to_time,
+    twist_array,
+    twist_message,
+)
 
 
 def test_mono8_images_round_trip_bit_exact():
@@ -26,16 +38,24 @@ def test_colour_images_are_read_as_grey_with_the_bt601_weights():
 
 
 def test_padded_rows_are_cropped_to_the_width():
-    msg = Image(height=2, width=3, encoding="mono8", step=4, data=bytes([1, 2, 3, 99, 4, 5, 6, 99]))
+    msg = Image(
+        height=2, width=3, encoding="mono8", step=4, data=bytes([1, 2, 3, 99, 4, 5, 6, 99])
+    )
     np.testing.assert_array_equal(image_array(msg), [[1, 2, 3], [4, 5, 6]])
 
 
-@pytest.mark.parametrize("msg, reason", [
-    (Image(height=2, width=3, encoding="mono16", step=6, data=bytes(12)), "encoding 'mono16' not supported"),
-    (Image(height=2, width=3, encoding="mono8", step=3, data=bytes(5)), "5 bytes, 6 expected"),
-    (Image(height=0, width=3, encoding="mono8", step=3, data=b""), "malformed"),
-    (Image(height=2, width=3, encoding="bgr8", step=3, data=bytes(6)), "malformed"),
-])
+@pytest.mark.parametrize(
+    "msg, reason",
+    [
+        (
+            Image(height=2, width=3, encoding="mono16", step=6, data=bytes(12)),
+            "encoding 'mono16' not supported",
+        ),
+        (Image(height=2, width=3, encoding="mono8", step=3, data=bytes(5)), "5 bytes, 6 expected"),
+        (Image(height=0, width=3, encoding="mono8", step=3, data=b""), "malformed"),
+        (Image(height=2, width=3, encoding="bgr8", step=3, data=bytes(6)), "malformed"),
+    ],
+)
 def test_malformed_images_are_refused_with_the_reason(msg, reason):
     with pytest.raises(MessageError, match=reason):
         image_array(msg)
@@ -59,11 +79,17 @@ def test_twists_and_stamps_round_trip_and_nan_is_refused():
 def test_config_nodes_yaml_holds_exactly_the_declared_parameters():
     import importlib
 
-    from qvs_nav.nodes.common import node_defaults
+    from qvs_nav.ros.common import node_defaults
 
     defaults = node_defaults()
-    for name in ("sim_camera_robot", "memory_server", "path_planner", "tracker", "servo_controller"):
-        declared = importlib.import_module(f"qvs_nav.nodes.{name}").PARAMETERS
+    for name in (
+        "sim_camera_robot",
+        "memory_server",
+        "path_planner",
+        "tracker",
+        "servo_controller",
+    ):
+        declared = importlib.import_module(f"qvs_nav.ros.{name}").PARAMETERS
         assert set(defaults[name]) == set(declared), name
         assert all(isinstance(d, str) and d for d in declared.values())
 
@@ -72,17 +98,28 @@ def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set(
     """An Observation through its cloud and back, positions to float32 (the cloud's type), NaN
     kept; a cloud of as many points whose set 2 holds another point id is refused naming set 2."""
     rng = np.random.default_rng(5)
-    sets = [MatchedSet(np.arange(10 * i, 10 * i + n), rng.normal(0, 0.3, (n, 2)), rng.normal(0, 0.3, (n, 2)))
-            for i, n in enumerate((4, 7, 5))]
+    sets = [
+        MatchedSet(
+            np.arange(10 * i, 10 * i + n), rng.normal(0, 0.3, (n, 2)), rng.normal(0, 0.3, (n, 2))
+        )
+        for i, n in enumerate((4, 7, 5))
+    ]
     path = ImagePath(sets)
     positions = [rng.normal(0, 0.3, (len(S), 2)) for S in sets]
     positions[1][3] = np.nan
-    obs = Observation(positions, [rng.random(len(S)) > 0.5 for S in sets], [rng.random(len(S)) > 0.5 for S in sets])
+    obs = Observation(
+        positions,
+        [rng.random(len(S)) > 0.5 for S in sets],
+        [rng.random(len(S)) > 0.5 for S in sets],
+    )
     back = observation_from_message(observation_message(obs, path, 1.5, "camera"), path)
     for got, sent in zip(back.positions, obs.positions):
         np.testing.assert_array_equal(got, sent.astype(np.float32))
     for got, sent in zip(back.visible + back.tracked, obs.visible + obs.tracked):
         np.testing.assert_array_equal(got, sent)
-    other = ImagePath(sets[:2] + [MatchedSet(sets[2].ids + np.eye(5, dtype=int)[4], sets[2].in_first, sets[2].in_next)])
+    other = ImagePath(
+        sets[:2]
+        + [MatchedSet(sets[2].ids + np.eye(5, dtype=int)[4], sets[2].in_first, sets[2].in_next)]
+    )
     with pytest.raises(PlanMismatchError, match="set 2 "):
         observation_from_message(observation_message(obs, other, 1.5, "camera"), path)

@@ -1,6 +1,7 @@
 """`qvs-nav demo`: teach, then the five nodes as separate processes drive exp4 to the goal, and
 the run is recorded into a bag that an independent MCAP reader decodes and that replays to the
 same commands, to the last bit, on the machine that recorded it."""
+
 from collections import Counter
 from pathlib import Path
 
@@ -9,9 +10,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from qvs_nav.demo import iterations, run_demo
-from qvs_nav.replay import replay
-from qvs_nav.soak import latency_thirds
+from qvs_nav.eval.demo import iterations, run_demo
+from qvs_nav.eval.soak import latency_thirds
+from qvs_nav.ros.replay import replay
 
 
 def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
@@ -19,14 +20,21 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
     assert outcome["success"], outcome["status"]
     assert outcome["final_translation_error"] < 0.01 and outcome["final_rotation_error_deg"] < 1.0
     assert outcome["path"][0] == "view/start" and outcome["path"][-1] == "view/goal"
-    assert outcome["exit_codes"] == {name: 0 for name in outcome["exit_codes"]} and len(outcome["exit_codes"]) == 5
+    assert (
+        outcome["exit_codes"] == {name: 0 for name in outcome["exit_codes"]}
+        and len(outcome["exit_codes"]) == 5
+    )
     for name in outcome["exit_codes"]:
         assert (tmp_path / "demo" / "logs" / f"{name}.log").stat().st_size > 0
 
     (mcap_file,) = Path(outcome["bag"]).glob("*.mcap")
     with open(mcap_file, "rb") as f:
-        decoded = Counter((channel.topic, type(msg).__name__) for _, channel, _, msg in make_reader(
-            f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/camera/image_raw", "/cmd_vel"]))
+        decoded = Counter(
+            (channel.topic, type(msg).__name__)
+            for _, channel, _, msg in make_reader(
+                f, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages(topics=["/camera/image_raw", "/cmd_vel"])
+        )
     # every command of the run is in the bag, and at least as many camera frames
     assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
     assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]
@@ -41,8 +49,19 @@ def test_a_runs_iterations_are_its_commands_up_to_its_end():
     """The statuses after the first terminal one (the controller answers every later frame with
     `done`) and the `waiting` of each new path are not iterations; a re-plan's are."""
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-    states = ["waiting", "qualitative", "qualitative", "replanning", "waiting", "qualitative", "final", "done",
-              "done", "done"]
+
+    states = [
+        "waiting",
+        "qualitative",
+        "qualitative",
+        "replanning",
+        "waiting",
+        "qualitative",
+        "final",
+        "done",
+        "done",
+        "done",
+    ]
     status = [DiagnosticStatus(values=[KeyValue(key="state", value=s)]) for s in states]
     assert iterations(status) == 6
     assert iterations(status[:3]) == 2  # a run cut short: every command so far
@@ -70,9 +89,25 @@ def test_sigterm_to_a_command_running_nodes_stops_its_nodes(tmp_path, planar_mem
     import time
 
     shutil.copytree(planar_memory[0], tmp_path / "live_memory")
-    soak = subprocess.Popen([sys.executable, "-m", "qvs_nav", "soak", "--minutes", "5", "--faults", "none",
-                             "--cache", str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    marker = str(tmp_path / "live_memory")  # the memory_server's parameter; the others: by their log dir
+    soak = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "qvs_nav",
+            "soak",
+            "--minutes",
+            "5",
+            "--faults",
+            "none",
+            "--cache",
+            str(tmp_path),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    marker = str(
+        tmp_path / "live_memory"
+    )  # the memory_server's parameter; the others: by their log dir
     end = time.monotonic() + 60
     while not _processes_mentioning(marker) and time.monotonic() < end:
         time.sleep(0.5)
@@ -95,12 +130,13 @@ def test_the_soaks_latency_growth_compares_thirds_of_its_full_minutes():
     assert latency_thirds({0: 20.0, 1: 20.0, 2: 20.0, 3: 20.0}, 3) == []  # minutes 1-2: too few
 
 
-def test_the_live_bench_splits_each_latency_at_the_tracked_points_and_counts_the_frames_without_command():
+def test_the_live_bench_splits_latency_at_the_points_and_counts_frames_without_command():
     """Images at 0.1 s steps; frame 0.2 got no command (dropped), frame 0.3's points were not
-    seen (in the latencies, not in the split); the frame after the leg's last command is not counted."""
+    seen (in the latencies, not in the split); the frame after the leg's last command is not
+    counted."""
     from types import SimpleNamespace
 
-    from qvs_nav import live_bench
+    from qvs_nav.eval import live_bench
 
     image_wall = {0.0: 10.0, 0.1: 10.1, 0.2: 10.2, 0.3: 10.3, 0.4: 10.4}
     points_wall = {0.0: 10.006, 0.1: 10.108, 0.2: 10.207}
@@ -112,13 +148,15 @@ def test_the_live_bench_splits_each_latency_at_the_tracked_points_and_counts_the
     assert dropped == 1
 
 
-def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_a_loss(monkeypatch, tmp_path):
+def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_a_loss(
+    monkeypatch, tmp_path
+):
     """A watchdog stop ends when tracked points come again: the live loop counts it and goes on;
     a stop longer than STOPPED_FOR, or a terminal state (lost, stalled), ends the run."""
     from types import SimpleNamespace
 
-    from qvs_nav import live_bench
     from qvs_nav.core.errors import QvsNavError
+    from qvs_nav.eval import live_bench
 
     clock = {"now": 0.0}
     monkeypatch.setattr(live_bench.time, "perf_counter", lambda: clock["now"])
@@ -131,8 +169,15 @@ def test_the_live_bench_counts_a_stop_it_resumes_from_and_ends_on_a_long_one_or_
         live_bench._watch_stops(probe, stops, tmp_path)
 
     limit = live_bench.STOPPED_FOR
-    for t, state in [(0.0, "qualitative"), (1.0, "stopped"), (1.5, "stopped"), (3.0, "qualitative"),
-                     (4.0, "stopped"), (4.0 + limit - 0.1, "stopped"), (4.0 + limit, "final")]:
+    for t, state in [
+        (0.0, "qualitative"),
+        (1.0, "stopped"),
+        (1.5, "stopped"),
+        (3.0, "qualitative"),
+        (4.0, "stopped"),
+        (4.0 + limit - 0.1, "stopped"),
+        (4.0 + limit, "final"),
+    ]:
         at(t, state)
     assert stops["count"] == 2 and stops["since"] is None
     at(30.0, "stopped")

@@ -1,17 +1,18 @@
-"""The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on rendered pixels."""
+"""The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on
+rendered pixels."""
 
 import numpy as np
 import pytest
 
 from qvs_nav.core.control.navigator import ControlParams
-from qvs_nav.core.experiments.runner import RunSettings, run
-from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.store import load_memory
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector
-from qvs_nav.core.sim.scene import load_scene
-from qvs_nav.experiments import write_plots
+from qvs_nav.eval.experiments import write_plots
+from qvs_nav.eval.runner import RunSettings, run
+from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
+from qvs_nav.sim.scene import load_scene
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
 _cache = {}
@@ -21,8 +22,12 @@ def result(name, method="qualitative", features="ideal", **params):
     key = (name, method, features, tuple(sorted(params.items())))
     if key not in _cache:
         scenario = SCENARIOS[name]
-        _cache[key] = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(method=method, **params),
-                          features=features)
+        _cache[key] = run(
+            scenario,
+            load_scene(scene_path(scenario.scene)),
+            ControlParams(method=method, **params),
+            features=features,
+        )
     return _cache[key]
 
 
@@ -41,7 +46,9 @@ def test_qualitative_law_reaches_the_goal(name):
     assert r.success, r.summary()
     # the task ends at 1 px RMS image error: about 1 mm at the posters' 0.8 m, 2 cm in the
     # corridor whose points are 2 to 6 m away; the object's views are 1 m from it
-    bound_m, bound_deg = {"exp3": (0.03, 0.5), "exp1": (0.03, 1.5), "exp2": (0.03, 1.5)}.get(name, (0.005, 0.5))
+    bound_m, bound_deg = {"exp3": (0.03, 0.5), "exp1": (0.03, 1.5), "exp2": (0.03, 1.5)}.get(
+        name, (0.005, 0.5)
+    )
     assert r.final_translation_error < bound_m
     assert r.final_rotation_error_deg < bound_deg
 
@@ -49,7 +56,9 @@ def test_qualitative_law_reaches_the_goal(name):
 @pytest.mark.parametrize("features", ["ideal", "tracked"])
 def test_exp4_qualitative_path_is_shorter_than_method_2_which_is_shorter_than_method_1(features):
     """Fig. 22 (measured on rendered pixels: 1.913, 2.054 and 2.399 m)."""
-    q, m2, m1 = (result("exp4", method, features) for method in ("qualitative", "ibvs-skip", "ibvs-each"))
+    q, m2, m1 = (
+        result("exp4", method, features) for method in ("qualitative", "ibvs-skip", "ibvs-each")
+    )
     assert q.success and m1.success and m2.success
     assert q.path_length < m2.path_length < m1.path_length
 
@@ -63,8 +72,10 @@ def test_exp4_rotated_leaves_the_qualitative_trajectory_unchanged(features):
     assert abs(b.path_length - a.path_length) <= 0.02 * a.path_length
     ta, tb = np.array(a.trajectory)[:, 1:4], np.array(b.trajectory)[:, 1:4]
     # farthest point of either trajectory from the other, against 2% of the exp4 path length
-    gap = max(np.min(np.linalg.norm(ta[:, None] - tb[None], axis=2), axis=1).max(),
-              np.min(np.linalg.norm(tb[:, None] - ta[None], axis=2), axis=1).max())
+    gap = max(
+        np.min(np.linalg.norm(ta[:, None] - tb[None], axis=2), axis=1).max(),
+        np.min(np.linalg.norm(tb[:, None] - ta[None], axis=2), axis=1).max(),
+    )
     assert gap <= 0.02 * a.path_length
 
 
@@ -78,7 +89,9 @@ def test_exp4_rotated_makes_the_ibvs_baselines_turn_about_the_optical_axis(featu
     # turned images are registered by other interpolations, 35.1 against 34.4 deg: 2 deg
     q_turn = optical_axis_rotation_deg(result("exp4-rotated", features=features).trajectory)
     same_turn = {"ideal": 0.5, "tracked": 2.0}[features]
-    assert q_turn == pytest.approx(optical_axis_rotation_deg(result("exp4", features=features).trajectory), abs=same_turn)
+    assert q_turn == pytest.approx(
+        optical_axis_rotation_deg(result("exp4", features=features).trajectory), abs=same_turn
+    )
     assert q_turn < optical_axis_rotation_deg(m2.trajectory)
 
 
@@ -110,27 +123,38 @@ def test_exp3_stays_away_from_the_shifted_path_images():
 def test_the_plots_of_runs_in_several_scenes_are_one_comparison_per_scene(tmp_path):
     exp3, exp4, rotated = result("exp3"), result("exp4"), result("exp4-rotated")
     written = write_plots([exp3, exp4, rotated], tmp_path / "r.png")
-    assert written == [tmp_path / "r_corridor.png", tmp_path / "r_planar.png"]  # the corridor's, then the planar scene's
+    assert written == [
+        tmp_path / "r_corridor.png",
+        tmp_path / "r_planar.png",
+    ]  # the corridor's, then the planar scene's
     assert not (tmp_path / "r.png").exists()
-    # the two planar runs on one comparison, the corridor's run alone: its trajectory beside its pose components
+    # the two planar runs on one comparison, the corridor's run alone: its trajectory beside its
+    # pose components
     assert write_plots([exp4, rotated], tmp_path / "fig23.png") == [tmp_path / "fig23.png"]
     assert write_plots([exp3], tmp_path / "exp3.png") == [tmp_path / "exp3.png"]
-    assert all(p.stat().st_size > 20_000 for p in written + [tmp_path / "fig23.png", tmp_path / "exp3.png"])
+    assert all(
+        p.stat().st_size > 20_000
+        for p in written + [tmp_path / "fig23.png", tmp_path / "exp3.png"]
+    )
 
 
 def test_exp4_on_rendered_pixels_reaches_the_goal():
-    """Tracked features: detection and matching on the path images, KLT and transfer in the loop."""
+    """Tracked features: detection and matching on the path images, KLT and transfer in the
+    loop."""
     r = result("exp4", features="tracked")
     assert r.success, r.summary()
     assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.5
 
 
 def final_axis_and_roll_deg(r):
-    """(angle between the final and the goal optical axes, rotation about the goal's axis) in degrees."""
+    """(angle between the final and the goal optical axes, rotation about the goal's axis) in
+    degrees."""
     R = pose_from_vector(r.trajectory[-1][1:])[:3, :3]
     goal = pose_from_vector(r.path_poses[-1])[:3, :3]
     D = goal.T @ R
-    return float(np.degrees(np.arccos(np.clip(R[:, 2] @ goal[:, 2], -1.0, 1.0)))), float(np.degrees(np.arctan2(D[1, 0], D[0, 0])))
+    return float(np.degrees(np.arccos(np.clip(R[:, 2] @ goal[:, 2], -1.0, 1.0)))), float(
+        np.degrees(np.arctan2(D[1, 0], D[0, 0]))
+    )
 
 
 @pytest.mark.parametrize("name", ["exp1", "exp2"])
@@ -172,11 +196,25 @@ def test_the_corridor_reaches_the_goal_on_the_path_its_memory_plans(scenes, rend
     had too few of its own points on M_4's reference plane, and 2 of 5 seeds were lost on M_4.
     8 cm as on the scenario's own path (above)."""
     route = scenes["corridor"].trajectories["teach"]
-    frames = ((renderers["corridor"].render(p), float(i), pose_to_vector(p)) for i, p in enumerate(route.poses()))
-    build_memory_dir(tmp_path / "mem", frames, scenes["corridor"].camera, BuildParams(verification=route.verification))
+    frames = (
+        (renderers["corridor"].render(p), float(i), pose_to_vector(p))
+        for i, p in enumerate(route.poses())
+    )
+    build_memory_dir(
+        tmp_path / "mem",
+        frames,
+        scenes["corridor"].camera,
+        BuildParams(verification=route.verification),
+    )
     scenario = SCENARIOS["exp3"]
-    r = run(scenario, scenes["corridor"], ControlParams(), RunSettings(), features="tracked",
-            memory=load_memory(tmp_path / "mem"))
+    r = run(
+        scenario,
+        scenes["corridor"],
+        ControlParams(),
+        RunSettings(),
+        features="tracked",
+        memory=load_memory(tmp_path / "mem"),
+    )
     assert r.success, r.summary()
     taught = np.array([pose_to_vector(p) for p in route.poses()])
     for pose in r.path_poses[1:-1]:  # the memory's images, not the scenario's path
@@ -187,27 +225,27 @@ def test_the_corridor_reaches_the_goal_on_the_path_its_memory_plans(scenes, rend
 def test_planar_robot_commands_only_its_two_degrees_of_freedom():
     r = result("exp3")
     traj = np.array(r.trajectory)
-    assert np.all(traj[:, 2] == traj[0, 2])            # the height never changes
+    assert np.all(traj[:, 2] == traj[0, 2])  # the height never changes
     assert np.all(traj[:, 4] == 0.0) and np.all(traj[:, 6] == 0.0)  # no roll, no pitch
 
 
 def test_the_whole_run_benchmark_times_every_iteration_of_the_run_to_the_goal():
     """`qvs-nav bench`'s exp4 figure is over one whole run, not its first iterations: as many
     timed iterations as the run has, and the setup inside the wall time."""
-    from qvs_nav import bench
+    from qvs_nav.eval import bench
 
     timed = bench.measure_run("ideal")
     assert timed["success"] and timed["iterations"] == result("exp4").iterations
     assert 0 < timed["setup_s"] < timed["wall_s"] and 0 < timed["median_ms"] <= timed["p95_ms"]
 
 
-def test_the_paced_run_benchmark_starts_each_iteration_a_period_after_the_last_and_runs_the_same_run():
+def test_the_paced_run_starts_each_iteration_a_period_after_the_last_and_runs_the_same_run():
     """exp4_tracked_paced's pacing, on a fake clock that each reading advances by `tick` and
     each sleep by its wait: before each iteration it idles until `period` after the last one
     started: every wait ends exactly a period after the last start (the next reading starts
     the iteration); when an iteration's readings outlast the period, it does not wait at all
     (never a negative wait); and the run is the unpaced one."""
-    from qvs_nav import bench
+    from qvs_nav.eval import bench
 
     class Clock:
         def __init__(self, tick):
@@ -224,7 +262,9 @@ def test_the_paced_run_benchmark_starts_each_iteration_a_period_after_the_last_a
     for period, tick in ((0.05, 0.01), (0.01, 0.01)):
         clock = Clock(tick)
         timed = bench.measure_run("ideal", period=period, sleep=clock.sleep, clock=clock)
-        assert timed["success"] and timed["iterations"] == result("exp4").iterations == len(clock.waits)
+        assert timed["success"] and timed["iterations"] == result("exp4").iterations == len(
+            clock.waits
+        )
         asked, wait = np.array(clock.waits).T
         woken = asked + wait
         starts = woken + tick  # the reading after the sleep starts the iteration

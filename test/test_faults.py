@@ -1,10 +1,11 @@
 """Camera faults of the simulator, each measured on its frames against what was asked for."""
+
 import numpy as np
 import pytest
 
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.core.sim.faults import OCCLUDER_GREY, Faults, motion_blur
-from qvs_nav.core.sim.simulator import Simulator
+from qvs_nav.core.geometry.pose import pose_from_vector
+from qvs_nav.sim.faults import OCCLUDER_GREY, Faults, motion_blur
+from qvs_nav.sim.simulator import Simulator
 
 START = pose_from_vector([-0.3, -0.4, -0.8, 0, 0, 0])
 
@@ -34,7 +35,13 @@ def test_the_gain_follows_its_sinusoid(scenes, renderers):
 
 
 def test_the_occluder_covers_its_share_and_sweeps_across(scenes):
-    sim = _sim(scenes, occluder_share=0.3, occluder_start=0.1, occluder_duration=1.0, occluder_speed_px=200.0)
+    sim = _sim(
+        scenes,
+        occluder_share=0.3,
+        occluder_start=0.1,
+        occluder_duration=1.0,
+        occluder_speed_px=200.0,
+    )
     frames = [sim.frame()] + [sim.step() for _ in range(30)]
     bands = []
     for f in frames:
@@ -49,7 +56,9 @@ def test_the_occluder_covers_its_share_and_sweeps_across(scenes):
 
 def test_dropped_frames_come_at_the_asked_rate_and_repeat_with_the_seed(scenes):
     def drops(seed):
-        sim = Simulator(scenes["planar"], "arm6", START, 0.05, faults=Faults(drop_share=0.2, seed=seed))
+        sim = Simulator(
+            scenes["planar"], "arm6", START, 0.05, faults=Faults(drop_share=0.2, seed=seed)
+        )
         return [sim.frame().dropped] + [sim.step().dropped for _ in range(399)]
 
     first = drops(5)
@@ -74,6 +83,10 @@ def test_motion_blur_smears_an_edge_over_its_length_along_its_direction_only():
     edge[:, 20:] = 200  # a vertical edge
     across = motion_blur(edge, 9, (1.0, 0.0))
     ramp = np.flatnonzero((across[20] > 0) & (across[20] < 200))
-    assert len(ramp) == 8 and ramp[0] == 16  # a 9-pixel box: 8 intermediate values, centred on the edge
-    np.testing.assert_array_equal(motion_blur(edge, 9, (0.0, 1.0)), edge)  # along the edge: unchanged
+    assert (
+        len(ramp) == 8 and ramp[0] == 16
+    )  # a 9-pixel box: 8 intermediate values, centred on the edge
+    np.testing.assert_array_equal(
+        motion_blur(edge, 9, (0.0, 1.0)), edge
+    )  # along the edge: unchanged
     assert abs(across.astype(float).mean() - edge.astype(float).mean()) < 0.5

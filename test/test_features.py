@@ -1,11 +1,12 @@
 """Interest points, matching and geometric verification against the simulator's ground truth."""
+
 import numpy as np
 import pytest
 
-from qvs_nav.core import features
 from qvs_nav.core.errors import DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.pose import look_at
-from qvs_nav.core.sim import truth
+from qvs_nav.core.geometry.pose import look_at
+from qvs_nav.core.perception import features
+from qvs_nav.sim import truth
 
 # ORB points of pyramid level L are localized to about 1.2^L px: a match is correct when the
 # matched point lies within 3 px of the true correspondence of the first point.
@@ -23,7 +24,9 @@ def true_correspondence(scene, pose1, pose2, pixels):
     return gt
 
 
-def test_two_planar_views_30_degrees_apart_give_50_verified_matches_95_percent_correct(scenes, renderers):
+def test_two_planar_views_30_degrees_apart_give_50_verified_matches_95_percent_correct(
+    scenes, renderers
+):
     scene, renderer = scenes["planar"], renderers["planar"]
     target = [0.1, -0.2, 0.0]
     pose1, pose2 = orbit(target, -15, 0.8), orbit(target, 15, 0.8)
@@ -47,7 +50,9 @@ def test_fundamental_verification_on_the_3d_object(scenes, renderers):
     m1, m2 = features.match(f1, f2)
     X, index = truth.raycast(scene, scene.camera, pose1, f1.points[m1])
     gt, _ = truth.project(scene.camera, pose2, X)
-    correct = (index >= 0) & (np.linalg.norm(np.nan_to_num(gt, nan=1e9) - f2.points[m2], axis=1) < CORRECT_PX)
+    correct = (index >= 0) & (
+        np.linalg.norm(np.nan_to_num(gt, nan=1e9) - f2.points[m2], axis=1) < CORRECT_PX
+    )
     i1, i2, F = features.match_and_verify(f1, f2, "fundamental")
     kept = np.isin(m1, i1)
     assert correct.mean() < 0.5 and len(i1) >= 30
@@ -125,14 +130,20 @@ def test_blank_image_yields_no_features_and_no_matches():
         features.match_and_verify(f, f)
 
 
-@pytest.mark.parametrize("model, function", [("fundamental", "findFundamentalMat"), ("homography", "findHomography")])
-def test_an_opencv_assertion_in_ransac_becomes_a_degenerate_input_error(monkeypatch, model, function):
+@pytest.mark.parametrize(
+    "model, function", [("fundamental", "findFundamentalMat"), ("homography", "findHomography")]
+)
+def test_an_opencv_assertion_in_ransac_becomes_a_degenerate_input_error(
+    monkeypatch, model, function
+):
     """USAC once asserted (`!model.empty()`) on one pair of a 10,000-image memory build; the build
     must skip that pair, not die."""
     import cv2
 
     def assertion(*args, **kwargs):
-        raise cv2.error("OpenCV(4.12.0) estimator.cpp:353: error: (-215:Assertion failed) !model.empty()")
+        raise cv2.error(
+            "OpenCV(4.12.0) estimator.cpp:353: error: (-215:Assertion failed) !model.empty()"
+        )
 
     monkeypatch.setattr(cv2, function, assertion)
     x = np.random.default_rng(0).uniform(0, 600, (40, 2))

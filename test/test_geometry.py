@@ -1,25 +1,53 @@
-"""Homography decomposition (eq. 2), depth ratios (eq. 5) and degenerate input, against exact geometry."""
+"""Homography decomposition (eq. 2), depth ratios (eq. 5) and degenerate input, against exact
+geometry."""
+
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DecompositionError, DegenerateInputError, NotEnoughPointsError
-from qvs_nav.core.homography import (PlanarMotion, by_normals, decompose_homography, estimate_homography, plane_normals,
-                                    homography_from_motion, normalized_homography)
-from qvs_nav.core.points import apply_homography, collinear
-from qvs_nav.core.pose import look_at, pose_from_vector, relative_motion
-from qvs_nav.core.rotation import angle_between_rotations_deg, angle_between_vectors_deg, rotation_from_thetau
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.structure import depth_in_view1, depth_in_view2, depth_ratio_rho, depth_ratio_tau, triangulated_depths
+from qvs_nav.core.geometry.homography import (
+    PlanarMotion,
+    by_normals,
+    decompose_homography,
+    estimate_homography,
+    homography_from_motion,
+    normalized_homography,
+    plane_normals,
+)
+from qvs_nav.core.geometry.points import apply_homography, collinear
+from qvs_nav.core.geometry.pose import look_at, pose_from_vector, relative_motion
+from qvs_nav.core.geometry.rotation import (
+    angle_between_rotations_deg,
+    angle_between_vectors_deg,
+    rotation_from_thetau,
+)
+from qvs_nav.core.geometry.structure import (
+    depth_in_view1,
+    depth_in_view2,
+    depth_ratio_rho,
+    depth_ratio_tau,
+    triangulated_depths,
+)
+from qvs_nav.sim import truth
+from qvs_nav.sim.truth import sample_surface_points
 
 
 def view_pairs():
     target = np.array([0.1, -0.2, 0.0])
-    yield look_at(target + [-0.2, 0.05, -0.8], target), look_at(target + [0.25, -0.1, -0.7], target)
-    yield look_at(target + [0.0, 0.0, -0.9], target), look_at(target + [0.1, 0.2, -0.5], target + [0.1, 0.0, 0.0])
-    yield look_at(target + [-0.3, -0.2, -0.6], target), look_at(target + [0.3, 0.2, -0.8], target, down=(0.3, 1.0, 0.0))
+    yield (
+        look_at(target + [-0.2, 0.05, -0.8], target),
+        look_at(target + [0.25, -0.1, -0.7], target),
+    )
+    yield (
+        look_at(target + [0.0, 0.0, -0.9], target),
+        look_at(target + [0.1, 0.2, -0.5], target + [0.1, 0.0, 0.0]),
+    )
+    yield (
+        look_at(target + [-0.3, -0.2, -0.6], target),
+        look_at(target + [0.3, 0.2, -0.8], target, down=(0.3, 1.0, 0.0)),
+    )
 
 
 @pytest.mark.parametrize("pair", list(view_pairs()))
@@ -33,14 +61,18 @@ def test_decomposition_recovers_rotation_translation_and_normal(scenes, pair):
     assert inliers.all()
     n_true, _ = truth.plane_in_camera(scene.planes[0], pose1)
     R_true, t_true = relative_motion(pose1, pose2)
-    solutions = decompose_homography(normalized_homography(H, cam.K), cam.to_normalized(p1), cam.to_normalized(p2))
+    solutions = decompose_homography(
+        normalized_homography(H, cam.K), cam.to_normalized(p1), cam.to_normalized(p2)
+    )
     assert 1 <= len(solutions) <= 2
     best = solutions[0]
     assert angle_between_rotations_deg(best.R, R_true) < 0.1
     assert angle_between_vectors_deg(best.t_over_d, t_true) < 1.0
     assert angle_between_vectors_deg(best.normal, n_true) < 1.0
     d_true = n_true @ truth.to_camera(pose1, X[:1])[0]
-    assert np.linalg.norm(best.t_over_d) == pytest.approx(np.linalg.norm(t_true) / d_true, rel=1e-3)
+    assert np.linalg.norm(best.t_over_d) == pytest.approx(
+        np.linalg.norm(t_true) / d_true, rel=1e-3
+    )
     for s in solutions:  # every returned solution explains the homography
         Hn = homography_from_motion(s.R, s.t_over_d, s.normal)
         H_back = cam.K @ Hn @ cam.K_inv
@@ -59,14 +91,17 @@ def test_the_exact_homography_of_the_true_motion_decomposes_into_it(scenes, pair
     R_true, t_true = relative_motion(pose1, pose2)
     t_over_d = t_true / (n_true @ truth.to_camera(pose1, X[:1])[0])
     m1, m2 = (cam.to_normalized(truth.project(cam, p, X)[0]) for p in pair)
-    solutions = decompose_homography(homography_from_motion(R_true, t_over_d, n_true), m1, m2, normal_prior=n_true)
+    solutions = decompose_homography(
+        homography_from_motion(R_true, t_over_d, n_true), m1, m2, normal_prior=n_true
+    )
     np.testing.assert_allclose(solutions[0].R, R_true, atol=1e-9)
     np.testing.assert_allclose(solutions[0].t_over_d, t_over_d, atol=1e-9)
     np.testing.assert_allclose(solutions[0].normal, n_true, atol=1e-9)
 
 
 def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
-    """Two views of a plane leave two solutions that pass the visibility test; a prior picks one."""
+    """Two views of a plane leave two solutions that pass the visibility test; a prior picks
+    one."""
     scene, cam = scenes["planar"], scenes["planar"].camera
     ambiguous = 0
     for pose1, pose2 in view_pairs():
@@ -84,7 +119,8 @@ def test_normal_prior_selects_between_the_two_valid_solutions(scenes):
 
 
 def test_depth_ratios_tau_rho_and_the_depths_in_each_view_within_one_percent(scenes):
-    """Eq. 5 with (R, t/d) decomposed from the homography of the front face; points of every face."""
+    """Eq. 5 with (R, t/d) decomposed from the homography of the front face; points of every
+    face."""
     scene, cam = scenes["object"], scenes["object"].camera
     pose1 = look_at([-0.3, -0.4, -0.9], [0.0, 0.0, 0.2])
     pose2 = look_at([0.2, -0.3, -0.7], [0.0, 0.0, 0.2])
@@ -95,17 +131,26 @@ def test_depth_ratios_tau_rho_and_the_depths_in_each_view_within_one_percent(sce
     p1f, p2f = truth.project(cam, pose1, Xf)[0], truth.project(cam, pose2, Xf)[0]
     Hn = normalized_homography(estimate_homography(p1f, p2f, 1.0)[0], cam.K)
     n_true, d1 = truth.plane_in_camera(scene.planes[0], pose1)
-    motion = decompose_homography(Hn, cam.to_normalized(p1f), cam.to_normalized(p2f), normal_prior=n_true)[0]
-    m1, m2 = cam.to_normalized(truth.project(cam, pose1, X)[0]), cam.to_normalized(truth.project(cam, pose2, X)[0])
+    motion = decompose_homography(
+        Hn, cam.to_normalized(p1f), cam.to_normalized(p2f), normal_prior=n_true
+    )[0]
+    m1, m2 = (
+        cam.to_normalized(truth.project(cam, pose1, X)[0]),
+        cam.to_normalized(truth.project(cam, pose2, X)[0]),
+    )
     Z1, Z2 = truth.to_camera(pose1, X)[:, 2], truth.to_camera(pose2, X)[:, 2]
     tau = depth_ratio_tau(motion.R, motion.t_over_d, m1, m2)
     rho = depth_ratio_rho(motion.R, motion.t_over_d, m1, m2)
     assert len(X) > 50
     np.testing.assert_allclose(tau, Z2 / Z1, rtol=0.01)
     np.testing.assert_allclose(rho, Z2 / d1, rtol=0.01)
-    np.testing.assert_allclose(depth_in_view1(motion.R, motion.t_over_d, m1, m2), Z1 / d1, rtol=0.01)
+    np.testing.assert_allclose(
+        depth_in_view1(motion.R, motion.t_over_d, m1, m2), Z1 / d1, rtol=0.01
+    )
     # the depths in view 1, carried into view 2 by the decomposed motion, are view 2's
-    np.testing.assert_allclose(depth_in_view2(motion.R, motion.t_over_d, m1, Z1 / d1), Z2 / d1, rtol=0.01)
+    np.testing.assert_allclose(
+        depth_in_view2(motion.R, motion.t_over_d, m1, Z1 / d1), Z2 / d1, rtol=0.01
+    )
 
 
 def test_triangulated_depths_are_the_second_views_in_units_of_the_baseline(scenes):
@@ -118,7 +163,10 @@ def test_triangulated_depths_are_the_second_views_in_units_of_the_baseline(scene
     pose2 = look_at([0.2, -0.3, -0.7], [0.0, 0.0, 0.2])
     X = np.vstack([sample_surface_points(scene, 300, np.random.default_rng(2)), scene.points])
     X = X[truth.visible(scene, cam, pose1, X) & truth.visible(scene, cam, pose2, X)]
-    m1, m2 = cam.to_normalized(truth.project(cam, pose1, X)[0]), cam.to_normalized(truth.project(cam, pose2, X)[0])
+    m1, m2 = (
+        cam.to_normalized(truth.project(cam, pose1, X)[0]),
+        cam.to_normalized(truth.project(cam, pose2, X)[0]),
+    )
     baseline = np.linalg.norm(pose1[:3, 3] - pose2[:3, 3])
     Z2 = truth.to_camera(pose2, X)[:, 2]
     np.testing.assert_allclose(triangulated_depths(m1, m2, 0.1 / cam.fx), Z2 / baseline, rtol=1e-6)
@@ -132,7 +180,9 @@ def test_triangulated_depths_of_a_paths_last_pair_on_rendered_pixels():
     points (2.4 %). RANSAC's essential matrix of these matches is 90 deg off (41 inliers) and
     errs by 240 % at the median point (measured)."""
     data = np.load(Path(__file__).parent / "data" / "exp1_last_pair.npz")
-    depth = triangulated_depths(data["in_first"], data["in_next"], 2.0 / float(data["fx"])) * float(data["baseline"])
+    depth = triangulated_depths(
+        data["in_first"], data["in_next"], 2.0 / float(data["fx"])
+    ) * float(data["baseline"])
     error = np.abs(depth / data["depth_in_next"] - 1.0)
     known = np.isfinite(error)
     assert known.sum() >= 45
@@ -154,7 +204,9 @@ def test_point_at_the_epipole_has_no_depth_ratio():
 def test_degenerate_homography_inputs_raise():
     rng = np.random.default_rng(3)
     x = rng.uniform(0, 600, (10, 2))
-    with pytest.raises(NotEnoughPointsError, match="needs at least 4 point correspondences, got 3"):
+    with pytest.raises(
+        NotEnoughPointsError, match="needs at least 4 point correspondences, got 3"
+    ):
         estimate_homography(x[:3], x[:3], 1.0)
     line = np.column_stack([np.arange(10.0), 2 * np.arange(10.0)])
     with pytest.raises(DegenerateInputError, match="collinear"):
@@ -190,8 +242,11 @@ def test_homography_that_does_not_decompose_raises():
         decompose_homography(np.full((3, 3), np.nan), m, m)
     # a valid homography, but matches on both sides of the plane's horizon (n^T m changes sign):
     # the plane cannot be in front of the camera at all of them, so no solution survives
-    H = homography_from_motion(rotation_from_thetau([0.0, 0.1, 0.0]), np.array([0.2, 0.05, 0.1]),
-                               np.array([0.6, 0.0, 0.8]))
+    H = homography_from_motion(
+        rotation_from_thetau([0.0, 0.1, 0.0]),
+        np.array([0.2, 0.05, 0.1]),
+        np.array([0.6, 0.0, 0.8]),
+    )
     across = np.array([[-3.0, 0.0], [3.0, 0.0], [0.0, -3.0], [0.0, 3.0], [0.0, 0.0]])
     with pytest.raises(DecompositionError, match="in front of both cameras"):
         decompose_homography(H, across, across)
@@ -206,7 +261,10 @@ def _corridor_views(scenes):
     """A camera 0.5 m behind another in the corridor, both along its axis (exp3's start and
     psi_1): points of the right walls (the plane) and of the floor (off it), in both views."""
     scene, cam = scenes["corridor"], scenes["corridor"].camera
-    pose1, pose2 = pose_from_vector([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]), pose_from_vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    pose1, pose2 = (
+        pose_from_vector([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]),
+        pose_from_vector([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    )
     rng = np.random.default_rng(5)
 
     def seen(planes):
@@ -219,7 +277,9 @@ def _corridor_views(scenes):
     (w1, w2), X = seen(right)
     n_true, _ = truth.plane_in_camera(scene.planes[right[0]], pose1)
     R_true, t_true = relative_motion(pose1, pose2)
-    Hn = homography_from_motion(R_true, t_true / (n_true @ truth.to_camera(pose1, X[:1])[0]), n_true)
+    Hn = homography_from_motion(
+        R_true, t_true / (n_true @ truth.to_camera(pose1, X[:1])[0]), n_true
+    )
     return Hn, (w1, w2), seen(floor)[0], R_true
 
 
@@ -259,9 +319,11 @@ def test_by_normals_decides_only_with_a_clear_margin():
     normal = lambda deg: np.array([np.sin(np.radians(deg)), 0.0, np.cos(np.radians(deg))])  # noqa: E731
     first, second = (PlanarMotion(np.eye(3), np.zeros(3), normal(a)) for a in (20.0, 1.0))
     assert by_normals([first, second], [normal(0.0)])[0] is second
-    assert by_normals([first, second], [normal(10.0), normal(60.0)])[0] is first      # 10 against 9: no margin
+    assert (
+        by_normals([first, second], [normal(10.0), normal(60.0)])[0] is first
+    )  # 10 against 9: no margin
     near = PlanarMotion(np.eye(3), np.zeros(3), normal(1.5))
-    assert by_normals([near, second], [normal(0.0)])[0] is near                      # both within 2 deg
+    assert by_normals([near, second], [normal(0.0)])[0] is near  # both within 2 deg
     assert by_normals([first, second], [])[0] is first
 
 
@@ -270,7 +332,11 @@ def test_plane_normals_of_views_too_close_for_a_normal_are_none():
     a pure rotation, or a translation of 1 % of the plane's distance, gives no candidate."""
     n = np.array([0.2, -0.3, 0.93]) / np.linalg.norm([0.2, -0.3, 0.93])
     m1 = np.random.default_rng(5).uniform(-0.4, 0.4, (30, 2))
-    for t, expected in ((np.array([0.3, 0.0, 0.1]), True), (np.zeros(3), False), (np.array([0.01, 0.0, 0.0]), False)):
+    for t, expected in (
+        (np.array([0.3, 0.0, 0.1]), True),
+        (np.zeros(3), False),
+        (np.array([0.01, 0.0, 0.0]), False),
+    ):
         H = homography_from_motion(rotation_from_thetau([0.02, 0.1, -0.05]), t, n)
         m2 = apply_homography(H, m1)
         found = plane_normals(m1, m2, 1e-4)

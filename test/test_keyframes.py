@@ -1,8 +1,9 @@
 """Frames kept from a recorded teach run: by time, by camera travel, by image motion."""
+
 import numpy as np
 
+from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.memory import keyframes
-from qvs_nav.core.pose import pose_from_vector
 
 
 def test_by_time_keeps_one_frame_per_period():
@@ -21,5 +22,8 @@ def test_by_distance_counts_translation_and_scaled_rotation():
 def test_by_appearance_keeps_a_frame_when_the_image_moved_far_enough(renderers):
     """Sideways steps of 1 cm at 0.8 m from the plane move the image by fx 0.01 / 0.8 = 6.25 px:
     a shift of 20 px is reached every 4th frame."""
-    images = [renderers["planar"].render(pose_from_vector([-0.3 + 0.01 * k, -0.4, -0.8, 0, 0, 0])) for k in range(17)]
+    images = [
+        renderers["planar"].render(pose_from_vector([-0.3 + 0.01 * k, -0.4, -0.8, 0, 0, 0]))
+        for k in range(17)
+    ]
     assert keyframes.by_appearance(images, 20.0) == [0, 4, 8, 12, 16]

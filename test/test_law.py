@@ -1,18 +1,25 @@
 """The stacked law's solver, saturation and the navigator's state machine."""
+
 import numpy as np
 import pytest
 
-from qvs_nav.core.camera import Camera
-from qvs_nav.core.control.law import consistent_points, ibvs_term, position_based_twist, saturate, solve
+from qvs_nav.core.control.law import (
+    consistent_points,
+    ibvs_term,
+    position_based_twist,
+    saturate,
+    solve,
+)
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.objectives import Term
-from qvs_nav.core.homography import decompose_homography, estimate_homography
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.geometry.homography import decompose_homography, estimate_homography
+from qvs_nav.core.geometry.points import dehomogenize
+from qvs_nav.core.geometry.pose import invert, pose_from_vector, twist_exponential
+from qvs_nav.core.geometry.rotation import angle_between_rotations_deg, thetau_from_rotation
 from qvs_nav.core.path import ImagePath, MatchedSet
-from qvs_nav.core.points import dehomogenize
-from qvs_nav.core.pose import invert, pose_from_vector, twist_exponential
-from qvs_nav.core.rotation import angle_between_rotations_deg, thetau_from_rotation
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.robot import dof_mask
+from qvs_nav.sim import truth
+from qvs_nav.sim.robot import dof_mask
 
 
 def test_solve_uses_only_the_controlled_columns():
@@ -68,7 +75,14 @@ def test_navigator_reports_done_and_then_commands_zero():
     assert nav.step(at_goal, 0.05).state == "done"
 
 
-def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int = 20, placed: int = 20, **params):
+def _final_ibvs(
+    observed_offset: float,
+    steps: int,
+    wrong: int = 0,
+    in_view: int = 20,
+    placed: int = 20,
+    **params,
+):
     """Method 1 on a one-set path (IBVS on psi_N from the start), the camera held still: the same
     observation, every point `observed_offset` (normalized) right of its goal position, the first
     `wrong` of them also 0.1 below it, the first `in_view` of the 20 in view, the first `placed`
@@ -76,7 +90,12 @@ def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int
     unless given): the camera is held still, whatever it is commanded."""
     path = one_set_path()
     params = {"final_recoveries": 0, **params}
-    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0, **params))
+    nav = Navigator(
+        path,
+        Camera(),
+        dof_mask("arm6"),
+        ControlParams(method="ibvs-each", stall_time=1.0, **params),
+    )
     seen = path.sets[0].in_next + [observed_offset, 0.0]
     seen[:wrong] += [0.0, 0.1]
     seen[placed:] = np.nan
@@ -85,7 +104,8 @@ def _final_ibvs(observed_offset: float, steps: int, wrong: int = 0, in_view: int
 
 
 def test_a_converged_final_ibvs_under_the_plateau_tolerance_ends_done():
-    """RMS error 0.004 (2 px, over goal_tolerance, under plateau_tolerance) that does not fall, at a
+    """RMS error 0.004 (2 px, over goal_tolerance, under plateau_tolerance) that does not fall, at
+    a
     speed of lambda * 0.004 / Z ~ 0.002 < stall_speed: done after stall_time (1 s), stopped."""
     commands = _final_ibvs(0.004, 30)
     states = [c.state for c in commands]
@@ -100,10 +120,17 @@ def test_one_frame_whose_tracking_slipped_does_not_decide_the_end_of_the_final_i
     decided on the median error of the last quarter of the window, 0.004: done, not stalled
     (on that frame's error alone, over plateau_tolerance, it was stalled)."""
     path = one_set_path()
-    nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
+    nav = Navigator(
+        path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0)
+    )
     visible = [np.ones(20, bool)]
-    states = [nav.step(Observation([path.sets[0].in_next + [0.03 if k == 19 else 0.004, 0.0]], visible), k * 0.05).state
-              for k in range(21)]
+    states = [
+        nav.step(
+            Observation([path.sets[0].in_next + [0.03 if k == 19 else 0.004, 0.0]], visible),
+            k * 0.05,
+        ).state
+        for k in range(21)
+    ]
     assert states[:19] == ["ibvs"] * 19 and states[19] == "done", states
 
 
@@ -127,7 +154,9 @@ def test_the_final_ibvs_servoes_on_the_tracked_points_not_the_transferred_ones()
     path = one_set_path()
     seen = path.sets[0].in_next.copy()
     for tracked_count in (14, 10):
-        nav = Navigator(path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0))
+        nav = Navigator(
+            path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0)
+        )
         tracked = np.arange(20) < tracked_count
         observed = np.where(tracked[:, None], seen, seen + [0.01, 0.0])
         command = nav.step(Observation([observed], [np.ones(20, bool)], [tracked]), 0.0)
@@ -140,7 +169,8 @@ def test_the_final_ibvs_servoes_on_the_tracked_points_not_the_transferred_ones()
 
 
 def _projections_after(motion: list, X: np.ndarray) -> tuple:
-    """Exact normalized projections of X (camera frame of the goal) at the goal and after `motion`."""
+    """Exact normalized projections of X (camera frame of the goal) at the goal and after
+    `motion`."""
     goal = dehomogenize(X)
     return dehomogenize(truth.to_camera(pose_from_vector(motion), X)), goal
 
@@ -149,10 +179,13 @@ def test_consistent_points_drops_only_the_point_no_motion_explains():
     """40 points 0.8 to 1.3 m away; the camera 4 cm aside, tilted 2 deg and rolled 7 deg (errors of
     10 to 63 px): every point's error is a rigid motion's, none dropped, screened at one depth as
     the navigator does. One point moved 20 px more (to 30 px, among the others' errors, so the
-    same rule on the errors themselves, which allows up to 99 px, misses it) is the only one dropped."""
+    same rule on the errors themselves, which allows up to 99 px, misses it) is the only one
+    dropped."""
     rng = np.random.default_rng(4)
     X = np.column_stack([rng.uniform(-0.5, 0.5, (40, 2)), rng.uniform(0.8, 1.3, 40)])
-    current, goal = _projections_after([0.04, -0.01, 0.01, 0.0, np.radians(2.0), np.radians(7.0)], X)
+    current, goal = _projections_after(
+        [0.04, -0.01, 0.01, 0.0, np.radians(2.0), np.radians(7.0)], X
+    )
     screen = lambda s: consistent_points(ibvs_term(s, goal, np.ones(40)), 0.02)  # noqa: E731
     assert screen(current).all()
     current[7] += [0.04, 0.0]
@@ -177,7 +210,8 @@ def test_points_without_a_position_do_not_count_against_the_end_of_the_final_ibv
 
 
 def test_a_final_ibvs_stuck_far_from_the_goal_is_stalled_and_stopped():
-    """RMS 0.05 (offset 0.07) that does not fall: the commanded speed stays over stall_speed, so only the long
+    """RMS 0.05 (offset 0.07) that does not fall: the commanded speed stays over stall_speed, so
+    only the long
     window (5 stall_time = 5 s) decides: stalled, zero velocity from then on."""
     commands = _final_ibvs(0.07, 120)
     states = [c.state for c in commands]
@@ -193,10 +227,16 @@ def _stalled_on_m0(recovery):
     rng = np.random.default_rng(2)
     near = rng.uniform(-0.2, 0.2, (20, 2))
     far = near + [3.0, 0.0]  # M_1 projects far right, outside the image
-    path = ImagePath([MatchedSet(np.arange(20), near, near), MatchedSet(np.arange(20, 40), far, far)])
+    path = ImagePath(
+        [MatchedSet(np.arange(20), near, near), MatchedSet(np.arange(20, 40), far, far)]
+    )
     params = ControlParams(stall_time=1.0, orientation="tilt", recovery=recovery)
     nav = Navigator(path, Camera(), dof_mask("arm6"), params)
-    return nav, near, Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)])
+    return (
+        nav,
+        near,
+        Observation([near.copy(), far.copy()], [np.ones(20, bool), np.zeros(20, bool)]),
+    )
 
 
 def test_stall_is_detected_after_stall_time_and_recovered_by_advancing():
@@ -222,12 +262,16 @@ def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     # makes M_1 the interest set
     assert [s["t"] for s in nav.stalls] == pytest.approx([1.0, 2.0, 3.0], abs=0.06)
     assert [s["interest"] for s in nav.stalls] == [0, 0, 0]
-    assert margins[19] < margins[0] and margins[39] < margins[19]  # I_free shrank at each of the first two
+    assert (
+        margins[19] < margins[0] and margins[39] < margins[19]
+    )  # I_free shrank at each of the first two
     assert interest[58] == 0 and interest[59] == 1 and nav.tightened == 0
     assert command.state == "qualitative"
     # M_1, made the interest set by the stall, loses its points: lost, not back to M_0 (which
     # would stall and advance again for ever)
-    gone = Observation([near.copy(), np.full((20, 2), np.nan)], [np.ones(20, bool), np.zeros(20, bool)])
+    gone = Observation(
+        [near.copy(), np.full((20, 2), np.nan)], [np.ones(20, bool), np.zeros(20, bool)]
+    )
     command = nav.step(gone, 3.05)
     assert command.state == "lost" and np.all(command.velocity == 0.0)
 
@@ -238,12 +282,17 @@ def _three_sets():
     rng = np.random.default_rng(4)
     near = rng.uniform(-0.2, 0.2, (20, 2))
     ahead = near + [0.02, 0.01]
-    sets = [MatchedSet(np.arange(20 * k, 20 * k + 20), near + 0.02 * k, near + 0.02 * (k + 1)) for k in range(3)]
+    sets = [
+        MatchedSet(np.arange(20 * k, 20 * k + 20), near + 0.02 * k, near + 0.02 * (k + 1))
+        for k in range(3)
+    ]
     return ImagePath(sets), near, ahead
 
 
 def _seen(m0, m1, in_view0, in_view1) -> Observation:
-    return Observation([m0, m1, np.full((20, 2), np.nan)], [in_view0, in_view1, np.zeros(20, bool)])
+    return Observation(
+        [m0, m1, np.full((20, 2), np.nan)], [in_view0, in_view1, np.zeros(20, bool)]
+    )
 
 
 def test_an_interest_set_left_with_too_few_points_hands_over_to_the_furthest_set_in_view():
@@ -277,28 +326,47 @@ def test_a_set_seen_only_by_a_few_points_it_cannot_place_the_others_from_is_no_i
     assert nav.step(_seen(near.copy(), placed, every, five), 0.05).interest == 1
 
 
-
 def test_unknown_choices_are_rejected():
-    for bad in (dict(method="teleport"), dict(orientation="euler"), dict(recovery="pray"), dict(points_in_vs="all"),
-                dict(polar_handover_frames=0), dict(final_recovery_share=1.5), dict(final_recovery_growth=0.5),
-                dict(final_recovery_time=0.0), dict(final_recoveries=-1)):
+    for bad in (
+        dict(method="teleport"),
+        dict(orientation="euler"),
+        dict(recovery="pray"),
+        dict(points_in_vs="all"),
+        dict(polar_handover_frames=0),
+        dict(final_recovery_share=1.5),
+        dict(final_recovery_growth=0.5),
+        dict(final_recovery_time=0.0),
+        dict(final_recoveries=-1),
+    ):
         with pytest.raises(ValueError):
             ControlParams(**bad)
 
 
-def _ibvs_on_a_plane(kinematics: str, start: list, steps: int = 400, dt: float = 0.05, history: list = None,
-                     depths=(1.0, 1.5), **params):
+def _ibvs_on_a_plane(
+    kinematics: str,
+    start: list,
+    steps: int = 400,
+    dt: float = 0.05,
+    history: list = None,
+    depths=(1.0, 1.5),
+    **params,
+):
     """Method 1 on a one-set path to psi_N = the identity pose, 30 points on the planes Z = 1 and
-    Z = 1.5, 15 each (`depths`; on one plane a lateral offset and a tilt look alike to first order), the camera
+    Z = 1.5, 15 each (`depths`; on one plane a lateral offset and a tilt look alike to first
+    order), the camera
     moved by each command's twist exponential (exact projections, no delay). Returns the last
     command, the last pose and, per iteration, the pose of the camera the IBVS servoed: the
     virtual one, turned by phi, for a camera that cannot roll. `history`: each iteration's
     (command, pose it was computed at) is appended to it."""
-    X = np.column_stack([np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat(depths, 15)])
+    X = np.column_stack(
+        [np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat(depths, 15)]
+    )
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
-    nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each", **params))
+    nav = Navigator(
+        path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each", **params)
+    )
     pose, servoed = pose_from_vector(start), []
     for k in range(steps):
         command = nav.step(Observation([project(pose)], [np.ones(30, bool)]), k * dt)
@@ -331,7 +399,9 @@ def test_a_robot_that_cannot_roll_reaches_the_goal_with_the_roll_it_has():
     assert np.linalg.norm(pose[:3, 3]) < 0.01
     assert np.degrees(np.arccos(pose[2, 2])) < 0.2  # the optical axis along psi_N's
     assert roll_deg(pose) == pytest.approx(4.0, abs=0.2)  # the roll kept
-    assert command.objectives["virtual_roll_deg"] == pytest.approx(-roll_deg(pose), abs=0.2)  # the status shows phi
+    assert command.objectives["virtual_roll_deg"] == pytest.approx(
+        -roll_deg(pose), abs=0.2
+    )  # the status shows phi
     command, pose, _ = _ibvs_on_a_plane("arm6", start)
     assert command.state == "done" and abs(roll_deg(pose)) < 0.2
 
@@ -350,10 +420,14 @@ def test_the_position_based_twist_makes_its_error_decrease_exponentially():
         return np.concatenate([error[:3, 3], thetau_from_rotation(error[:3, :3])])
 
     for _ in range(10):
-        camera = desired @ pose_from_vector(np.concatenate([rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.5, 0.5, 3)]))
+        camera = desired @ pose_from_vector(
+            np.concatenate([rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.5, 0.5, 3)])
+        )
         relative = invert(camera) @ desired  # X_current = R X_desired + t
         twist = position_based_twist(relative[:3, :3], relative[:3, 3], gain)
-        rate = (s(camera @ twist_exponential(twist, h)) - s(camera @ twist_exponential(twist, -h))) / (2 * h)
+        rate = (
+            s(camera @ twist_exponential(twist, h)) - s(camera @ twist_exponential(twist, -h))
+        ) / (2 * h)
         np.testing.assert_allclose(rate, -gain * s(camera), atol=1e-7)
 
 
@@ -367,24 +441,43 @@ def test_a_stalled_final_ibvs_recovers_by_position_then_ends_done():
     (to under 2 % in 8 s at lambda = 0.5); after final_recovery_time the IBVS takes over, and
     its first frame is done (under 1 px). With final_recoveries 0 the stall ends the run."""
     start = [0.15, -0.1, -0.17, 0.12, -0.15, 0.1]
-    forced = dict(stall_time=1.0, final_progress=1.0, stall_speed=1e9, plateau_tolerance=1e-6,
-                  final_recovery_time=8.0, final_recovery_share=0.0)
+    forced = dict(
+        stall_time=1.0,
+        final_progress=1.0,
+        stall_speed=1e9,
+        plateau_tolerance=1e-6,
+        final_recovery_time=8.0,
+        final_recovery_share=0.0,
+    )
     history = []
-    command, pose, _ = _ibvs_on_a_plane("arm6", start, steps=600, history=history, depths=(1.0, 1.0), **forced)
+    command, pose, _ = _ibvs_on_a_plane(
+        "arm6", start, steps=600, history=history, depths=(1.0, 1.0), **forced
+    )
     states = [c.state for c, _ in history]
     first = states.index("recovery")
-    assert set(states[:first]) == {"ibvs"} and first == 19  # t = 0.95 s: 0.95 stall_time, as the watch allows
+    assert (
+        set(states[:first]) == {"ibvs"} and first == 19
+    )  # t = 0.95 s: 0.95 stall_time, as the watch allows
     recovery = [pose for c, pose in history if c.state == "recovery"]
-    assert len(recovery) == 160 and states[first + 160:] == ["done"]  # the IBVS's first frame is under 1 px
+    assert len(recovery) == 160 and states[first + 160 :] == [
+        "done"
+    ]  # the IBVS's first frame is under 1 px
     distances = [np.linalg.norm(p[:3, 3]) for p in recovery]
     assert np.all(np.diff(distances) < 0) and distances[-1] < 0.02 * distances[0]
     relative = invert(history[first][1])  # psi_N is the identity pose
     exact = position_based_twist(relative[:3, :3], relative[:3, 3], 0.5)
     v = history[first][0].velocity
-    assert np.degrees(np.arccos(v[:3] @ exact[:3] / np.linalg.norm(v[:3]) / np.linalg.norm(exact[:3]))) < 0.5
+    assert (
+        np.degrees(
+            np.arccos(v[:3] @ exact[:3] / np.linalg.norm(v[:3]) / np.linalg.norm(exact[:3]))
+        )
+        < 0.5
+    )
     np.testing.assert_allclose(v, exact, atol=1e-6)
     assert command.state == "done" and np.linalg.norm(pose[:3, 3]) < 0.01
-    without = _ibvs_on_a_plane("arm6", start, steps=600, depths=(1.0, 1.0), final_recoveries=0, **forced)[0]
+    without = _ibvs_on_a_plane(
+        "arm6", start, steps=600, depths=(1.0, 1.0), final_recoveries=0, **forced
+    )[0]
     assert without.state == "stalled"
 
 
@@ -394,12 +487,20 @@ def test_a_recovery_that_takes_the_view_away_from_psi_n_ends_and_the_ibvs_goes_o
     drove the camera off: the recovery ends on the first frame whose median error is over
     final_recovery_growth (2.5 here) times the stall's, 0.025, and the IBVS goes on."""
     path = one_set_path()
-    params = ControlParams(method="ibvs-each", stall_time=1.0, final_progress=1.0, stall_speed=1e9,
-                           plateau_tolerance=1e-6, final_recovery_growth=2.5)
+    params = ControlParams(
+        method="ibvs-each",
+        stall_time=1.0,
+        final_progress=1.0,
+        stall_speed=1e9,
+        plateau_tolerance=1e-6,
+        final_recovery_growth=2.5,
+    )
     nav = Navigator(path, Camera(), dof_mask("arm6"), params)
     offset, states = 0.01, []
     for k in range(60):
-        command = nav.step(Observation([path.sets[0].in_next + [offset, 0.0]], [np.ones(20, bool)]), k * 0.05)
+        command = nav.step(
+            Observation([path.sets[0].in_next + [offset, 0.0]], [np.ones(20, bool)]), k * 0.05
+        )
         states.append((command.state, round(offset, 6)))
         if states[-1][0] == "recovery" or offset > 0.01:
             offset += 0.002
@@ -422,16 +523,26 @@ def test_the_virtual_camera_of_a_robot_that_cannot_roll_moves_as_a_6_dof_camera_
     assert rolling.state == six.state == "done"
     steps = min(len(servoed), len(reference))
     assert abs(len(servoed) - len(reference)) <= 2
-    assert max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(servoed[:steps], reference)) < 1e-3
-    assert max(angle_between_rotations_deg(a[:3, :3], b[:3, :3]) for a, b in zip(servoed[:steps], reference)) < 0.1
+    assert (
+        max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(servoed[:steps], reference)) < 1e-3
+    )
+    assert (
+        max(
+            angle_between_rotations_deg(a[:3, :3], b[:3, :3])
+            for a, b in zip(servoed[:steps], reference)
+        )
+        < 0.1
+    )
 
 
-def test_a_robot_that_cannot_roll_ends_done_by_the_rms_also_when_it_settles_under_the_plateau_tolerance():
+def test_a_robot_that_cannot_roll_ends_done_by_the_rms_when_it_settles_under_the_plateau():
     """camera5 from 0.7 deg of roll: eq. 6 over the five columns would settle with a median error
     under plateau_tolerance and an RMS over goal_tolerance (1.15 px), done by the plateau; on
     the virtual camera the IBVS ends done by the RMS under goal_tolerance, the roll kept, where the
     6-DOF camera ends (6.5 mm from psi_N: 1 cm as above)."""
-    command, pose, _ = _ibvs_on_a_plane("camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)])
+    command, pose, _ = _ibvs_on_a_plane(
+        "camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)]
+    )
     assert command.state == "done" and command.objectives["rms"] < ControlParams().goal_tolerance
     assert np.linalg.norm(pose[:3, 3]) < 0.01 and roll_deg(pose) == pytest.approx(0.7, abs=0.05)
 
@@ -455,21 +566,39 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     the pair psi_2 -> psi_1 gives decides as well (by_normals): it finds the rotation from the
     current frame to psi_2 (X_2 = R X) to 0.001 degree (the USAC fit of exact projections is
     good to about 1e-6 rad)."""
-    XA, XB = _plane_points([0, 0, 1.0], [0.037, 0.251, -0.967]), _plane_points([0, 0, 1.0], [-0.24, -0.435, -0.868])
-    P1, P2, C = (pose_from_vector(v) for v in ([-0.175, 0.104, -0.107, -0.018, 0.067, -0.03],
-                                               [0.168, 0.114, -0.237, -0.071, 0.042, -0.086],
-                                               [-0.022, 0.08, 0.032, -0.092, 0.017, -0.061]))
+    XA, XB = (
+        _plane_points([0, 0, 1.0], [0.037, 0.251, -0.967]),
+        _plane_points([0, 0, 1.0], [-0.24, -0.435, -0.868]),
+    )
+    P1, P2, C = (
+        pose_from_vector(v)
+        for v in (
+            [-0.175, 0.104, -0.107, -0.018, 0.067, -0.03],
+            [0.168, 0.114, -0.237, -0.071, 0.042, -0.086],
+            [-0.022, 0.08, 0.032, -0.092, 0.017, -0.061],
+        )
+    )
     project = lambda pose, X: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
-    path = ImagePath([MatchedSet(np.arange(20), project(C, XA), project(P1, XA)),
-                      MatchedSet(np.arange(20, 40), project(P1, XB), project(P2, XB))])
+    path = ImagePath(
+        [
+            MatchedSet(np.arange(20), project(C, XA), project(P1, XA)),
+            MatchedSet(np.arange(20, 40), project(P1, XB), project(P2, XB)),
+        ]
+    )
     seen, unseen = np.ones(20, bool), np.zeros(20, bool)
     nav = Navigator(path, Camera(), dof_mask("arm6"))
-    assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, unseen]), 0.0).interest == 0
+    assert (
+        nav.step(Observation([project(C, XA), project(C, XB)], [seen, unseen]), 0.0).interest == 0
+    )
     true_R = P2[:3, :3].T @ C[:3, :3]
     H, _ = estimate_homography(path.sets[1].in_next, project(C, XB), 1e-4)
-    previous_prior = decompose_homography(H, path.sets[1].in_next, project(C, XB), nav._normal)[0]  # M_0's plane
+    previous_prior = decompose_homography(H, path.sets[1].in_next, project(C, XB), nav._normal)[
+        0
+    ]  # M_0's plane
     assert angle_between_rotations_deg(previous_prior.R.T, true_R) > 10.0
-    assert nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
+    assert (
+        nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
+    )
     motion, _ = nav.geometry(1, project(C, XB))
     assert angle_between_rotations_deg(motion.R.T, true_R) < 1e-3
 
@@ -483,10 +612,15 @@ def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_vie
     rng = np.random.default_rng(3)
     a, b = np.meshgrid(np.linspace(-0.5, 0.5, 10), np.linspace(-0.35, 0.35, 6))
     X = np.column_stack([a.ravel(), b.ravel(), np.ones(60)])
-    P0, P1, C = (pose_from_vector(v) for v in ([0.0] * 6, [0.3, 0.05, 0.2, 0.02, 0.1, 0.3],
-                                               [0.05, 0.0, 0.02, 0.0, 0.02, 0.05]))
+    P0, P1, C = (
+        pose_from_vector(v)
+        for v in ([0.0] * 6, [0.3, 0.05, 0.2, 0.02, 0.1, 0.3], [0.05, 0.0, 0.02, 0.0, 0.02, 0.05])
+    )
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
-    path, camera = ImagePath([MatchedSet(np.arange(60), project(P0), project(P1))], [P0, P1]), Camera()
+    path, camera = (
+        ImagePath([MatchedSet(np.arange(60), project(P0), project(P1))], [P0, P1]),
+        Camera(),
+    )
     true_normal = P1[:3, :3].T @ np.array([0.0, 0.0, 1.0])
     angle = lambda n: np.degrees(np.arccos(min(1.0, abs(float(n @ true_normal)))))  # noqa: E731
     navigator_errors, in_view_errors = [], []
@@ -500,7 +634,9 @@ def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_vie
         navigator_errors.append(angle(nav._normal))
         a1, a2 = path.sets[0].in_next[in_view], now[in_view]
         H, inliers = estimate_homography(a1, a2, 2.0 / camera.fx)
-        in_view_errors.append(angle(decompose_homography(H, a1[inliers], a2[inliers], None)[0].normal))
+        in_view_errors.append(
+            angle(decompose_homography(H, a1[inliers], a2[inliers], None)[0].normal)
+        )
     assert max(navigator_errors) < 1.0, np.round(navigator_errors, 2)
     assert np.median(in_view_errors) > 1.5, np.round(in_view_errors, 2)
 
@@ -515,16 +651,32 @@ def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
     noise alone moves the true solution's rotation by up to 2.5 deg over 50 draws; the other
     solution stays 20 deg off)."""
     X = _plane_points([0.0, 0.0, 1.5], [0.05, 0.53, -0.847])
-    P0, P1, C = (pose_from_vector(v) for v in ([0.013, -0.013, 0.098, -0.028, 0.08, -0.296],
-                                               [0.105, 0.184, 0.138, 0.19, -0.016, 0.141],
-                                               [-0.004, -0.155, -0.187, -0.091, 0.202, -0.018]))
+    P0, P1, C = (
+        pose_from_vector(v)
+        for v in (
+            [0.013, -0.013, 0.098, -0.028, 0.08, -0.296],
+            [0.105, 0.184, 0.138, 0.19, -0.016, 0.141],
+            [-0.004, -0.155, -0.187, -0.091, 0.202, -0.018],
+        )
+    )
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
-    path, camera = ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1]), Camera()
+    path, camera = (
+        ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1]),
+        Camera(),
+    )
     true_R = P1[:3, :3].T @ C[:3, :3]
     in_next, now = path.sets[0].in_next, project(C)
     H, _ = estimate_homography(in_next, now, 2.0 / camera.fx)
-    assert angle_between_rotations_deg(decompose_homography(H, in_next, now, None)[0].R.T, true_R) > 15.0
-    assert angle_between_rotations_deg(Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0].R.T, true_R) < 1e-3
+    assert (
+        angle_between_rotations_deg(decompose_homography(H, in_next, now, None)[0].R.T, true_R)
+        > 15.0
+    )
+    assert (
+        angle_between_rotations_deg(
+            Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0].R.T, true_R
+        )
+        < 1e-3
+    )
     rng = np.random.default_rng(1)
     for _ in range(10):
         noisy = now + rng.normal(0.0, 0.5 / camera.fx, now.shape)
@@ -541,7 +693,12 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
     over the far frames, the previous release's, was within 35 %); eq. 5's of the same
     frames move their scale by more than 20 % and put a point off by more than 3 times. Not while
     the image is far from psi_N's (the median point error over goal_depth_error)."""
-    X = np.vstack([_plane_points([0.0, 0.0, 1.5], [0.0, 0.1, -1.0]), _plane_points([0.05, 0.05, 1.2], [0.4, 0.0, -1.0])])
+    X = np.vstack(
+        [
+            _plane_points([0.0, 0.0, 1.5], [0.0, 0.1, -1.0]),
+            _plane_points([0.05, 0.05, 1.2], [0.4, 0.0, -1.0]),
+        ]
+    )
     P0, P1 = pose_from_vector([0.1, 0.05, -0.6, 0.02, 0.05, 0.0]), np.eye(4)
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
     camera = Camera()
@@ -553,17 +710,28 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
         rng = np.random.default_rng(2)
         nav = Navigator(path, camera, dof_mask("camera5"), ControlParams(goal_depth_frames=frames))
         for k in range(30):
-            pose = pose_from_vector([0.08, 0.04, -0.6 + 0.01 * k, 0.02, 0.04, 0.0]) if k < 10 else near
+            pose = (
+                pose_from_vector([0.08, 0.04, -0.6 + 0.01 * k, 0.02, 0.04, 0.0])
+                if k < 10
+                else near
+            )
             positions = project(pose) + rng.normal(0.0, 0.5 / camera.fx, (len(X), 2))
             motion, rho = nav.geometry(0, positions)
             if k < 10:
                 assert np.linalg.norm(motion.t_over_d) > ControlParams().goal_depth_baseline
             if k == 10:  # a small ||t/d|| in an image still far from psi_N's carries nothing
-                assert np.array_equal(nav._goal_depths(motion, rho, positions, False), rho) and nav._goal_depth is None
+                assert (
+                    np.array_equal(nav._goal_depths(motion, rho, positions, False), rho)
+                    and nav._goal_depth is None
+                )
             rho = nav._goal_depths(motion, rho, positions, k >= 10)
             if k >= 10:
                 ratio = rho / true_depth
-                spread.setdefault(frames, []).append((np.median(ratio), np.max(np.abs(np.log(ratio / np.median(ratio))))))
+                spread.setdefault(frames, []).append(
+                    (np.median(ratio), np.max(np.abs(np.log(ratio / np.median(ratio)))))
+                )
     carried, eq5 = np.array(spread[10]), np.array(spread[0])
-    assert np.ptp(carried[:, 0]) < 0.01 * np.median(carried[:, 0]) and carried[:, 1].max() < np.log(1.02)
+    assert np.ptp(carried[:, 0]) < 0.01 * np.median(carried[:, 0]) and carried[
+        :, 1
+    ].max() < np.log(1.02)
     assert np.ptp(eq5[:, 0]) > 0.2 * np.median(eq5[:, 0]) and eq5[:, 1].max() > np.log(3.0)

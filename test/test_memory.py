@@ -1,5 +1,6 @@
 """The visual memory: teaching, retrieval, graph, on-disk format and planning, against the
 simulator's ground truth."""
+
 import json
 import shutil
 
@@ -7,17 +8,21 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from qvs_nav.core import features
 from qvs_nav.core.errors import LocalizationError, MemoryFormatError, PlanningError
+from qvs_nav.core.geometry.pose import make_pose, pose_from_vector, pose_to_vector, relative_motion
+from qvs_nav.core.geometry.rotation import (
+    angle_between_rotations_deg,
+    rotation_from_thetau,
+    thetau_from_rotation,
+)
 from qvs_nav.core.memory import build as build_module
 from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
 from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.retrieval import RetrievalIndex
 from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.core.memory.vocabulary import Vocabulary
-from qvs_nav.core.pose import make_pose, pose_from_vector, pose_to_vector, relative_motion
-from qvs_nav.core.rotation import angle_between_rotations_deg, rotation_from_thetau, thetau_from_rotation
-from qvs_nav.core.sim import truth
+from qvs_nav.core.perception import features
+from qvs_nav.sim import truth
 
 SCENES = ("planar", "object", "corridor")
 
@@ -33,8 +38,12 @@ def taught(scenes, renderers, tmp_path_factory):
     for name in SCENES:
         route = scenes[name].trajectories["teach"]
         root = tmp_path_factory.mktemp(f"mem_{name}")
-        build_memory_dir(root, _frames(renderers[name], route.poses()), scenes[name].camera,
-                         BuildParams(verification=route.verification))
+        build_memory_dir(
+            root,
+            _frames(renderers[name], route.poses()),
+            scenes[name].camera,
+            BuildParams(verification=route.verification),
+        )
         out[name] = (load_memory(root), route.poses())
     return out
 
@@ -43,8 +52,11 @@ def test_every_shipped_scene_has_a_teach_trajectory_recorded_at_its_spacing(scen
     for scene in scenes.values():
         route = scene.trajectories["teach"]
         poses = route.poses()
-        steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) + route.rotation_scale * np.radians(
-            angle_between_rotations_deg(a[:3, :3], b[:3, :3])) for a, b in zip(poses[:-1], poses[1:])]
+        steps = [
+            np.linalg.norm(b[:3, 3] - a[:3, 3])
+            + route.rotation_scale * np.radians(angle_between_rotations_deg(a[:3, :3], b[:3, :3]))
+            for a, b in zip(poses[:-1], poses[1:])
+        ]
         assert max(steps) <= route.spacing + 1e-9 and min(steps) > 0.5 * route.spacing
         for waypoint in route.waypoints:  # the route passes through every waypoint
             assert min(np.abs(p - waypoint).max() for p in poses) < 1e-9
@@ -55,7 +67,9 @@ def test_vocabulary_assigns_each_descriptor_its_nearest_word_in_hamming_distance
     vocabulary = Vocabulary(rng.integers(0, 256, (300, 32), dtype=np.uint8))
     descriptors = rng.integers(0, 256, (200, 32), dtype=np.uint8)
     bits = lambda a: np.unpackbits(a, axis=1).astype(int)  # noqa: E731
-    hamming = np.abs(bits(descriptors)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(axis=2)
+    hamming = np.abs(bits(descriptors)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(
+        axis=2
+    )
     words = vocabulary.quantize(descriptors)
     np.testing.assert_array_equal(hamming[np.arange(200), words], hamming.min(axis=1))
 
@@ -72,7 +86,9 @@ def test_inverted_index_score_is_the_l1_score_of_the_tfidf_vectors():
     np.testing.assert_allclose(index.scores(query), expected, atol=1e-6)
     # idf = log((N + 1) / N_w) for the words seen, 0 for the others; the ranking puts image 7 first
     documents = np.array([sum(w in set(im) for im in images) for w in range(K)])
-    np.testing.assert_allclose(index.idf, np.where(documents > 0, np.log(41 / np.maximum(documents, 1)), 0), rtol=1e-6)
+    np.testing.assert_allclose(
+        index.idf, np.where(documents > 0, np.log(41 / np.maximum(documents, 1)), 0), rtol=1e-6
+    )
     assert index.query(query, 3).ids[0] == 7
 
 
@@ -85,14 +101,20 @@ def test_descriptor_matches_are_opencvs_mutual_ratio_matches(renderers):
     bf = cv2.BFMatcher(cv2.NORM_HAMMING)
     forward = bf.knnMatch(f1.descriptors, f2.descriptors, k=2)
     backward = {m.queryIdx: m.trainIdx for m in bf.match(f2.descriptors, f1.descriptors)}
-    expected = {(m.queryIdx, m.trainIdx) for m, n in forward
-                if m.distance < 0.8 * n.distance and backward[m.trainIdx] == m.queryIdx}
+    expected = {
+        (m.queryIdx, m.trainIdx)
+        for m, n in forward
+        if m.distance < 0.8 * n.distance and backward[m.trainIdx] == m.queryIdx
+    }
     got = set(zip(*features.match(f1, f2)))
-    assert len(expected) > 100 and len(got ^ expected) <= 0.01 * len(expected)  # equal up to distance ties
+    assert len(expected) > 100 and len(got ^ expected) <= 0.01 * len(
+        expected
+    )  # equal up to distance ties
 
 
 def _query_pose(poses, rng):
-    """A pose between two consecutive teach poses, turned by up to 10 degrees about a random axis."""
+    """A pose between two consecutive teach poses, turned by up to 10 degrees about a random
+    axis."""
     i, f = rng.integers(len(poses) - 1), rng.uniform()
     a, b = poses[i], poses[i + 1]
     R = a[:3, :3] @ rotation_from_thetau(f * thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
@@ -102,10 +124,14 @@ def _query_pose(poses, rng):
 
 
 def _nearest_two(pose, poses):
-    """The two teach poses nearest to `pose`: distance in metres plus angle in radians (1 m per rad,
+    """The two teach poses nearest to `pose`: distance in metres plus angle in radians (1 m per
+    rad,
     the trajectories' rotation_scale)."""
-    d = [np.linalg.norm(pose[:3, 3] - p[:3, 3]) + np.radians(angle_between_rotations_deg(pose[:3, :3], p[:3, :3]))
-         for p in poses]
+    d = [
+        np.linalg.norm(pose[:3, 3] - p[:3, 3])
+        + np.radians(angle_between_rotations_deg(pose[:3, :3], p[:3, :3]))
+        for p in poses
+    ]
     return set(np.argsort(d)[:2].tolist())
 
 
@@ -117,7 +143,9 @@ def test_localization_finds_a_nearest_memory_image_for_views_not_in_the_memory(t
         memory, poses = taught[name]
         for _ in range(50):
             pose = _query_pose(poses, rng)
-            ranked = localize(memory, renderers[name].render(pose, gain=rng.uniform(0.8, 1.2)), k=5).ids.tolist()
+            ranked = localize(
+                memory, renderers[name].render(pose, gain=rng.uniform(0.8, 1.2)), k=5
+            ).ids.tolist()
             near = _nearest_two(pose, poses)
             top1 += ranked[0] in near
             top5 += bool(near & set(ranked))
@@ -151,26 +179,41 @@ def test_graph_edges_join_views_whose_verified_matches_are_true_correspondences(
         memory, poses = taught[name]
         assert len(memory.graph.links) >= len(memory) - 1
         within3, within10 = [], []
-        for l in memory.graph.links:
-            assert len(l.in_a) >= memory.min_matches
-            share = len(l.in_a) / min(len(memory.features(l.a)), len(memory.features(l.b)))
-            assert l.weight == pytest.approx(1 / share)
-            X, _ = truth.raycast(scenes[name], memory.camera, poses[l.a], memory.features(l.a).points[l.in_a])
-            seen = ~np.isnan(X[:, 0])  # the object's free points (up to half the matches seen from above) are not planes
-            projected, _ = truth.project(memory.camera, poses[l.b], X[seen])
-            error = np.linalg.norm(projected - memory.features(l.b).points[l.in_b][seen], axis=1)
-            assert seen.mean() >= 0.4 and np.mean(error < 10.0) >= 0.8, (name, l.a, l.b)
+        for edge in memory.graph.links:
+            assert len(edge.in_a) >= memory.min_matches
+            share = len(edge.in_a) / min(
+                len(memory.features(edge.a)), len(memory.features(edge.b))
+            )
+            assert edge.weight == pytest.approx(1 / share)
+            X, _ = truth.raycast(
+                scenes[name],
+                memory.camera,
+                poses[edge.a],
+                memory.features(edge.a).points[edge.in_a],
+            )
+            seen = ~np.isnan(
+                X[:, 0]
+            )  # the object's free points (up to half the matches seen from above) are not planes
+            projected, _ = truth.project(memory.camera, poses[edge.b], X[seen])
+            error = np.linalg.norm(
+                projected - memory.features(edge.b).points[edge.in_b][seen], axis=1
+            )
+            assert seen.mean() >= 0.4 and np.mean(error < 10.0) >= 0.8, (name, edge.a, edge.b)
             within3.append(np.mean(error < 3.0))
             within10.append(np.mean(error < 10.0))
         if memory.verification == "homography":
             assert min(within3) >= 0.98, name
         else:
-            assert min(within3) >= 0.7 and np.median(within3) >= 0.88 and np.median(within10) >= 0.95, name
+            assert (
+                min(within3) >= 0.7 and np.median(within3) >= 0.88 and np.median(within10) >= 0.95
+            ), name
 
 
 def test_candidate_pairs_come_from_retrieval_not_all_pairs(taught):
     memory, _ = taught["object"]
-    pairs = build_module.candidate_pairs(memory.index, [memory.image_words(i) for i in range(len(memory))], 3)
+    pairs = build_module.candidate_pairs(
+        memory.index, [memory.image_words(i) for i in range(len(memory))], 3
+    )
     assert len(pairs) <= 3 * len(memory) < len(memory) * (len(memory) - 1) // 2
     assert all(a < b for a, b in pairs)
 
@@ -184,25 +227,41 @@ def test_every_taught_memory_plans_between_any_two_of_its_views(taught):
                 if a != b:
                     nodes = memory.graph.shortest_path(a, b)
                     assert nodes[0] == a and nodes[-1] == b
-                    assert all(memory.graph.between(u, v) is not None for u, v in zip(nodes[:-1], nodes[1:]))
+                    assert all(
+                        memory.graph.between(u, v) is not None
+                        for u, v in zip(nodes[:-1], nodes[1:])
+                    )
 
 
-def test_plan_between_new_views_inserts_them_and_returns_consistent_sets(taught, renderers, scenes):
+def test_plan_between_new_views_inserts_them_and_returns_consistent_sets(
+    taught, renderers, scenes
+):
     memory, poses = taught["planar"]
     start = pose_from_vector([-0.55, -0.38, -0.78, 0.02, -0.03, 0.1])
     goal = pose_from_vector([0.62, 0.75, -0.8, 0.0, 0.0, -0.1])
     planned = plan(memory, renderers["planar"].render(start), renderers["planar"].render(goal))
     summary = planned.summary()
     assert summary["path"][0] == "start" and summary["path"][-1] == "goal"
-    assert len(summary["sets"]) == len(summary["path"]) - 1 and min(summary["sets"]) >= memory.min_matches
+    assert (
+        len(summary["sets"]) == len(summary["path"]) - 1
+        and min(summary["sets"]) >= memory.min_matches
+    )
     # each M_i: both sides are views of the same scene points (the taught/true poses of the path)
     truth_poses = [start] + [pose_from_vector(p) for p in planned.path.poses[1:-1]] + [goal]
     camera = memory.camera
     for i, S in enumerate(planned.path.sets):
-        X, _ = truth.raycast(scenes["planar"], camera, truth_poses[i], camera.to_pixels(S.in_first))
+        X, _ = truth.raycast(
+            scenes["planar"], camera, truth_poses[i], camera.to_pixels(S.in_first)
+        )
         projected, _ = truth.project(camera, truth_poses[i + 1], X)
-        error = np.linalg.norm(projected - camera.to_pixels(S.in_next), axis=1)  # NaN: off the posters
-        assert np.mean(np.isnan(error)) < 0.05 and np.nanmedian(error) < 1.0 and np.nanpercentile(error, 90) < 2.0
+        error = np.linalg.norm(
+            projected - camera.to_pixels(S.in_next), axis=1
+        )  # NaN: off the posters
+        assert (
+            np.mean(np.isnan(error)) < 0.05
+            and np.nanmedian(error) < 1.0
+            and np.nanpercentile(error, 90) < 2.0
+        )
         assert planned.models[i].planar  # the posters are one plane
     # a point seen in consecutive sets keeps its id
     shared = set(planned.path.sets[0].ids) & set(planned.path.sets[1].ids)
@@ -214,17 +273,26 @@ def test_two_new_views_that_see_each_other_are_joined_directly(taught, renderers
     memory (two steps at least): the path is [start, goal] and its one set is their matches."""
     memory, _ = taught["planar"]
     render = renderers["planar"].render
-    planned = plan(memory, render(pose_from_vector([-0.5, -0.4, -0.8, 0, 0, 0])),
-                   render(pose_from_vector([-0.45, -0.4, -0.8, 0, 0, 0])))
+    planned = plan(
+        memory,
+        render(pose_from_vector([-0.5, -0.4, -0.8, 0, 0, 0])),
+        render(pose_from_vector([-0.45, -0.4, -0.8, 0, 0, 0])),
+    )
     assert planned.nodes == ["start", "goal"]
-    shift = planned.path.sets[0].in_next - planned.path.sets[0].in_first  # 0.05 m at 0.8 m: -0.0625
-    assert len(shift) >= memory.min_matches and np.median(shift[:, 0]) == pytest.approx(-0.0625, abs=0.002)
+    shift = (
+        planned.path.sets[0].in_next - planned.path.sets[0].in_first
+    )  # 0.05 m at 0.8 m: -0.0625
+    assert len(shift) >= memory.min_matches and np.median(shift[:, 0]) == pytest.approx(
+        -0.0625, abs=0.002
+    )
 
 
 def test_a_view_of_nothing_cannot_be_localized_and_says_which_end(taught, renderers):
     memory, _ = taught["planar"]
     blank = np.full((480, 640), 30, np.uint8)
-    with pytest.raises(LocalizationError, match="the goal view cannot be localized.*best retrieval score"):
+    with pytest.raises(
+        LocalizationError, match="the goal view cannot be localized.*best retrieval score"
+    ):
         plan(memory, 0, blank)
     with pytest.raises(LocalizationError, match="memory image 99 does not exist"):
         plan(memory, 99, 0)
@@ -233,30 +301,43 @@ def test_a_view_of_nothing_cannot_be_localized_and_says_which_end(taught, render
 def test_a_goal_in_another_component_fails_with_the_component_sizes(scenes, renderers, tmp_path):
     """The start of the L's bar and the end of its foot, taught without the route between them."""
     poses = scenes["planar"].trajectories["teach"].poses()
-    memory = build_memory(list(_frames(renderers["planar"], poses[:3] + poses[-4:])), scenes["planar"].camera,
-                          BuildParams(verification="homography"))
+    memory = build_memory(
+        list(_frames(renderers["planar"], poses[:3] + poses[-4:])),
+        scenes["planar"].camera,
+        BuildParams(verification="homography"),
+    )
     assert sorted(np.bincount(memory.graph.components()).tolist()) == [3, 4]
-    with pytest.raises(PlanningError, match=r"start is in component \d \(3 images\).*goal in component \d \(4 images\)"):
+    with pytest.raises(
+        PlanningError,
+        match=r"start is in component \d \(3 images\).*goal in component \d \(4 images\)",
+    ):
         plan(memory, 0, 5)
 
 
 # -- the memory on disk -------------------------------------------------------------------------
 
+
 def test_a_loaded_memory_is_the_built_one(scenes, renderers, tmp_path):
     poses = scenes["planar"].trajectories["teach"].poses()[:4]
-    built = build_memory_dir(tmp_path / "m", _frames(renderers["planar"], poses), scenes["planar"].camera)
+    built = build_memory_dir(
+        tmp_path / "m", _frames(renderers["planar"], poses), scenes["planar"].camera
+    )
     loaded = load_memory(tmp_path / "m")
     for key in ("points", "descriptors", "words", "offsets"):
         np.testing.assert_array_equal(getattr(loaded, key), getattr(built, key))
     assert (loaded.index.vectors != built.index.vectors).nnz == 0
-    assert [(l.a, l.b, l.weight) for l in loaded.graph.links] == [(l.a, l.b, l.weight) for l in built.graph.links]
+    assert [(edge.a, edge.b, edge.weight) for edge in loaded.graph.links] == [
+        (edge.a, edge.b, edge.weight) for edge in built.graph.links
+    ]
     np.testing.assert_array_equal(loaded.image(2), renderers["planar"].render(poses[2]))
     np.testing.assert_allclose(loaded.images[3].pose, pose_to_vector(poses[3]))
     manifest = json.loads((tmp_path / "m" / "memory.json").read_text())
     assert manifest["version"] == 2 and manifest["counts"]["images"] == 4
 
 
-def test_an_interrupted_build_leaves_the_previous_memory_intact(scenes, renderers, tmp_path, monkeypatch):
+def test_an_interrupted_build_leaves_the_previous_memory_intact(
+    scenes, renderers, tmp_path, monkeypatch
+):
     root = tmp_path / "m"
     poses = scenes["planar"].trajectories["teach"].poses()
     build_memory_dir(root, _frames(renderers["planar"], poses[:3]), scenes["planar"].camera)
@@ -276,8 +357,11 @@ def test_an_interrupted_build_leaves_the_previous_memory_intact(scenes, renderer
 @pytest.fixture
 def small_memory(scenes, renderers, tmp_path):
     root = tmp_path / "m"
-    build_memory_dir(root, _frames(renderers["planar"], scenes["planar"].trajectories["teach"].poses()[:3]),
-                     scenes["planar"].camera)
+    build_memory_dir(
+        root,
+        _frames(renderers["planar"], scenes["planar"].trajectories["teach"].poses()[:3]),
+        scenes["planar"].camera,
+    )
     return root, root / json.loads((root / "memory.json").read_text())["data"]
 
 
@@ -299,7 +383,10 @@ def test_a_version_mismatch_names_the_manifest_and_both_versions(small_memory):
     assert is_current(root)
     for version in (1, 7):
         _edit_manifest(root, lambda m: m.update(version=version))
-        with pytest.raises(MemoryFormatError, match=rf"memory\.json: format version {version}, this qvs_nav reads version 2"):
+        with pytest.raises(
+            MemoryFormatError,
+            match=rf"memory\.json: format version {version}, this qvs_nav reads version 2",
+        ):
             load_memory(root)
         assert not is_current(root)
 
@@ -320,14 +407,18 @@ def test_an_image_count_that_disagrees_with_the_index_is_reported(small_memory):
         manifest["counts"]["images"] -= 1
 
     _edit_manifest(root, drop_one)
-    with pytest.raises(MemoryFormatError, match=r"features\.npz: offsets has 4 entries for 2 images"):
+    with pytest.raises(
+        MemoryFormatError, match=r"features\.npz: offsets has 4 entries for 2 images"
+    ):
         load_memory(root)
 
 
 def test_a_missing_image_or_array_file_is_named(small_memory):
     root, data = small_memory
     (data / "images" / "000001.png").unlink()
-    with pytest.raises(MemoryFormatError, match=r"000001\.png: image file of memory image 1 missing"):
+    with pytest.raises(
+        MemoryFormatError, match=r"000001\.png: image file of memory image 1 missing"
+    ):
         load_memory(root)
     shutil.rmtree(data / "images")
     (data / "graph.npz").unlink()
@@ -349,7 +440,10 @@ def test_arrays_load_without_pickle(small_memory):
 
 def test_tfidf_vectors_are_stored_as_sparse_rows(small_memory):
     memory = load_memory(small_memory[0])
-    assert sp.isspmatrix_csr(memory.index.vectors) and memory.index.vectors.shape == (3, len(memory.vocabulary))
+    assert sp.isspmatrix_csr(memory.index.vectors) and memory.index.vectors.shape == (
+        3,
+        len(memory.vocabulary),
+    )
     np.testing.assert_allclose(memory.index.vectors.sum(axis=1).A.ravel(), 1.0, rtol=1e-5)
 
 
@@ -360,15 +454,24 @@ def test_large_vocabularies_assign_words_through_an_inverted_file(renderers):
     from qvs_nav.core.memory.vocabulary import APPROXIMATE_FROM, train_vocabulary
 
     rng = np.random.default_rng(2)
-    route = [pose_from_vector([x, y, -0.8, 0.0, 0.0, 0.0]) for x in np.linspace(-0.6, 0.6, 10)
-             for y in np.linspace(-0.4, 0.8, 8)]
-    descriptors = np.concatenate([features.detect(renderers["planar"].render(p)).descriptors for p in route])
+    route = [
+        pose_from_vector([x, y, -0.8, 0.0, 0.0, 0.0])
+        for x in np.linspace(-0.6, 0.6, 10)
+        for y in np.linspace(-0.4, 0.8, 8)
+    ]
+    descriptors = np.concatenate(
+        [features.detect(renderers["planar"].render(p)).descriptors for p in route]
+    )
     vocabulary = train_vocabulary(descriptors[: 10 * APPROXIMATE_FROM], size=APPROXIMATE_FROM)
     assert len(vocabulary) == APPROXIMATE_FROM
-    held_out = descriptors[10 * APPROXIMATE_FROM:][rng.choice(len(descriptors) - 10 * APPROXIMATE_FROM, 500, False)]
+    held_out = descriptors[10 * APPROXIMATE_FROM :][
+        rng.choice(len(descriptors) - 10 * APPROXIMATE_FROM, 500, False)
+    ]
     bits = lambda a: np.unpackbits(a, axis=1).astype(np.int16)  # noqa: E731
     hamming = np.abs(bits(held_out)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(axis=2)
     words = vocabulary.quantize(held_out)
     excess = hamming[np.arange(len(words)), words] - hamming.min(axis=1)
-    assert np.mean(excess == 0) >= 0.8 and np.median(excess) == 0 and np.percentile(excess, 95) <= 12
+    assert (
+        np.mean(excess == 0) >= 0.8 and np.median(excess) == 0 and np.percentile(excess, 95) <= 12
+    )
     np.testing.assert_array_equal(Vocabulary(vocabulary.words).quantize(held_out), words)

@@ -1,26 +1,31 @@
 """Malformed messages and requests: dropped with a logged reason, the nodes keep running and
 the next good input is used."""
+
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
+from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from qvs_nav.nodes.common import LATCHED_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import from_time, image_message
-from qvs_nav.nodes.memory_server import MemoryServer
-from qvs_nav.nodes.path_planner import PathPlanner
-from qvs_nav.nodes.servo_controller import ServoController
-from qvs_nav.nodes.tracker import Tracker
-from ros_harness import Harness, parameters
+from qvs_nav.ros.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.ros.convert import from_time, image_message
+from qvs_nav.ros.memory_server import MemoryServer
+from qvs_nav.ros.path_planner import PathPlanner
+from qvs_nav.ros.servo_controller import ServoController
+from qvs_nav.ros.tracker import Tracker
 
 
-def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context, planar_memory, renderers):
+def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(
+    context, planar_memory, renderers
+):
     root, poses = planar_memory
-    nodes = [MemoryServer(context=context, parameter_overrides=parameters(memory=str(root))),
-             PathPlanner(context=context, parameter_overrides=parameters()),
-             Tracker(context=context, parameter_overrides=parameters()),
-             ServoController(context=context, parameter_overrides=parameters())]
+    nodes = [
+        MemoryServer(context=context, parameter_overrides=parameters(memory=str(root))),
+        PathPlanner(context=context, parameter_overrides=parameters()),
+        Tracker(context=context, parameter_overrides=parameters()),
+        ServoController(context=context, parameter_overrides=parameters()),
+    ]
     h = Harness(context, nodes)
     spin_until = h.spin_until
     camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
@@ -31,12 +36,18 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context,
     assert all(h.on_clock(n) for n in nodes)
 
     def request(start, goal):
-        future = planner.call_async(GetPlan.Request(start=PoseStamped(header=Header(frame_id=start)),
-                                                    goal=PoseStamped(header=Header(frame_id=goal))))
+        future = planner.call_async(
+            GetPlan.Request(
+                start=PoseStamped(header=Header(frame_id=start)),
+                goal=PoseStamped(header=Header(frame_id=goal)),
+            )
+        )
         assert spin_until(future.done)
         return [p.header.frame_id for p in future.result().plan.poses]
 
-    assert planner.wait_for_service(timeout_sec=10) and spin_until(lambda: nodes[1].memory is not None)
+    assert planner.wait_for_service(timeout_sec=10) and spin_until(
+        lambda: nodes[1].memory is not None
+    )
     # requests naming images that do not exist: an empty path
     assert request("memory/0", "memory/999") == [] and request("memory/x", "memory/3") == []
     # a good request still plans, and the tracker takes the plan
@@ -45,9 +56,11 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context,
 
     # images the tracker cannot use: unsupported encoding, wrong step, truncated data
     good = image_message(renderers["planar"].render(poses[0]), h.now, "camera")
-    bad = [Image(height=480, width=640, encoding="mono16", step=1280, data=bytes(1280 * 480)),
-           Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
-           Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000))]
+    bad = [
+        Image(height=480, width=640, encoding="mono16", step=1280, data=bytes(1280 * 480)),
+        Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
+        Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000)),
+    ]
     for msg in bad:
         camera.publish(msg)
         h.advance(0.1)
@@ -57,12 +70,20 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(context,
         if spin_until(lambda: bool(points), 0.2):
             break
     assert points and np.isfinite(np.frombuffer(bytes(points[-1].data), np.float32)).any()
-    assert from_time(points[-1].header.stamp) == from_time(good.header.stamp)  # stamped as its image
+    assert from_time(points[-1].header.stamp) == from_time(
+        good.header.stamp
+    )  # stamped as its image
 
     # a sets cloud without the expected fields: the controller keeps no path from it
     before = nodes[3].navigator
-    broken = PointCloud2(height=1, width=1, point_step=4, row_step=4, data=bytes(4),
-                         fields=[PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)])
+    broken = PointCloud2(
+        height=1,
+        width=1,
+        point_step=4,
+        row_step=4,
+        data=bytes(4),
+        fields=[PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)],
+    )
     sets_pub.publish(broken)
     h.advance(0.3)
     assert nodes[3].navigator is before

@@ -1,5 +1,6 @@
 """servo_controller over DDS: a velocity for each tracked-points cloud, a zero Twist and a status
 saying why when the points stop coming or are malformed."""
+
 import os
 import signal
 import subprocess
@@ -14,42 +15,63 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.srv import GetPlan
 from rclpy.executors import SingleThreadedExecutor
+from ros_harness import Harness, parameters
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.navigator import Observation
-from qvs_nav.core.experiments.runner import RunSettings, ideal_observation, ideal_path
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.nodes import common
-from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import (POINT_FIELDS, cloud_message, observation_message, sets_message, to_time,
-                                   twist_array)
-from qvs_nav.nodes.servo_controller import ServoController
-from ros_harness import Harness, parameters
+from qvs_nav.core.geometry.pose import pose_from_vector
+from qvs_nav.eval.runner import RunSettings, ideal_observation, ideal_path
+from qvs_nav.ros import common
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
+from qvs_nav.ros.convert import (
+    POINT_FIELDS,
+    cloud_message,
+    observation_message,
+    sets_message,
+    to_time,
+    twist_array,
+)
+from qvs_nav.ros.servo_controller import ServoController
 
 
 @pytest.fixture
 def exp4_path(scenes):
-    poses = [pose_from_vector(v) for v in ([-0.6, -0.4, -0.8, 0, 0, 0], [-0.2, -0.4, -0.8, 0, 0, 0],
-                                           [0.2, -0.4, -0.8, 0, 0, 0])]
+    poses = [
+        pose_from_vector(v)
+        for v in (
+            [-0.6, -0.4, -0.8, 0, 0, 0],
+            [-0.2, -0.4, -0.8, 0, 0, 0],
+            [0.2, -0.4, -0.8, 0, 0, 0],
+        )
+    ]
     path, X = ideal_path(scenes["planar"], scenes["planar"].camera, poses, RunSettings())
     return path, X, poses
 
 
 def nothing_seen(path) -> Observation:
     """An observation in which no point of any set has a position: tracking lost."""
-    return Observation([np.full((len(S), 2), np.nan) for S in path.sets], [np.zeros(len(S), bool) for S in path.sets])
+    return Observation(
+        [np.full((len(S), 2), np.nan) for S in path.sets],
+        [np.zeros(len(S), bool) for S in path.sets],
+    )
 
 
 def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4_path):
     """On simulated time (/clock from the test): the zero Twist comes within watchdog_timeout (plus
     one watchdog period) of the last tracked points, and the status says why."""
     path, X, poses = exp4_path
-    controller = ServoController(context=context, parameter_overrides=parameters(watchdog_timeout=0.2))
+    controller = ServoController(
+        context=context, parameter_overrides=parameters(watchdog_timeout=0.2)
+    )
     h = Harness(context, [controller], start=10.0)
     advance = h.advance
     commands, status = [], []
-    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append((h.now, twist_array(m))), COMMAND_QOS)
-    h.client.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
+    h.client.create_subscription(
+        Twist, "cmd_vel", lambda m: commands.append((h.now, twist_array(m))), COMMAND_QOS
+    )
+    h.client.create_subscription(
+        DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS
+    )
     sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
     assert h.on_clock(controller)
@@ -60,11 +82,15 @@ def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4
     for _ in range(5):
         points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
         advance(0.05)
-    assert len([c for c in commands if np.any(c[1] != 0)]) >= 3  # the law moves the robot towards psi_1
+    assert (
+        len([c for c in commands if np.any(c[1] != 0)]) >= 3
+    )  # the law moves the robot towards psi_1
     last_points = h.now - 0.05
     advance(0.6)
     stops = [t for t, v in commands if t > last_points and not np.any(v)]
-    assert stops and stops[0] - last_points <= 0.2 + 0.05 + 0.02  # watchdog, its period, the clock step
+    assert (
+        stops and stops[0] - last_points <= 0.2 + 0.05 + 0.02
+    )  # watchdog, its period, the clock step
     assert status[-1].values[0].value == "stopped" and "no tracked points" in status[-1].message
 
     # a well-formed cloud of another plan (as while a new plan reaches the nodes) is dropped: no
@@ -97,9 +123,15 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
     controller = ServoController(context=context, parameter_overrides=parameters(max_replans=0))
     h = Harness(context, [controller], start=10.0)
     commands, states = [], []
-    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
-    h.client.create_subscription(DiagnosticArray, "status", lambda m: states.append(m.status[0].values[0].value),
-                                 COMMAND_QOS)
+    h.client.create_subscription(
+        Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS
+    )
+    h.client.create_subscription(
+        DiagnosticArray,
+        "status",
+        lambda m: states.append(m.status[0].values[0].value),
+        COMMAND_QOS,
+    )
     sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
     assert h.on_clock(controller)
@@ -117,17 +149,27 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
     controller.destroy_node()
 
 
-def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_stopped(context, scenes, exp4_path):
+def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_stopped(
+    context, scenes, exp4_path
+):
     """plan_path answers with an empty path (relocalization failed): the controller keeps the
     robot stopped in `replanning`, asks again no sooner than replan_interval (0.5 s) of its clock
     later, and after max_replans (2) attempts stops in `lost`, saying why."""
     path, _, _ = exp4_path
-    controller = ServoController(context=context, parameter_overrides=parameters(max_replans=2, replan_interval=0.5))
+    controller = ServoController(
+        context=context, parameter_overrides=parameters(max_replans=2, replan_interval=0.5)
+    )
     h = Harness(context, [controller], start=10.0)
     calls, commands, status = [], [], []
-    h.client.create_service(GetPlan, "plan_path", lambda request, response: calls.append(h.now) or response)
-    h.client.create_subscription(Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS)
-    h.client.create_subscription(DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS)
+    h.client.create_service(
+        GetPlan, "plan_path", lambda request, response: calls.append(h.now) or response
+    )
+    h.client.create_subscription(
+        Twist, "cmd_vel", lambda m: commands.append(twist_array(m)), COMMAND_QOS
+    )
+    h.client.create_subscription(
+        DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS
+    )
     sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
     assert h.on_clock(controller)
@@ -141,19 +183,30 @@ def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_st
     assert len(calls) == 2 and calls[1] - calls[0] >= 0.5 - 1e-6
     assert commands and not any(np.any(c) for c in commands)
     states = [s.values[0].value for s in status]
-    assert "replanning" in states and states[-1] == "lost" and "2 re-plans done" in status[-1].message
+    assert (
+        "replanning" in states and states[-1] == "lost" and "2 re-plans done" in status[-1].message
+    )
     h.close()
 
 
 def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
-    from qvs_nav.nodes.convert import observation_from_message, path_from_sets
+    from qvs_nav.ros.convert import observation_from_message, path_from_sets
 
     path, X, poses = exp4_path
-    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, pose_from_vector([-0.4, -0.4, -0.8, 0, 0, 0.1]),
-                            path, X)
-    obs = Observation(obs.positions, obs.visible, [v & (np.arange(len(v)) % 2 == 0) for v in obs.visible])
+    obs = ideal_observation(
+        scenes["planar"],
+        scenes["planar"].camera,
+        pose_from_vector([-0.4, -0.4, -0.8, 0, 0, 0.1]),
+        path,
+        X,
+    )
+    obs = Observation(
+        obs.positions, obs.visible, [v & (np.arange(len(v)) % 2 == 0) for v in obs.visible]
+    )
     back_path = path_from_sets(sets_message(path, to_time(0.0), "memory"))
-    back = observation_from_message(observation_message(obs, path, to_time(0.0), "camera"), back_path)
+    back = observation_from_message(
+        observation_message(obs, path, to_time(0.0), "camera"), back_path
+    )
     for a, b in zip(obs.positions, back.positions):
         np.testing.assert_allclose(b, a, atol=1e-7, equal_nan=True)  # float32 on the wire
     for a, b in zip(obs.visible + obs.tracked, back.visible + back.tracked):
@@ -163,7 +216,9 @@ def test_observations_survive_the_point_cloud_round_trip(exp4_path, scenes):
         np.testing.assert_allclose(T.in_first, S.in_first, atol=1e-7)
 
 
-def test_a_node_going_down_stops_its_executor_first_and_prints_its_stacks_when_it_hangs(monkeypatch, capfd):
+def test_a_node_going_down_stops_its_executor_first_and_prints_its_stacks_when_it_hangs(
+    monkeypatch, capfd
+):
     order = []
 
     class Executor:
@@ -184,15 +239,33 @@ def test_a_node_going_down_stops_its_executor_first_and_prints_its_stacks_when_i
     assert "destroy_node" not in capfd.readouterr().err
 
 
-@pytest.mark.parametrize("signum, executor", [(signal.SIGINT, "events"), (signal.SIGTERM, "events"),
-                                              (signal.SIGTERM, "single")])
-def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(context, signum, executor):
-    namespace = f"/signal_{int(signum)}_{executor}"  # a node of another case may linger in the ROS graph a while
+@pytest.mark.parametrize(
+    "signum, executor",
+    [(signal.SIGINT, "events"), (signal.SIGTERM, "events"), (signal.SIGTERM, "single")],
+)
+def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(
+    context, signum, executor
+):
+    # a node of another case may linger in the ROS graph a while
+    namespace = f"/signal_{int(signum)}_{executor}"
     topic = f"{namespace}/cmd_vel"
-    process = subprocess.Popen([sys.executable, "-m", "qvs_nav.nodes.servo_controller", "--executor", executor,
-                                "--ros-args", "-r", f"__ns:={namespace}"], start_new_session=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               cwd=Path(__file__).resolve().parents[1])
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "qvs_nav.ros.servo_controller",
+            "--executor",
+            executor,
+            "--ros-args",
+            "-r",
+            f"__ns:={namespace}",
+        ],
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     node = rclpy.create_node("listener", context=context)
     commands = []
     node.create_subscription(Twist, topic, lambda m: commands.append(twist_array(m)), COMMAND_QOS)

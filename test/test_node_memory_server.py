@@ -1,13 +1,14 @@
 """memory_server over DDS on simulated time: the load_memory service's result codes, and a bad
 memory never replaces the good one."""
+
 import json
 
 from nav_msgs.srv import LoadMap
+from ros_harness import Harness, parameters
 from std_msgs.msg import String
 
-from qvs_nav.nodes.common import LATCHED_QOS
-from qvs_nav.nodes.memory_server import MemoryServer
-from ros_harness import Harness, parameters
+from qvs_nav.ros.common import LATCHED_QOS
+from qvs_nav.ros.memory_server import MemoryServer
 
 
 def _call(h, client, url):
@@ -24,17 +25,25 @@ def test_load_memory_codes_and_the_latched_summary(context, planar_memory, tmp_p
     assert client.wait_for_service(timeout_sec=10)
     assert h.on_clock(server)
 
-    assert _call(h, client, str(tmp_path / "nowhere")) == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
+    assert (
+        _call(h, client, str(tmp_path / "nowhere")) == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
+    )
     assert _call(h, client, f"file://{good_memory}") == LoadMap.Response.RESULT_SUCCESS
     # a late subscriber still gets the summary (transient local)
     summaries = []
-    h.client.create_subscription(String, "memory/summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS)
+    h.client.create_subscription(
+        String, "memory/summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS
+    )
     assert h.spin_until(lambda: summaries, 10)
-    assert summaries[-1]["images"] == len(poses) and summaries[-1]["memory"] == str(good_memory.resolve())
+    assert summaries[-1]["images"] == len(poses) and summaries[-1]["memory"] == str(
+        good_memory.resolve()
+    )
 
     broken = tmp_path / "broken"
     broken.mkdir()
-    (broken / "memory.json").write_text(json.dumps({"format": "qvs_nav visual memory", "version": 99}))
+    (broken / "memory.json").write_text(
+        json.dumps({"format": "qvs_nav visual memory", "version": 99})
+    )
     assert _call(h, client, str(broken)) == LoadMap.Response.RESULT_INVALID_MAP_METADATA
     manifest = json.loads((good_memory / "memory.json").read_text())
     corrupt = tmp_path / "corrupt"

@@ -1,20 +1,21 @@
 """sim_camera_robot over real DDS, on the simulated time it publishes: lockstep frames, exact
 kinematics and images, bad commands."""
+
 import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
+from ros_harness import parameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.core.sim.renderer import Renderer
-from qvs_nav.core.sim.robot import integrate
-from qvs_nav.nodes.common import COMMAND_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import MessageError, from_time, image_array, pose_array, twist_message
-from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
-from ros_harness import parameters
+from qvs_nav.core.geometry.pose import pose_from_vector
+from qvs_nav.ros.common import COMMAND_QOS, SENSOR_QOS
+from qvs_nav.ros.convert import MessageError, from_time, image_array, pose_array, twist_message
+from qvs_nav.ros.sim_camera_robot import SimCameraRobot
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.robot import integrate
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
 
@@ -29,8 +30,12 @@ class Driver:
         self.cmd = self.node.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
         self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
         self.node.create_subscription(PoseStamped, "ground_truth/pose", self.on_pose, COMMAND_QOS)
-        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(from_time(m.clock)), COMMAND_QOS)
-        self.node.create_subscription(CameraInfo, "camera/camera_info", self.infos.append, SENSOR_QOS)
+        self.node.create_subscription(
+            Clock, "/clock", lambda m: self.clock.append(from_time(m.clock)), COMMAND_QOS
+        )
+        self.node.create_subscription(
+            CameraInfo, "camera/camera_info", self.infos.append, SENSOR_QOS
+        )
 
     def on_image(self, msg):
         self.frames.append((from_time(msg.header.stamp), image_array(msg)))
@@ -40,7 +45,9 @@ class Driver:
 
     def complete(self, count: int) -> bool:
         """At least `count` frames, each with its ground-truth pose and its /clock."""
-        return len(self.frames) >= count and all(s in self.poses and s in self.clock for s, _ in self.frames)
+        return len(self.frames) >= count and all(
+            s in self.poses and s in self.clock for s, _ in self.frames
+        )
 
     def on_pose(self, msg):
         self.poses[from_time(msg.header.stamp)] = pose_array(msg.pose)
@@ -60,8 +67,15 @@ def _spin(context, nodes, until, timeout=30.0):
 
 
 def _sim(context, **overrides):
-    params = {"scene": "planar", "kinematics": "arm6", "start_pose": START, "frame_rate": 20.0, "lockstep": True,
-              "lockstep_timeout": 0.3, **overrides}
+    params = {
+        "scene": "planar",
+        "kinematics": "arm6",
+        "start_pose": START,
+        "frame_rate": 20.0,
+        "lockstep": True,
+        "lockstep_timeout": 0.3,
+        **overrides,
+    }
     return SimCameraRobot(context=context, parameter_overrides=parameters(**params))
 
 
@@ -74,7 +88,9 @@ def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
     renderer = Renderer(scenes["planar"])
     stamps = [s for s, _ in driver.frames]
     steps = np.round(np.diff(stamps) / 0.05)
-    assert np.all(steps >= 1) and np.allclose(np.diff(stamps), steps * 0.05, atol=1e-9)  # stamped k / frame_rate
+    assert np.all(steps >= 1) and np.allclose(
+        np.diff(stamps), steps * 0.05, atol=1e-9
+    )  # stamped k / frame_rate
     for (s0, _), (s1, image) in zip(driver.frames[:-1], driver.frames[1:]):
         if s1 - s0 < 0.075:  # consecutive frames: the command answered frame s0 was applied once
             expected = integrate(driver.poses[s0], twist, 0.05, "arm6")
@@ -82,7 +98,12 @@ def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
         np.testing.assert_array_equal(image, renderer.render(driver.poses[s1]))
     assert set(stamps) <= set(driver.clock)  # /clock published for every frame
     # with use_sim_time the simulator's own clock is the /clock it publishes
-    assert _spin(context, [sim, driver.node], lambda: from_time(sim.get_clock().now().to_msg()) == max(driver.clock), 5)
+    assert _spin(
+        context,
+        [sim, driver.node],
+        lambda: from_time(sim.get_clock().now().to_msg()) == max(driver.clock),
+        5,
+    )
     assert driver.infos[-1].k[0] == scenes["planar"].camera.fx and driver.infos[-1].width == 640
     sim.destroy_node()
 
@@ -90,7 +111,10 @@ def test_lockstep_frames_follow_the_commands_exactly(context, scenes):
 def test_a_delayed_command_takes_effect_its_latency_after_it_came(context):
     """command_latency 0.07 s in lockstep: the command answering frame k (t_k) acts from
     t_k + 0.07, i.e. 0.03 s into the period after the next frame; before that the robot holds."""
-    driver = Driver(context, lambda k: twist_message([0.1, 0, 0, 0, 0, 0]) if k == 0 else twist_message([0.0] * 6))
+    driver = Driver(
+        context,
+        lambda k: twist_message([0.1, 0, 0, 0, 0, 0]) if k == 0 else twist_message([0.0] * 6),
+    )
     sim = _sim(context, command_latency=[0.07, 0.0], lockstep_timeout=0.1)
     _spin(context, [sim, driver.node], lambda: driver.complete(6))
     x = [driver.poses[s][0, 3] - START[0] for s in sorted(driver.poses)]
@@ -131,8 +155,12 @@ def test_a_silent_controller_stops_the_robot_after_the_command_timeout(context):
 def test_dropped_frames_publish_the_clock_and_the_true_pose_but_no_image(context):
     driver = Driver(context, lambda k: twist_message([0.1, 0, 0, 0, 0, 0]))
     sim = _sim(context, drop_share=1.0, lockstep_timeout=0.05)
-    assert _spin(context, [sim, driver.node], lambda: len(driver.clock) >= 5 and len(driver.poses) >= 5)
-    assert driver.frames == [] and driver.infos == []  # every frame lost: no command, the robot stays
+    assert _spin(
+        context, [sim, driver.node], lambda: len(driver.clock) >= 5 and len(driver.poses) >= 5
+    )
+    assert (
+        driver.frames == [] and driver.infos == []
+    )  # every frame lost: no command, the robot stays
     for pose in driver.poses.values():
         np.testing.assert_allclose(pose, pose_from_vector(START), atol=1e-9)
     sim.destroy_node()
@@ -161,14 +189,20 @@ def test_malformed_frames_go_out_broken_in_turn_each_rejected_with_its_reason(co
 
 
 def test_the_campaign_s_faults_reach_the_simulator_node_as_its_parameters(context):
-    """What `campaign --ros` and `soak` give the node for --faults combined is what it simulates."""
-    from qvs_nav.campaign import sim_parameters
-    from qvs_nav.core.experiments.campaign import parse_conditions
+    """What `campaign --ros` and `soak` give the node for --faults combined is what it
+    simulates."""
+    from qvs_nav.eval.campaign import parse_conditions
+    from qvs_nav.eval.campaign_runner import sim_parameters
 
     conditions = parse_conditions("combined")
     sim = _sim(context, **sim_parameters(conditions, 7))
     f = sim.sim.faults
-    assert (f.drop_share, f.occluder_share, f.occluder_duration, f.occluder_start) == (0.2, 0.3, 1.0, 2.0)
+    assert (f.drop_share, f.occluder_share, f.occluder_duration, f.occluder_start) == (
+        0.2,
+        0.3,
+        1.0,
+        2.0,
+    )
     assert f.gain_range == (0.7, 1.3) and f.seed == 7 and sim.sim.noise_sigma == 3.0
     assert sim.latency == (0.05, 0.02)
     sim.destroy_node()

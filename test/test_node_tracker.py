@@ -1,21 +1,34 @@
 """tracker: it follows the newest plan, whatever order that plan's messages come in."""
+
 import pytest
 from nav_msgs.msg import Path
+from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2
 
 from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.store import load_memory
-from qvs_nav.nodes.common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
-from qvs_nav.nodes.convert import PlanMismatchError, image_message, observation_from_message, path_from_sets, to_time
-from qvs_nav.nodes.path_planner import plan_messages
-from qvs_nav.nodes.tracker import Tracker
-from ros_harness import Harness, parameters
+from qvs_nav.ros.common import LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
+from qvs_nav.ros.convert import (
+    PlanMismatchError,
+    image_message,
+    observation_from_message,
+    path_from_sets,
+    to_time,
+)
+from qvs_nav.ros.path_planner import plan_messages
+from qvs_nav.ros.tracker import Tracker
 
-PARTS = {"start_image": (Image, "path/start_image"), "goal_image": (Image, "path/goal_image"),
-         "path": (Path, "path"), "sets": (PointCloud2, "path/sets")}
+PARTS = {
+    "start_image": (Image, "path/start_image"),
+    "goal_image": (Image, "path/goal_image"),
+    "path": (Path, "path"),
+    "sets": (PointCloud2, "path/sets"),
+}
 
 
-def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(context, planar_memory, renderers):
+def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
+    context, planar_memory, renderers
+):
     """The planner publishes a plan's parts on five topics, and DDS does not keep their order
     across topics. The intermediate images of plan B can reach the tracker while it still holds
     plan A's four other parts: the tracker must keep B's images and take B when its parts come
@@ -24,13 +37,18 @@ def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(context,
     memory = load_memory(root)
     tracker = Tracker(context=context, parameter_overrides=parameters())
     h = Harness(context, [tracker])
-    pubs = {part: h.client.create_publisher(kind, topic, LATCHED_QOS) for part, (kind, topic) in PARTS.items()}
+    pubs = {
+        part: h.client.create_publisher(kind, topic, LATCHED_QOS)
+        for part, (kind, topic) in PARTS.items()
+    }
     images_pub = h.client.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
     camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
     points = []
     h.client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
-    plans = {stamp: plan_messages(memory, plan(memory, *ends, max_per_set=60), ends, to_time(stamp))
-             for stamp, ends in ((1.0, (0, 4)), (2.0, (1, 4)))}
+    plans = {
+        stamp: plan_messages(memory, plan(memory, *ends, max_per_set=60), ends, to_time(stamp))
+        for stamp, ends in ((1.0, (0, 4)), (2.0, (1, 4)))
+    }
     assert len(plans[2.0]["images"]) > 0
 
     def publish(messages, parts):
@@ -50,7 +68,9 @@ def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(context,
     frame = image_message(renderers["planar"].render(poses[1]), h.now, "camera")
     assert h.spin_until(lambda: camera.publish(frame) or bool(points), 10.0)
     cloud = points[-1]
-    observation_from_message(cloud, path_from_sets(plans[2.0]["sets"]))  # B's sets, point for point
+    observation_from_message(
+        cloud, path_from_sets(plans[2.0]["sets"])
+    )  # B's sets, point for point
     with pytest.raises(PlanMismatchError):
         observation_from_message(cloud, path_from_sets(plans[1.0]["sets"]))
     h.close()

@@ -1,18 +1,19 @@
 """Perception of the path's sets in rendered frames (observation.py, recognition.py), against the
 simulator's exact projections of the points the path images saw."""
+
 import numpy as np
 
-from qvs_nav.core.experiments.runner import Route, RunSettings
-from qvs_nav.core.experiments.scenarios import load_scenarios
-from qvs_nav.core.homography import estimate_homography
-from qvs_nav.core.observation import TrackedObserver, _median_sign
+from qvs_nav.core.geometry.homography import estimate_homography
+from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.path import subsample_chained, subsample_spread
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector
-from qvs_nav.core.recognition import SetRecognizer
-from qvs_nav.core.sim import truth
-from qvs_nav.core.tracking import track_klt
-from qvs_nav.core.transfer import view_geometry
+from qvs_nav.core.perception.observation import TrackedObserver, _median_sign
+from qvs_nav.core.perception.recognition import SetRecognizer
+from qvs_nav.core.perception.tracking import track_klt
+from qvs_nav.core.perception.transfer import view_geometry
+from qvs_nav.eval.runner import Route, RunSettings
+from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir
+from qvs_nav.sim import truth
 
 SCENARIOS = load_scenarios(config_dir() / "experiments.yaml")
 _routes = {}
@@ -43,14 +44,26 @@ def beside_a_non_planar_set(scenes):
     pose[:3, 3] += pose[:3, 0] * 0.05
     exact, visible = exact_pixels(r, scenes["object"], index, pose)
     usable = visible & ~model.outliers
-    return r, index, pose, exact, np.flatnonzero(usable & model.on_plane), np.flatnonzero(usable & ~model.on_plane)
+    return (
+        r,
+        index,
+        pose,
+        exact,
+        np.flatnonzero(usable & model.on_plane),
+        np.flatnonzero(usable & ~model.on_plane),
+    )
 
 
 class ExactTracker:
     """Stands in for the KLT tracker: reports given positions, records what it is told."""
 
     def __init__(self, ids, pixels):
-        self.ids, self.pixels, self.dropped, self.added = np.asarray(ids), np.asarray(pixels, float), [], []
+        self.ids, self.pixels, self.dropped, self.added = (
+            np.asarray(ids),
+            np.asarray(pixels, float),
+            [],
+            [],
+        )
 
     def track(self, image):
         return self.ids.copy(), self.pixels.copy()
@@ -64,33 +77,42 @@ class ExactTracker:
 
 def test_the_median_sign_from_counts_is_the_sign_of_numpys_median():
     """The sign that tells the points behind the camera (_predict), from counts: the same as
-    np.sign(np.median) for every mix of -1, 0, 1 (and NaN) of one to eleven values, odd and even."""
+    np.sign(np.median) for every mix of -1, 0, 1 (and NaN) of one to eleven values, odd and
+    even."""
     rng = np.random.default_rng(0)
     for _ in range(3000):
         signs = rng.choice([-1.0, 0.0, 1.0], rng.integers(1, 12), p=rng.dirichlet([1, 1, 1]))
         if rng.random() < 0.05:
             signs[rng.integers(len(signs))] = np.nan
         expected = np.sign(np.median(signs))
-        assert _median_sign(signs) == expected or np.isnan(expected) and np.isnan(_median_sign(signs))
-    assert _median_sign(np.array([-1.0, 1.0])) == 0.0 and _median_sign(np.array([0.0, 1.0, 1.0, -1.0])) == 1.0
+        assert (
+            _median_sign(signs) == expected or np.isnan(expected) and np.isnan(_median_sign(signs))
+        )
+    assert (
+        _median_sign(np.array([-1.0, 1.0])) == 0.0
+        and _median_sign(np.array([0.0, 1.0, 1.0, -1.0])) == 1.0
+    )
 
 
 def test_chained_subsampling_keeps_the_points_that_continue_into_the_next_set():
     rng = np.random.default_rng(3)
-    # psi_1 features 0..99 are matched both to psi_0 (M_0) and to psi_2 (M_1); 100 more of each set are not
+    # psi_1 features 0..99 are matched both to psi_0 (M_0) and to psi_2 (M_1); 100 more of each set
+    # are not
     m0 = (np.arange(200), np.arange(200))
     m1 = (np.r_[np.arange(100), np.arange(200, 300)], np.arange(200))
     (a0, b0), (a1, b1) = subsample_chained([m0, m1], 60, rng)
     assert len(a0) == len(a1) == 60
     assert set(zip(a0, b0)) <= set(zip(*m0)) and set(zip(a1, b1)) <= set(zip(*m1))
-    # half of each budget goes to the chain: at least 30 points of M_0 continue in M_1 (a uniform choice
+    # half of each budget goes to the chain: at least 30 points of M_0 continue in M_1 (a uniform
+    # choice
     # of 60 in each would share 60 * 100/200 * 60/200 = 9 on average)
     assert len(np.intersect1d(b0, a1)) >= 30
 
 
 def test_subsampling_spreads_a_clustered_set_over_the_image():
     rng = np.random.default_rng(4)
-    # 300 matches in a 30 px patch and 36 spread over a 600 x 420 px image, one per 100 x 70 px cell
+    # 300 matches in a 30 px patch and 36 spread over a 600 x 420 px image, one per 100 x 70 px
+    # cell
     cluster = rng.uniform([300, 200], [330, 230], (300, 2))
     spread = np.array([[50 + 100 * a, 35 + 70 * b] for a in range(6) for b in range(6)], float)
     pixels = np.vstack([cluster, spread + rng.uniform(-20, 20, spread.shape)])
@@ -149,7 +171,12 @@ def test_a_tracked_point_that_contradicts_its_set_is_dropped_and_transferred(sce
     wrong = tracked[0]
     assert S.ids[wrong] in observer.tracker.dropped and len(observer.tracker.dropped) == 1
     assert not obs.tracked[0][wrong]
-    assert np.linalg.norm(scene.camera.to_pixels(obs.positions[0][wrong:wrong + 1])[0] - exact[wrong]) < 1.0
+    assert (
+        np.linalg.norm(
+            scene.camera.to_pixels(obs.positions[0][wrong : wrong + 1])[0] - exact[wrong]
+        )
+        < 1.0
+    )
 
 
 def test_a_fitted_transfer_that_most_tracked_points_contradict_is_doubted_not_the_points(scenes):
@@ -163,7 +190,9 @@ def test_a_fitted_transfer_that_most_tracked_points_contradict_is_doubted_not_th
         k = np.arange(40) < known
         predicted = current.copy()
         predicted[:off] += [9.0 / fx, 0.0]
-        return int(observer._contradicted(k, np.linalg.norm(predicted - current, axis=1), doubt).sum())
+        return int(
+            observer._contradicted(k, np.linalg.norm(predicted - current, axis=1), doubt).sum()
+        )
 
     assert dropped(8, 7) == 0 and dropped(8, 7, doubt=False) == 7
     assert dropped(40, 1) == 1 and dropped(40, 10) == 10 and dropped(40, 11) == 0
@@ -237,10 +266,17 @@ def test_recognized_points_are_kept_only_where_the_sets_transfer_model_fits_them
     errors = np.array([[40.0, 0.0], [0.0, -40.0], [-28.0, 28.0], [28.0, 28.0]])
     recognizer = SetRecognizer(r.path, observer.models, scene.camera, r.images)
     right, wrong = np.concatenate([plane[:3], off[:7]]), off[7:10]
-    keep = recognizer._consistent(index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors[:3]]))
+    keep = recognizer._consistent(
+        index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors[:3]])
+    )
     assert keep.tolist() == [True] * len(right) + [False] * len(wrong)
     right, wrong = np.concatenate([plane[:3], off[:3]]), off[3:7]
-    assert recognizer._consistent(index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors])) is None
+    assert (
+        recognizer._consistent(
+            index, np.concatenate([right, wrong]), np.vstack([exact[right], exact[wrong] + errors])
+        )
+        is None
+    )
 
 
 class ProbationRecognizer(RecordingRecognizer):
@@ -255,7 +291,9 @@ class ProbationRecognizer(RecordingRecognizer):
         return dict(self.found), set(self.found)
 
 
-def test_unchecked_recognized_points_are_shown_only_once_their_sets_transfer_agrees(scenes, monkeypatch):
+def test_unchecked_recognized_points_are_shown_only_once_their_sets_transfer_agrees(
+    scenes, monkeypatch
+):
     """exp1, a view 5 cm beside psi_i. Two points of M_i are recognized unchecked (no model
     fitted their matches), one at its exact projection and one 40 px off, and tracked from the
     next frame. While M_i's transfer cannot be fitted (3 other points tracked), neither is in the
@@ -267,21 +305,34 @@ def test_unchecked_recognized_points_are_shown_only_once_their_sets_transfer_agr
     good, bad = off[0], off[1]
     image = r.renderer.render(pose)
     observer.tracker = ExactTracker(S.ids[plane[:3]], exact[plane[:3]])
-    monkeypatch.setattr(observer, "recognizer", ProbationRecognizer({S.ids[good]: exact[good], S.ids[bad]: exact[bad] + [40.0, 0.0]}))
+    monkeypatch.setattr(
+        observer,
+        "recognizer",
+        ProbationRecognizer({S.ids[good]: exact[good], S.ids[bad]: exact[bad] + [40.0, 0.0]}),
+    )
     monkeypatch.setattr(observer, "frames", observer.search_every - 1)  # this frame searches
     observer.observe(image)
     assert set(observer.tracker.added) == {S.ids[good], S.ids[bad]}
 
     def observe(others):
         rows = np.concatenate([others, [good, bad]])
-        observer.tracker = ExactTracker(S.ids[rows], np.vstack([exact[others], exact[good], exact[bad] + [40.0, 0.0]]))
+        observer.tracker = ExactTracker(
+            S.ids[rows], np.vstack([exact[others], exact[good], exact[bad] + [40.0, 0.0]])
+        )
         return observer.observe(image)
+
     obs = observe(plane[:3])
-    assert not obs.tracked[index][[good, bad]].any() and np.isnan(obs.positions[index][[good, bad]]).all()
+    assert (
+        not obs.tracked[index][[good, bad]].any()
+        and np.isnan(obs.positions[index][[good, bad]]).all()
+    )
     obs = observe(np.concatenate([plane[:4], off[2:10]]))
     assert obs.tracked[index][good] and not obs.tracked[index][bad]
     assert observer.tracker.dropped == [S.ids[bad]]
-    assert np.linalg.norm(scene.camera.to_pixels(obs.positions[index][bad:bad + 1])[0] - exact[bad]) < 1.0
+    assert (
+        np.linalg.norm(scene.camera.to_pixels(obs.positions[index][bad : bad + 1])[0] - exact[bad])
+        < 1.0
+    )
 
 
 def test_entering_points_are_registered_at_their_exact_projection_despite_a_transfer_error(scenes):
@@ -298,8 +349,12 @@ def test_entering_points_are_registered_at_their_exact_projection_despite_a_tran
     right = np.flatnonzero(visible & (exact[:, 0] > camera.width - 120))[:6]
     assert len(right) >= 4
     predicted = camera.to_normalized(exact[right] + [3.0, -2.0])
-    located, found = observer._register(index, H31, r.renderer.render(pose), list(right), predicted)
-    assert found.sum() >= 4  # two of the six, 1 px apart, lie where KLT's forward-backward check fails
+    located, found = observer._register(
+        index, H31, r.renderer.render(pose), list(right), predicted
+    )
+    assert (
+        found.sum() >= 4
+    )  # two of the six, 1 px apart, lie where KLT's forward-backward check fails
     assert np.linalg.norm(located[found] - exact[right][found], axis=1).max() < 0.25
 
 
@@ -322,7 +377,9 @@ def test_a_non_planar_set_with_few_tracked_points_on_its_plane_is_still_transfer
     assert errors.max() < 0.5
 
 
-def test_a_plane_and_epipole_that_the_sets_tracked_points_contradict_give_way_to_the_resection(scenes):
+def test_a_plane_and_epipole_that_the_sets_tracked_points_contradict_give_way_to_the_resection(
+    scenes,
+):
     """exp1, a view 5 cm beside psi_i: M_i tracked at 6 points on its reference plane, the 6
     nearest one of them (a 21 x 23 px patch) with 0.5 px of tracking noise, and at its 10
     points off the plane, exactly. 3H1 fitted to the patch extrapolates badly, and the
@@ -331,7 +388,12 @@ def test_a_plane_and_epipole_that_the_sets_tracked_points_contradict_give_way_to
     from their projections. The resection fitted to all 16 places them within 2 px (0.9 px
     measured, the noise of the patch carried across the image)."""
     r, index, pose, exact, plane, off = beside_a_non_planar_set(scenes)
-    scene, observer, S, model = scenes["object"], r.tracked, r.path.sets[index], r.tracked.models[index]
+    scene, observer, S, model = (
+        scenes["object"],
+        r.tracked,
+        r.path.sets[index],
+        r.tracked.models[index],
+    )
     patch = plane[np.argsort(np.linalg.norm(exact[plane] - exact[plane[0]], axis=1))[:6]]
     tracked = np.concatenate([patch, off])
     pixels = exact[tracked].copy()
@@ -341,9 +403,15 @@ def test_a_plane_and_epipole_that_the_sets_tracked_points_contradict_give_way_to
     used = observer._parallax_geometry(model, S.in_first, m1, m3, tracked)[:2]
     observer.tracker = ExactTracker(S.ids[tracked], pixels)
     obs = observer.observe(r.renderer.render(pose))
-    placed = ~obs.tracked[index] & np.isfinite(obs.positions[index][:, 0]) & np.isfinite(exact[:, 0])
-    errors = np.linalg.norm(scene.camera.to_pixels(obs.positions[index][placed]) - exact[placed], axis=1)
-    assert observer._contradicts(model, *paper, m1, m3, tracked) and not observer._contradicts(model, *used, m1, m3, tracked)
+    placed = (
+        ~obs.tracked[index] & np.isfinite(obs.positions[index][:, 0]) & np.isfinite(exact[:, 0])
+    )
+    errors = np.linalg.norm(
+        scene.camera.to_pixels(obs.positions[index][placed]) - exact[placed], axis=1
+    )
+    assert observer._contradicts(model, *paper, m1, m3, tracked) and not observer._contradicts(
+        model, *used, m1, m3, tracked
+    )
     assert not observer.tracker.dropped and placed.sum() >= 20
     assert errors.max() < 2.0
 
@@ -357,12 +425,18 @@ def test_a_deferred_observation_is_the_same_and_leaves_the_next_frames_work_pend
     the next observe waits for."""
     r = route("exp4", scenes)
     camera, models = scenes["planar"].camera, r.tracked.models
-    at_once, deferred, background = (TrackedObserver(r.path, models, camera, r.images) for _ in range(3))
+    at_once, deferred, background = (
+        TrackedObserver(r.path, models, camera, r.images) for _ in range(3)
+    )
     start, end = pose_to_vector(r.poses[0]), pose_to_vector(r.poses[2])
     added = 0
     for n, s in enumerate(np.linspace(0.0, 1.0, 30)):
         image = r.renderer.render(pose_from_vector((1 - s) * start + s * end))
-        a, d, b = at_once.observe(image), deferred.observe(image, defer=True), background.observe(image, defer=True)
+        a, d, b = (
+            at_once.observe(image),
+            deferred.observe(image, defer=True),
+            background.observe(image, defer=True),
+        )
         background.prepare_in_background()
         for field in ("positions", "visible", "tracked"):
             for x, y, z in zip(getattr(a, field), getattr(d, field), getattr(b, field)):
@@ -394,7 +468,9 @@ def test_a_point_whose_registration_failed_is_tried_again_only_after_register_re
     tracked = np.flatnonzero(visible)[:40]
 
     def attempts(retry, frames, found=lambda ids: np.zeros(len(ids), bool)):
-        observer = TrackedObserver(r.path, r.tracked.models, camera, r.images, register_retry=retry)
+        observer = TrackedObserver(
+            r.path, r.tracked.models, camera, r.images, register_retry=retry
+        )
         observer.tracker = ExactTracker(S.ids[tracked], exact[tracked])
         tried = []
 
@@ -402,6 +478,7 @@ def test_a_point_whose_registration_failed_is_tried_again_only_after_register_re
             ids = r.path.sets[index].ids[new]
             tried[-1].update(ids.tolist())
             return camera.to_pixels(predicted), found(ids)
+
         observer._register = spy
         for _ in range(frames):
             tried.append(set())
@@ -411,8 +488,13 @@ def test_a_point_whose_registration_failed_is_tried_again_only_after_register_re
     held = attempts(5, 7)
     entering = held[0]
     assert len(entering) >= 5 and not entering & set(S.ids[tracked].tolist())
-    assert [entering & t for t in held[1:]] == [set()] * 4 + [entering, set()]  # failed again: 5 more
+    assert [entering & t for t in held[1:]] == [set()] * 4 + [
+        entering,
+        set(),
+    ]  # failed again: 5 more
     assert all(entering <= t for t in attempts(1, 3))
-    odd = {int(i) for i in entering if i % 2}  # these are found (and ExactTracker does not track them)
+    odd = {
+        int(i) for i in entering if i % 2
+    }  # these are found (and ExactTracker does not track them)
     retried = attempts(5, 2, lambda ids: np.isin(ids, list(odd)))
     assert retried[1] & entering == odd

@@ -1,10 +1,12 @@
-"""The installed package: ament index, `ros2 run` resolution of the five executables, the qvs-nav command.
+"""The installed package: ament index, `ros2 run` resolution of the five executables, the qvs-nav
+command.
 
 `make test` installs qvs_nav into the environment running the tests (`pip install .`), so the
 prefix under test is sys.prefix. `ros2 run PKG EXE` looks the package up in the ament index
 of AMENT_PREFIX_PATH and runs <prefix>/lib/PKG/EXE; this test resolves each executable the same
 way with ament_index_python and starts it.
 """
+
 import os
 import subprocess
 import sys
@@ -20,17 +22,22 @@ PREFIX = Path(sys.prefix)
 @pytest.fixture
 def ament_env(monkeypatch):
     marker = PREFIX / "share" / "ament_index" / "resource_index" / "packages" / "qvs_nav"
-    assert marker.is_file(), f"qvs_nav is not installed in {PREFIX}: run `make test`, which installs it first"
+    assert marker.is_file(), (
+        f"qvs_nav is not installed in {PREFIX}: run `make test`, which installs it first"
+    )
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
 
 
 def ros2_run_path(package: str, executable: str) -> Path:
-    """What `ros2 run` executes: <package prefix from the ament index>/lib/<package>/<executable>."""
+    """What `ros2 run` executes: <package prefix from the ament
+    index>/lib/<package>/<executable>."""
     from ament_index_python.packages import get_package_prefix
 
     path = Path(get_package_prefix(package)) / "lib" / package / executable
     if not (path.is_file() and os.access(path, os.X_OK)):
-        raise FileNotFoundError(f"no executable {executable!r} found for package {package!r} at {path}")
+        raise FileNotFoundError(
+            f"no executable {executable!r} found for package {package!r} at {path}"
+        )
     return path
 
 
@@ -44,8 +51,12 @@ def test_each_node_resolves_through_the_ament_index_and_starts(ament_env, node):
 
 
 def test_a_node_refuses_an_unknown_executor_and_names_the_choices(ament_env):
-    result = subprocess.run([str(ros2_run_path("qvs_nav", "tracker")), "--executor", "multi"],
-                            capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [str(ros2_run_path("qvs_nav", "tracker")), "--executor", "multi"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2
     assert "invalid choice: 'multi'" in result.stderr and "'events', 'single'" in result.stderr
 
@@ -57,26 +68,56 @@ def test_package_manifest_and_data_are_installed(ament_env):
     assert manifest.find("export/build_type").text == "ament_python"
     depends = {e.text for e in manifest.findall("exec_depend")}
     assert {"rclpy", "sensor_msgs", "geometry_msgs", "nav_msgs"} <= depends
-    scenes = sorted(p.stem for p in (PREFIX / "share" / "qvs_nav" / "config" / "scenes").glob("*.yaml"))
+    scenes = sorted(
+        p.stem for p in (PREFIX / "share" / "qvs_nav" / "config" / "scenes").glob("*.yaml")
+    )
     assert scenes == ["corridor", "object", "planar"]
 
 
 def test_qvs_nav_command_and_module_share_one_cli(tmp_path):
     out = tmp_path / "view.png"
-    command = subprocess.run([str(PREFIX / "bin" / "qvs-nav"), "render", "--scene", "planar", "--pose",
-                              "0 -0.4 -0.6 0 0 0", "--out", str(out)], capture_output=True, text=True, timeout=120,
-                             cwd=tmp_path)
+    command = subprocess.run(
+        [
+            str(PREFIX / "bin" / "qvs-nav"),
+            "render",
+            "--scene",
+            "planar",
+            "--pose",
+            "0 -0.4 -0.6 0 0 0",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert command.returncode == 0, command.stderr
     assert out.stat().st_size > 10_000
-    module = subprocess.run([sys.executable, "-m", "qvs_nav", "--help"], capture_output=True, text=True, timeout=60)
+    module = subprocess.run(
+        [sys.executable, "-m", "qvs_nav", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert module.returncode == 0
     for sub in ("render", "bench", "selfcheck"):
         assert sub in module.stdout
 
 
 def test_unknown_scene_is_a_clear_error_not_a_traceback(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "qvs_nav", "render", "--scene", "nowhere", "--out",
-                             str(tmp_path / "x.png")], capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "qvs_nav",
+            "render",
+            "--scene",
+            "nowhere",
+            "--out",
+            str(tmp_path / "x.png"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2
     assert "unknown scene 'nowhere'" in result.stderr and "planar" in result.stderr
     assert "Traceback" not in result.stderr

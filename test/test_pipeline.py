@@ -1,49 +1,70 @@
 """The five nodes together over DDS, in lockstep: exp4 from a rendered start view to a rendered
 goal view through the planar memory, planned with plan_path and driven by the qualitative law."""
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
+from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image
 
 from qvs_nav.core.control.navigator import ControlParams
-from qvs_nav.core.experiments.runner import run
-from qvs_nav.core.experiments.scenarios import load_scenarios
+from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
+from qvs_nav.core.geometry.rotation import angle_between_rotations_deg
 from qvs_nav.core.memory.store import load_memory
-from qvs_nav.core.pose import pose_from_vector, pose_to_vector
-from qvs_nav.core.sim.scene import load_scene
-from qvs_nav.core.rotation import angle_between_rotations_deg
-from qvs_nav.nodes.common import COMMAND_QOS, LATCHED_QOS
-from qvs_nav.nodes.convert import image_message, pose_array, pose_message, twist_array
-from qvs_nav.nodes.memory_server import MemoryServer
-from qvs_nav.nodes.path_planner import PathPlanner
-from qvs_nav.nodes.servo_controller import ServoController
-from qvs_nav.nodes.sim_camera_robot import SimCameraRobot
-from qvs_nav.nodes.tracker import Tracker
+from qvs_nav.eval.runner import run
+from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
-from ros_harness import Harness, parameters
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS
+from qvs_nav.ros.convert import image_message, pose_array, pose_message, twist_array
+from qvs_nav.ros.memory_server import MemoryServer
+from qvs_nav.ros.path_planner import PathPlanner
+from qvs_nav.ros.servo_controller import ServoController
+from qvs_nav.ros.sim_camera_robot import SimCameraRobot
+from qvs_nav.ros.tracker import Tracker
+from qvs_nav.sim.scene import load_scene
 
-START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]   # exp4's psi_0
-GOAL = [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]      # exp4's psi_N
+START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]  # exp4's psi_0
+GOAL = [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]  # exp4's psi_N
 
 
 class Pipeline(Harness):
     """The five nodes on the simulator's clock (use_sim_time), and the test's client."""
 
     def __init__(self, context, memory_root, renderer):
-        super().__init__(context, [
-            SimCameraRobot(context=context, parameter_overrides=parameters(scene="planar", start_pose=START,
-                                                                           lockstep=True, lockstep_timeout=0.2)),
-            MemoryServer(context=context, parameter_overrides=parameters(memory=str(memory_root))),
-            PathPlanner(context=context, parameter_overrides=parameters()),
-            Tracker(context=context, parameter_overrides=parameters(debug_image=False)),
-            ServoController(context=context, parameter_overrides=parameters(method="qualitative", kinematics="arm6")),
-        ])
+        super().__init__(
+            context,
+            [
+                SimCameraRobot(
+                    context=context,
+                    parameter_overrides=parameters(
+                        scene="planar", start_pose=START, lockstep=True, lockstep_timeout=0.2
+                    ),
+                ),
+                MemoryServer(
+                    context=context, parameter_overrides=parameters(memory=str(memory_root))
+                ),
+                PathPlanner(context=context, parameter_overrides=parameters()),
+                Tracker(context=context, parameter_overrides=parameters(debug_image=False)),
+                ServoController(
+                    context=context,
+                    parameter_overrides=parameters(method="qualitative", kinematics="arm6"),
+                ),
+            ],
+        )
         self.truth, self.status, self.commands = [], [], []
-        self.client.create_subscription(PoseStamped, "ground_truth/pose", lambda m: self.truth.append(pose_array(m.pose)),
-                                        COMMAND_QOS)
-        self.client.create_subscription(DiagnosticArray, "status", lambda m: self.status.append(m.status[0]), COMMAND_QOS)
-        self.client.create_subscription(Twist, "cmd_vel", lambda m: self.commands.append(twist_array(m)), COMMAND_QOS)
+        self.client.create_subscription(
+            PoseStamped,
+            "ground_truth/pose",
+            lambda m: self.truth.append(pose_array(m.pose)),
+            COMMAND_QOS,
+        )
+        self.client.create_subscription(
+            DiagnosticArray, "status", lambda m: self.status.append(m.status[0]), COMMAND_QOS
+        )
+        self.client.create_subscription(
+            Twist, "cmd_vel", lambda m: self.commands.append(twist_array(m)), COMMAND_QOS
+        )
         self.set_pose = self.client.create_publisher(PoseStamped, "set_pose", COMMAND_QOS)
         goal_pub = self.client.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.client.create_client(GetPlan, "plan_path")
@@ -51,7 +72,12 @@ class Pipeline(Harness):
 
     def plan(self) -> list:
         planner = self.nodes[2]
-        assert self.spin_until(lambda: planner.memory is not None and all(v is not None for v in planner.latest.values()), 20)
+        assert self.spin_until(
+            lambda: (
+                planner.memory is not None and all(v is not None for v in planner.latest.values())
+            ),
+            20,
+        )
         future = self.planner.call_async(GetPlan.Request())
         assert self.spin_until(future.done, 20)
         return [p.header.frame_id for p in future.result().plan.poses]
@@ -62,20 +88,27 @@ class Pipeline(Harness):
 
 def _at_goal(pipeline):
     final, goal = pipeline.truth[-1], pose_from_vector(GOAL)
-    return (np.linalg.norm(final[:3, 3] - goal[:3, 3]), angle_between_rotations_deg(final[:3, :3], goal[:3, :3]))
+    return (
+        np.linalg.norm(final[:3, 3] - goal[:3, 3]),
+        angle_between_rotations_deg(final[:3, :3], goal[:3, :3]),
+    )
 
 
 def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, planar_memory):
     p = Pipeline(context, planar_memory[0], renderers["planar"])
     frames = p.plan()
     assert frames[0] == "view/start" and frames[-1] == "view/goal" and len(frames) >= 4
-    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), p.status[-1].message if p.status else ""
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), (
+        p.status[-1].message if p.status else ""
+    )
     assert p.state() == "done", p.status[-1].message
     p.spin_until(lambda: False, 0.5)
     error_m, error_deg = _at_goal(p)
     assert error_m < 0.01 and error_deg < 1.0
     np.testing.assert_array_equal(p.commands[-1], np.zeros(6))  # stopped at the goal
-    path_length = sum(np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(p.truth[:-1], p.truth[1:]))
+    path_length = sum(
+        np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(p.truth[:-1], p.truth[1:])
+    )
     assert path_length < 3.0  # the L's two legs are 2.4 m; a lost robot wanders further
     p.close()
 
@@ -85,31 +118,48 @@ def test_the_five_nodes_drive_the_robot_to_the_goal_view(context, renderers, pla
     # its end is not: both end within the success tolerance (1 cm, 1 deg) of the goal, with final
     # errors within 3 mm and 0.3 deg of each other and final positions within 1 cm.
     scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
-    offline = run(scenario, load_scene(scene_path("planar")), ControlParams(), features="tracked",
-                  memory=load_memory(planar_memory[0]))
+    offline = run(
+        scenario,
+        load_scene(scene_path("planar")),
+        ControlParams(),
+        features="tracked",
+        memory=load_memory(planar_memory[0]),
+    )
     taught = planar_memory[1]
     assert offline.success
-    np.testing.assert_allclose(offline.path_poses[1:-1], [pose_to_vector(taught[int(f.split("/")[1])])
-                                                          for f in frames[1:-1]], atol=1e-9)  # the same plan
-    print(f"live: {path_length:.3f} m, {error_m * 1e3:.2f} mm, {error_deg:.3f} deg; offline: "
-          f"{offline.path_length:.3f} m, {offline.final_translation_error * 1e3:.2f} mm, "
-          f"{offline.final_rotation_error_deg:.3f} deg")
+    np.testing.assert_allclose(
+        offline.path_poses[1:-1],
+        [pose_to_vector(taught[int(f.split("/")[1])]) for f in frames[1:-1]],
+        atol=1e-9,
+    )  # the same plan
+    print(
+        f"live: {path_length:.3f} m, {error_m * 1e3:.2f} mm, {error_deg:.3f} deg; offline: "
+        f"{offline.path_length:.3f} m, {offline.final_translation_error * 1e3:.2f} mm, "
+        f"{offline.final_rotation_error_deg:.3f} deg"
+    )
     final_offline = pose_from_vector(offline.trajectory[-1][1:])
     assert np.linalg.norm(final_offline[:3, 3] - p.truth[-1][:3, 3]) < 0.01
     assert abs(offline.final_translation_error - error_m) < 0.003
     assert abs(offline.final_rotation_error_deg - error_deg) < 0.3
-    assert abs(offline.path_length - path_length) < 0.25 * offline.path_length  # a wandering robot: far more
+    assert (
+        abs(offline.path_length - path_length) < 0.25 * offline.path_length
+    )  # a wandering robot: far more
 
 
 def test_after_a_kidnapping_the_controller_replans_from_the_current_view_and_reaches_the_goal(
-        context, renderers, planar_memory):
+    context, renderers, planar_memory
+):
     """The robot is moved, mid-run, to the corner of the L: tracking is lost, the controller
     stops, re-plans from where it is and goes on to the goal."""
     p = Pipeline(context, planar_memory[0], renderers["planar"])
     p.plan()
     assert p.spin_until(lambda: len(p.status) >= 60, 120)
-    p.set_pose.publish(pose_message(pose_from_vector([0.55, -0.1, -0.8, 0.0, 0.0, 0.2]), 0.0, "scene"))
-    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), p.status[-1].message if p.status else ""
+    p.set_pose.publish(
+        pose_message(pose_from_vector([0.55, -0.1, -0.8, 0.0, 0.0, 0.2]), 0.0, "scene")
+    )
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped"), 300), (
+        p.status[-1].message if p.status else ""
+    )
     states = [s.values[0].value for s in p.status]
     assert "replanning" in states, "tracking was never lost"
     assert p.state() == "done", p.status[-1].message

@@ -1,11 +1,24 @@
 """theta-u (section 2.3.4) both ways, and the twist exponential, against independent references."""
+
 import cv2
 import numpy as np
 import pytest
 
 from qvs_nav.core.errors import DegenerateInputError
-from qvs_nav.core.pose import invert, pose_from_vector, pose_to_vector, relative_motion, twist_exponential
-from qvs_nav.core.rotation import cross, rotation_from_thetau, skew, skew_stack, thetau_from_rotation
+from qvs_nav.core.geometry.pose import (
+    invert,
+    pose_from_vector,
+    pose_to_vector,
+    relative_motion,
+    twist_exponential,
+)
+from qvs_nav.core.geometry.rotation import (
+    cross,
+    rotation_from_thetau,
+    skew,
+    skew_stack,
+    thetau_from_rotation,
+)
 
 
 def random_axes(rng, n):
@@ -13,7 +26,10 @@ def random_axes(rng, n):
     return u / np.linalg.norm(u, axis=1, keepdims=True)
 
 
-@pytest.mark.parametrize("theta", [0.0, 1e-12, 1e-8, 1e-4, 0.3, 1.0, 2.5, np.pi - 1e-2, np.pi - 1e-4, np.pi - 1e-7, np.pi])
+@pytest.mark.parametrize(
+    "theta",
+    [0.0, 1e-12, 1e-8, 1e-4, 0.3, 1.0, 2.5, np.pi - 1e-2, np.pi - 1e-4, np.pi - 1e-7, np.pi],
+)
 def test_thetau_round_trip_across_the_range(theta):
     for u in random_axes(np.random.default_rng(1), 20):
         R = rotation_from_thetau(theta * u)
@@ -61,7 +77,9 @@ def test_twist_exponential_equals_the_matrix_exponential_of_the_twist():
         hat = np.zeros((4, 4))
         hat[:3, :3] = skew(xi[3:])
         hat[:3, 3] = xi[:3]
-        np.testing.assert_allclose(twist_exponential(xi, 0.7), _matrix_exponential(0.7 * hat), atol=1e-12)
+        np.testing.assert_allclose(
+            twist_exponential(xi, 0.7), _matrix_exponential(0.7 * hat), atol=1e-12
+        )
 
 
 def test_pose_vector_round_trip_and_relative_motion_convention():

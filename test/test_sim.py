@@ -1,4 +1,6 @@
-"""The simulator against its own exact geometry: rendering, clipping, scene validation, kinematics."""
+"""The simulator against its own exact geometry: rendering, clipping, scene validation,
+kinematics."""
+
 import dataclasses
 
 import cv2
@@ -7,15 +9,16 @@ import pytest
 import yaml
 
 from qvs_nav.core.errors import SceneFileError
-from qvs_nav.core.pose import look_at, pose_from_vector
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.renderer import Renderer
-from qvs_nav.core.sim.robot import dof_mask, integrate
-from qvs_nav.core.sim.scene import load_scene, parse_scene
+from qvs_nav.core.geometry.pose import look_at, pose_from_vector
+from qvs_nav.sim import truth
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.robot import dof_mask, integrate
+from qvs_nav.sim.scene import load_scene, parse_scene
 
 
 def texture_reference(scene, renderer, pose, pixels):
-    """Grey level each pixel should show: the plane hit by its ray, sampled bilinearly in its texture."""
+    """Grey level each pixel should show: the plane hit by its ray, sampled bilinearly in its
+    texture."""
     X, index = truth.raycast(scene, scene.camera, pose, pixels)
     out = np.full(len(pixels), np.nan)
     for k in np.unique(index[index >= 0]):
@@ -25,27 +28,44 @@ def texture_reference(scene, renderer, pose, pixels):
         s = rel @ plane.axis_u / (plane.axis_u @ plane.axis_u)
         t = rel @ plane.axis_v / (plane.axis_v @ plane.axis_v)
         gray = cv2.cvtColor(plane.texture, cv2.COLOR_BGR2GRAY)
-        out[sel] = cv2.remap(gray, s.astype(np.float32)[None], t.astype(np.float32)[None], cv2.INTER_LINEAR)[0]
+        out[sel] = cv2.remap(
+            gray, s.astype(np.float32)[None], t.astype(np.float32)[None], cv2.INTER_LINEAR
+        )[0]
     return out, index
 
 
 def interior_pixels(scene, pose, rng, n=400, margin=3):
     """Random pixels whose 7x7 neighbourhood sees a single plane (away from plane edges)."""
     cam = scene.camera
-    pix = np.column_stack([rng.uniform(margin, cam.width - 1 - margin, n), rng.uniform(margin, cam.height - 1 - margin, n)])
+    pix = np.column_stack(
+        [
+            rng.uniform(margin, cam.width - 1 - margin, n),
+            rng.uniform(margin, cam.height - 1 - margin, n),
+        ]
+    )
     _, index = truth.raycast(scene, cam, pose, pix)
     same = index >= 0
-    for dx, dy in [(-margin, 0), (margin, 0), (0, -margin), (0, margin), (-margin, -margin), (margin, margin)]:
+    for dx, dy in [
+        (-margin, 0),
+        (margin, 0),
+        (0, -margin),
+        (0, margin),
+        (-margin, -margin),
+        (margin, margin),
+    ]:
         same &= truth.raycast(scene, cam, pose, pix + [dx, dy])[1] == index
     return pix[same]
 
 
-@pytest.mark.parametrize("name,pose", [
-    ("planar", pose_from_vector([-0.6, -0.4, -0.35, 0, 0, 0])),
-    ("planar", look_at([-0.55, -0.35, -0.22], [-0.45, -0.4, 0.0])),
-    ("object", look_at([0.4, -0.1, -0.15], [0.25, 0.0, 0.1])),
-    ("object", look_at([0.2, -0.3, -0.15], [0.1, -0.15, 0.05])),
-])
+@pytest.mark.parametrize(
+    "name,pose",
+    [
+        ("planar", pose_from_vector([-0.6, -0.4, -0.35, 0, 0, 0])),
+        ("planar", look_at([-0.55, -0.35, -0.22], [-0.45, -0.4, 0.0])),
+        ("object", look_at([0.4, -0.1, -0.15], [0.25, 0.0, 0.1])),
+        ("object", look_at([0.2, -0.3, -0.15], [0.1, -0.15, 0.05])),
+    ],
+)
 def test_rendered_pixels_show_the_texture_the_ray_hits(scenes, name, pose):
     """Close views, so every plane is drawn from its finest mip level, as the reference samples."""
     scene = dataclasses.replace(scenes[name], points=np.zeros((0, 3)))
@@ -63,8 +83,16 @@ def test_rendered_pixels_show_the_texture_the_ray_hits(scenes, name, pose):
 
 
 def floor_only(scenes):
-    data = {"name": "floor", "planes": [{"corners": [[-2, 0.3, 5], [2, 0.3, 5], [2, 0.3, -5], [-2, 0.3, -5]],
-                                          "texture": {"procedural": "blobs", "seed": 1}}], "background": 0}
+    data = {
+        "name": "floor",
+        "planes": [
+            {
+                "corners": [[-2, 0.3, 5], [2, 0.3, 5], [2, 0.3, -5], [-2, 0.3, -5]],
+                "texture": {"procedural": "blobs", "seed": 1},
+            }
+        ],
+        "background": 0,
+    }
     return parse_scene(data, "floor.yaml")
 
 
@@ -76,7 +104,7 @@ def test_plane_behind_the_camera_is_clipped_not_mirrored_above_the_horizon(scene
     # the camera would project above it if it were not clipped at the near plane
     assert np.all(image[: horizon - 1] == 0)
     # rows 100 px below the horizon see the floor within 1.5 m, well inside its extent
-    assert np.all(image[horizon + 100:] > 0)
+    assert np.all(image[horizon + 100 :] > 0)
 
 
 def test_one_sided_faces_are_culled_and_near_faces_hide_far_ones(scenes):
@@ -113,24 +141,82 @@ def test_free_points_are_drawn_as_corners_at_their_projection(scenes):
     assert np.all(nearest < 1.5)
 
 
-@pytest.mark.parametrize("patch,field,message", [
-    ({"planes": []}, "planes", "non-empty list"),
-    ({"name": None}, "name", "missing field"),
-    ({"planes": [{"texture": {"photo": "coffee"}}]}, "planes[0].corners", "missing field"),
-    ({"planes": [{"corners": [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]], "texture": {"photo": "coffee"}}]},
-     "planes[0].corners", "collinear"),
-    ({"planes": [{"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0.2], [0, 1, 0]], "texture": {"photo": "coffee"}}]},
-     "planes[0].corners", "parallelogram"),
-    ({"planes": [{"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "texture": {"file": "missing.png"}}]},
-     "planes[0].texture.file", "cannot read"),
-    ({"planes": [{"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "texture": {"photo": "nope"}}]},
-     "planes[0].texture.photo", "unknown photograph"),
-    ({"planes": [{"corners": [[0, 0], [1, 0], [1, 1], [0, 1]], "texture": {"photo": "coffee"}}]},
-     "planes[0].corners", "triples"),
-    ({"colour": 3}, "<root>", "unknown keys"),
-])
+@pytest.mark.parametrize(
+    "patch,field,message",
+    [
+        ({"planes": []}, "planes", "non-empty list"),
+        ({"name": None}, "name", "missing field"),
+        ({"planes": [{"texture": {"photo": "coffee"}}]}, "planes[0].corners", "missing field"),
+        (
+            {
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]],
+                        "texture": {"photo": "coffee"},
+                    }
+                ]
+            },
+            "planes[0].corners",
+            "collinear",
+        ),
+        (
+            {
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0.2], [0, 1, 0]],
+                        "texture": {"photo": "coffee"},
+                    }
+                ]
+            },
+            "planes[0].corners",
+            "parallelogram",
+        ),
+        (
+            {
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+                        "texture": {"file": "missing.png"},
+                    }
+                ]
+            },
+            "planes[0].texture.file",
+            "cannot read",
+        ),
+        (
+            {
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+                        "texture": {"photo": "nope"},
+                    }
+                ]
+            },
+            "planes[0].texture.photo",
+            "unknown photograph",
+        ),
+        (
+            {
+                "planes": [
+                    {"corners": [[0, 0], [1, 0], [1, 1], [0, 1]], "texture": {"photo": "coffee"}}
+                ]
+            },
+            "planes[0].corners",
+            "triples",
+        ),
+        ({"colour": 3}, "<root>", "unknown keys"),
+    ],
+)
 def test_invalid_scene_files_name_the_file_and_the_field(tmp_path, patch, field, message):
-    data = {"name": "bad", "planes": [{"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "texture": {"photo": "coffee"}}]}
+    data = {
+        "name": "bad",
+        "planes": [
+            {
+                "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+                "texture": {"photo": "coffee"},
+            }
+        ],
+    }
     data.update(patch)
     data = {k: v for k, v in data.items() if v is not None}
     path = tmp_path / "bad.yaml"
@@ -144,17 +230,41 @@ def test_invalid_scene_files_name_the_file_and_the_field(tmp_path, patch, field,
 def test_unreadable_texture_file_that_exists(tmp_path):
     (tmp_path / "broken.png").write_bytes(b"not a png")
     path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump({"name": "s", "planes": [
-        {"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "texture": {"file": "broken.png"}}]}))
-    with pytest.raises(SceneFileError, match="planes\\[0\\].texture.file: cannot read texture image"):
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "s",
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+                        "texture": {"file": "broken.png"},
+                    }
+                ],
+            }
+        )
+    )
+    with pytest.raises(
+        SceneFileError, match="planes\\[0\\].texture.file: cannot read texture image"
+    ):
         load_scene(path)
 
 
 def test_texture_file_is_resolved_next_to_the_scene(tmp_path):
     cv2.imwrite(str(tmp_path / "t.png"), np.full((32, 32, 3), 200, np.uint8))
     path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump({"name": "s", "planes": [
-        {"corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "texture": {"file": "t.png"}}]}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "s",
+                "planes": [
+                    {
+                        "corners": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+                        "texture": {"file": "t.png"},
+                    }
+                ],
+            }
+        )
+    )
     assert load_scene(path).planes[0].texture.shape == (32, 32, 3)
 
 
@@ -173,7 +283,9 @@ def test_five_dof_camera_ignores_the_optical_axis_rotation():
     twist = np.array([0.1, -0.2, 0.3, 0.2, -0.1, 0.9])
     masked = twist * dof_mask("camera5")
     assert masked[5] == 0.0
-    np.testing.assert_array_equal(integrate(pose, twist, 0.1, "camera5"), integrate(pose, masked, 0.1, "arm6"))
+    np.testing.assert_array_equal(
+        integrate(pose, twist, 0.1, "camera5"), integrate(pose, masked, 0.1, "arm6")
+    )
 
 
 def test_integration_follows_the_twist_to_first_order():

@@ -1,21 +1,30 @@
 """KLT tracking on rendered frames against the simulator's exact projections."""
+
 import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
-from qvs_nav.core import features
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.renderer import Renderer
-from qvs_nav.core.sim.scene import parse_scene
-from qvs_nav.core.tracking import (AffineRefiner, PointTracker, _compose_inverse, _identity_warps, _standardize,
-                                   start_klt, track_klt)
+from qvs_nav.core.geometry.pose import pose_from_vector
+from qvs_nav.core.perception import features
+from qvs_nav.core.perception.tracking import (
+    AffineRefiner,
+    PointTracker,
+    _compose_inverse,
+    _identity_warps,
+    _standardize,
+    start_klt,
+    track_klt,
+)
+from qvs_nav.sim import truth
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.scene import parse_scene
 
 
 def surface_corners(scene, pose, image, radius=5):
-    """Harris corners that are images of one 3-D surface point: not on a depth edge, not on a sprite.
+    """Harris corners that are images of one 3-D surface point: not on a depth edge, not on a
+    sprite.
 
     A corner whose neighbourhood sees two surfaces (a silhouette, a T-junction) or a free point's
     mark has no single 3-D point to be tracked against; the ground truth excludes them.
@@ -33,14 +42,24 @@ def surface_corners(scene, pose, image, radius=5):
 
 
 MOTIONS = {
-    # a smooth 100-frame motion like a navigation segment: 0.25 m across, rotations of a few degrees
-    "planar": lambda k: [-0.45 + 0.0025 * k, -0.4 + 0.001 * k, -0.7 + 0.001 * k, 0.0005 * k, -0.0008 * k, 0.001 * k],
+    # a smooth 100-frame motion like a navigation segment: 0.25 m across, rotations of a few
+    # degrees
+    "planar": lambda k: [
+        -0.45 + 0.0025 * k,
+        -0.4 + 0.001 * k,
+        -0.7 + 0.001 * k,
+        0.0005 * k,
+        -0.0008 * k,
+        0.001 * k,
+    ],
     "object": lambda k: [-0.2 + 0.002 * k, -0.25, -0.9 + 0.001 * k, 0.0, -0.0008 * k, 0.0005 * k],
 }
 
 
 @pytest.mark.parametrize("name", sorted(MOTIONS))
-def test_points_staying_in_view_are_tracked_within_one_pixel_over_100_frames(scenes, renderers, name):
+def test_points_staying_in_view_are_tracked_within_one_pixel_over_100_frames(
+    scenes, renderers, name
+):
     scene, renderer = scenes[name], renderers[name]
     poses = [pose_from_vector(MOTIONS[name](k)) for k in range(101)]
     first = renderer.render(poses[0])
@@ -78,11 +97,25 @@ def test_points_leaving_the_image_are_dropped_not_kept_outside(scenes, renderers
 
 
 def test_occluded_points_are_dropped(scenes):
-    """An occluder between the camera and the posters sweeps over tracked points as the camera moves."""
+    """An occluder between the camera and the posters sweeps over tracked points as the camera
+    moves."""
     base = scenes["planar"]
-    occluder = parse_scene({"name": "o", "planes": [{
-        "corners": [[-0.75, -0.75, -0.3], [-0.55, -0.75, -0.3], [-0.55, -0.05, -0.3], [-0.75, -0.05, -0.3]],
-        "texture": {"procedural": "blobs", "seed": 9}}]})
+    occluder = parse_scene(
+        {
+            "name": "o",
+            "planes": [
+                {
+                    "corners": [
+                        [-0.75, -0.75, -0.3],
+                        [-0.55, -0.75, -0.3],
+                        [-0.55, -0.05, -0.3],
+                        [-0.75, -0.05, -0.3],
+                    ],
+                    "texture": {"procedural": "blobs", "seed": 9},
+                }
+            ],
+        }
+    )
     scene = dataclasses.replace(base, planes=base.planes + occluder.planes)
     renderer = Renderer(scene)
     poses = [pose_from_vector([-0.40 - 0.003 * k, -0.4, -0.7, 0, 0, 0]) for k in range(101)]
@@ -132,7 +165,9 @@ def test_the_check_on_a_worker_thread_is_the_check_in_line(renderers):
             mine += 50.0  # the check works on its own copy
             np.testing.assert_array_equal(positions, expected)
             np.testing.assert_array_equal(kept(), expected_kept)
-            assert 0.5 * len(points) < expected_kept.sum() < len(points)  # some rejected, most kept
+            assert (
+                0.5 * len(points) < expected_kept.sum() < len(points)
+            )  # some rejected, most kept
         positions, kept = start_klt(a, b, np.zeros((0, 2)), worker=worker)
         assert positions.shape == (0, 2) and kept().shape == (0,)
 
@@ -158,11 +193,15 @@ def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
     """_compose_inverse(p, dp) maps x to W(p)(W(dp)^-1 x), here with W(dp)^-1 by the 3x3 matrix
     inverse, for warps and steps as large as the refinement's first iterations."""
     rng = np.random.default_rng(4)
-    affine = np.concatenate([np.eye(2) + rng.normal(0, 0.1, (20, 2, 2)), rng.uniform(0, 600, (20, 2, 1))], axis=2)
+    affine = np.concatenate(
+        [np.eye(2) + rng.normal(0, 0.1, (20, 2, 2)), rng.uniform(0, 600, (20, 2, 1))], axis=2
+    )
     dp = rng.normal(0, 0.05, (20, 6)) * [1, 1, 1, 1, 20, 20]
     x = np.array([3.0, -5.0, 1.0])
     for warp, step, composed in zip(affine, dp, _compose_inverse(affine, dp)):
-        W_dp = np.array([[1 + step[0], step[1], step[4]], [step[2], 1 + step[3], step[5]], [0, 0, 1]])
+        W_dp = np.array(
+            [[1 + step[0], step[1], step[4]], [step[2], 1 + step[3], step[5]], [0, 0, 1]]
+        )
         expected = warp @ np.linalg.solve(W_dp, x)
         np.testing.assert_allclose(composed @ x, expected, atol=1e-9)
 
@@ -178,12 +217,15 @@ def test_the_residual_is_the_rms_of_the_standardized_patch_and_template(renderer
     templates = refiner.templates(image, points)
     rng = np.random.default_rng(2)
     at_points = _identity_warps(points)
-    moved = at_points + np.concatenate([rng.normal(0, 0.05, (len(points), 2, 2)),
-                                        rng.normal(0, 1.5, (len(points), 2, 1))], axis=2)
+    moved = at_points + np.concatenate(
+        [rng.normal(0, 0.05, (len(points), 2, 2)), rng.normal(0, 1.5, (len(points), 2, 1))], axis=2
+    )
     own, shifted = refiner.residual(image, templates, at_points, moved)
     np.testing.assert_allclose(own[templates.usable], 0.0, atol=1e-5)
     patch = refiner._sample(image, moved, refiner._grid)
-    standard = (patch - patch.mean(axis=1, keepdims=True)) / (patch.std(axis=1, keepdims=True) + 1e-6)
+    standard = (patch - patch.mean(axis=1, keepdims=True)) / (
+        patch.std(axis=1, keepdims=True) + 1e-6
+    )
     np.testing.assert_array_equal(_standardize(patch), standard)
     expected = np.sqrt(np.mean((standard - templates.standard) ** 2, axis=1))
     np.testing.assert_allclose(shifted, expected, rtol=1e-6)

@@ -1,24 +1,42 @@
-"""Point transfer (eqs. 1-4) and homography chaining (eq. 21) against the simulator's projections."""
+"""Point transfer (eqs. 1-4) and homography chaining (eq. 21) against the simulator's
+projections."""
+
 import numpy as np
 import pytest
 
 from qvs_nav.core.errors import NotEnoughPointsError
-from qvs_nav.core.homography import estimate_homography
-from qvs_nav.core.pose import look_at, pose_from_vector
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.truth import sample_surface_points
-from qvs_nav.core.transfer import (MIN_PLANE_POINTS, chain_homographies, fit_plane_parallax, resect_view, resection_spread,
-                                  transfer, view_geometry)
+from qvs_nav.core.geometry.homography import estimate_homography
+from qvs_nav.core.geometry.pose import look_at, pose_from_vector
+from qvs_nav.core.perception.transfer import (
+    MIN_PLANE_POINTS,
+    chain_homographies,
+    fit_plane_parallax,
+    resect_view,
+    resection_spread,
+    transfer,
+    view_geometry,
+)
+from qvs_nav.sim import truth
+from qvs_nav.sim.truth import sample_surface_points
 
 # psi_1 and psi_2 are consecutive path images; psi_3, the current view, lies between them.
-POSES = (look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]), look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
-         look_at([-0.05, -0.5, -0.8], [0, 0, 0.2]))
+POSES = (
+    look_at([-0.3, -0.45, -0.9], [0, 0, 0.2]),
+    look_at([0.2, -0.4, -0.75], [0, 0, 0.2]),
+    look_at([-0.05, -0.5, -0.8], [0, 0, 0.2]),
+)
 
 
 def object_views(scene, rng, noise_px=0.0, outlier_share=0.0):
     """Points of two faces, a third face and the free points, seen in the three views."""
     cam = scene.camera
-    X = np.vstack([sample_surface_points(scene, 150, rng, planes=[0, 1]), scene.points, sample_surface_points(scene, 60, rng, planes=[2])])
+    X = np.vstack(
+        [
+            sample_surface_points(scene, 150, rng, planes=[0, 1]),
+            scene.points,
+            sample_surface_points(scene, 60, rng, planes=[2]),
+        ]
+    )
     seen = np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in POSES])
     X = X[seen]
     exact = [truth.project(cam, p, X)[0] for p in POSES]
@@ -34,7 +52,9 @@ def transfer_errors(scene, rng, noise_px, outlier_share, threshold_px):
     threshold = threshold_px / cam.fx
     model = fit_plane_parallax(m[0], m[1], threshold, rng)
     tracked = rng.random(len(m[0])) < 0.4
-    H31, c3 = view_geometry(model, m[0][tracked], m[2][tracked], np.flatnonzero(tracked), threshold, rng)
+    H31, c3 = view_geometry(
+        model, m[0][tracked], m[2][tracked], np.flatnonzero(tracked), threshold, rng
+    )
     target = ~tracked & ~outliers
     predicted = cam.to_pixels(transfer(H31, c3, m[0][target], model.beta[target]))
     return np.linalg.norm(predicted - exact[2][target], axis=1), model, outliers
@@ -42,7 +62,9 @@ def transfer_errors(scene, rng, noise_px, outlier_share, threshold_px):
 
 def test_noise_free_transfer_within_half_a_pixel(scenes):
     for seed in range(3):
-        errors, model, _ = transfer_errors(scenes["object"], np.random.default_rng(seed), 0.0, 0.0, 1.0)
+        errors, model, _ = transfer_errors(
+            scenes["object"], np.random.default_rng(seed), 0.0, 0.0, 1.0
+        )
         assert not model.planar
         assert len(errors) > 50
         assert errors.max() < 0.5
@@ -59,7 +81,9 @@ def test_noisy_transfer_with_outliers(scenes):
     all_errors, flagged, total = [], 0, 0
     for seed in range(5):
         rng = np.random.default_rng(seed)
-        errors, model, outliers = transfer_errors(scenes["object"], rng, 0.5, 0.2, threshold_px=2.5)
+        errors, model, outliers = transfer_errors(
+            scenes["object"], rng, 0.5, 0.2, threshold_px=2.5
+        )
         all_errors.append(errors)
         flagged += (model.outliers & outliers).sum()
         total += outliers.sum()
@@ -84,8 +108,14 @@ def test_shashua_navab_parallax_is_invariant_to_the_second_view(scenes):
 
 def planar_views(scene, rng, noise_px, outlier_share):
     cam = scene.camera
-    poses = [pose_from_vector(v) for v in ([-0.3, -0.4, -0.7, 0, 0, 0], [-0.12, -0.45, -0.65, 0.05, -0.1, 0.2],
-                                            [0.02, -0.35, -0.75, -0.05, 0.1, -0.3])]
+    poses = [
+        pose_from_vector(v)
+        for v in (
+            [-0.3, -0.4, -0.7, 0, 0, 0],
+            [-0.12, -0.45, -0.65, 0.05, -0.1, 0.2],
+            [0.02, -0.35, -0.75, -0.05, 0.1, -0.3],
+        )
+    ]
     X = sample_surface_points(scene, 600, rng)
     X = X[np.logical_and.reduce([truth.visible(scene, cam, p, X) for p in poses])]
     exact = [truth.project(cam, p, X)[0] for p in poses]
@@ -171,7 +201,9 @@ def test_resection_transfers_with_few_points_on_the_plane(scenes):
     cam = scenes["object"].camera
     m = [cam.to_normalized(q) for q in exact]
     model = fit_plane_parallax(m[0], m[1], 1e-3)
-    rows = np.concatenate([np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]])
+    rows = np.concatenate(
+        [np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]]
+    )
     H31, c3 = resect_view(model, m[0][rows], m[2][rows], rows, 1e-3)
     errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
     assert errors.max() < 0.5
@@ -189,7 +221,9 @@ def test_resection_needs_points_that_check_it(scenes):
     cam = scenes["object"].camera
     m = [cam.to_normalized(q) for q in exact]
     model = fit_plane_parallax(m[0], m[1], 1e-3)
-    rows = np.concatenate([np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]])
+    rows = np.concatenate(
+        [np.flatnonzero(model.on_plane)[:4], np.flatnonzero(~model.on_plane)[:10]]
+    )
     with pytest.raises(NotEnoughPointsError, match="points for the resection"):
         resect_view(model, m[0][rows[:7]], m[2][rows[:7]], rows[:7], 1e-3)
     current = m[2][rows].copy()
@@ -213,13 +247,19 @@ def test_resection_spread_says_where_its_transfer_can_be_trusted(scenes):
         exact, _, _ = object_views(scenes["object"], rng)
         m = [cam.to_normalized(q) for q in exact]
         model = fit_plane_parallax(m[0], m[1], 1e-3)
-        near = np.argsort(np.linalg.norm(exact[2] - exact[2][np.argmin(exact[2].sum(axis=1))], axis=1))
+        near = np.argsort(
+            np.linalg.norm(exact[2] - exact[2][np.argmin(exact[2].sum(axis=1))], axis=1)
+        )
         rows = np.concatenate([near[model.on_plane[near]][:4], near[~model.on_plane[near]][:10]])
         noisy = cam.to_normalized(exact[2][rows] + rng.normal(0.0, 0.5, (len(rows), 2)))
         threshold = 2.5 / cam.fx
         H31, c3 = resect_view(model, m[0][rows], noisy, rows, threshold)
-        spread = resection_spread(model, m[0][rows], noisy, rows, H31, c3, m[0], threshold) * cam.fx
-        errors = np.linalg.norm(cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1)
+        spread = (
+            resection_spread(model, m[0][rows], noisy, rows, H31, c3, m[0], threshold) * cam.fx
+        )
+        errors = np.linalg.norm(
+            cam.to_pixels(transfer(H31, c3, m[0], model.beta)) - exact[2], axis=1
+        )
         kept_errors.append(errors[spread <= 6.0])
         dropped_errors.append(errors[spread > 6.0])
     kept, dropped = np.concatenate(kept_errors), np.concatenate(dropped_errors)

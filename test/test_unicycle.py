@@ -1,18 +1,21 @@
 """The polar law of a planar robot's approach to psi_N (core/control/unicycle.py), against the
 exact geometry of simulated views."""
+
 import numpy as np
 
-from qvs_nav.core.camera import Camera
 from qvs_nav.core.control.law import saturate
 from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
 from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.geometry.points import dehomogenize
+from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.path import ImagePath, MatchedSet
-from qvs_nav.core.points import dehomogenize
-from qvs_nav.core.pose import pose_from_vector
-from qvs_nav.core.sim import truth
-from qvs_nav.core.sim.robot import dof_mask, integrate
+from qvs_nav.sim import truth
+from qvs_nav.sim.robot import dof_mask, integrate
 
-POINTS = np.random.default_rng(4).uniform([-1.0, -0.5, 1.0], [1.0, 0.5, 3.0], (60, 3))  # ahead of psi_N (at 0)
+POINTS = np.random.default_rng(4).uniform(
+    [-1.0, -0.5, 1.0], [1.0, 0.5, 3.0], (60, 3)
+)  # ahead of psi_N (at 0)
 
 
 def project(pose):
@@ -49,8 +52,10 @@ def test_the_polar_law_brings_a_planar_robot_onto_the_goal_views_axis():
         error = np.median(np.linalg.norm(project(pose) - desired, axis=1))
         if error < 0.03:
             break
-        v = saturate(polar_velocity(*goal_bearing(desired, project(pose), 1e-3), (0.5, 1.5, -0.5)),
-                     (0.2, 0.2, 0.2, 0.6, 0.6, 0.6))
+        v = saturate(
+            polar_velocity(*goal_bearing(desired, project(pose), 1e-3), (0.5, 1.5, -0.5)),
+            (0.2, 0.2, 0.2, 0.6, 0.6, 0.6),
+        )
         pose = integrate(pose, v, 0.05, "planar")
     else:
         raise AssertionError("the median point error never fell under 0.03")
@@ -59,10 +64,12 @@ def test_the_polar_law_brings_a_planar_robot_onto_the_goal_views_axis():
 
 
 def _polar_command(goal, seen, params):
-    return saturate(polar_velocity(*goal_bearing(goal, seen, 1e-3), params.polar_gains), params.max_velocity)
+    return saturate(
+        polar_velocity(*goal_bearing(goal, seen, 1e-3), params.polar_gains), params.max_velocity
+    )
 
 
-def test_the_robot_is_handed_over_to_the_ibvs_only_on_frames_in_a_row_that_see_the_goal_set_near_its_goal():
+def test_the_robot_is_handed_to_the_ibvs_only_on_frames_in_a_row_that_see_the_goal_set_near():
     """8 cm beside psi_N's axis, 30 cm back: the 60 points' median error is 0.039, the 35
     nearest their goal positions' 0.026, under polar_handover. Neither frames that see only
     those 35 (fewer than final_share of the set) nor one frame that places only them (as a
@@ -71,19 +78,29 @@ def test_the_robot_is_handed_over_to_the_ibvs_only_on_frames_in_a_row_that_see_t
     is handed over on the polar_handover_frames-th (3) frame."""
     goal = project(np.eye(4))
     params = ControlParams()
-    nav = Navigator(ImagePath([MatchedSet(np.arange(60), goal, goal)]), Camera(), dof_mask("planar"), params)
+    nav = Navigator(
+        ImagePath([MatchedSet(np.arange(60), goal, goal)]), Camera(), dof_mask("planar"), params
+    )
     seen = project(planar_pose(0.08, -0.3, 0.0))
     error = np.linalg.norm(seen - goal, axis=1)
     nearest = error <= np.sort(error)[34]
     assert np.median(error) > params.polar_handover > np.median(error[nearest])
     everything = np.ones(60, bool)
-    frames = [(seen, everything)] + [(seen, nearest)] * 3 + [(np.where(nearest[:, None], seen, np.nan), nearest), (seen, everything)]
+    frames = (
+        [(seen, everything)]
+        + [(seen, nearest)] * 3
+        + [(np.where(nearest[:, None], seen, np.nan), nearest), (seen, everything)]
+    )
     for k, (positions, visible) in enumerate(frames):
         command = nav.step(Observation([positions], [visible]), 0.05 * k)
-        assert np.allclose(command.velocity, _polar_command(goal[visible], seen[visible], params), atol=1e-9), k
+        assert np.allclose(
+            command.velocity, _polar_command(goal[visible], seen[visible], params), atol=1e-9
+        ), k
     near = project(planar_pose(0.005, -0.05, 0.0))
     polar = _polar_command(goal, near, params)
-    commands = [nav.step(Observation([near], [everything]), 0.05 * (len(frames) + k)) for k in range(3)]
+    commands = [
+        nav.step(Observation([near], [everything]), 0.05 * (len(frames) + k)) for k in range(3)
+    ]
     assert all(c.objectives["median"] < params.polar_handover for c in commands)
     assert [np.allclose(c.velocity, polar, atol=1e-3) for c in commands] == [True, True, False]
 
@@ -103,6 +120,11 @@ def test_the_polar_law_takes_psi_ns_bearing_from_the_tracked_points_when_there_a
         positions = np.where(tracked[:, None], seen, seen + [0.02, 0.0])
         nav = Navigator(path, Camera(), dof_mask("planar"), params)
         command = nav.step(Observation([positions], [everything], [tracked]), 0.0)
-        assert np.allclose(command.velocity, _polar_command(goal[used], positions[used], params), atol=1e-9)
-    assert not np.allclose(_polar_command(goal, positions, params), _polar_command(goal[:30], seen[:30], params),
-                           atol=1e-3)
+        assert np.allclose(
+            command.velocity, _polar_command(goal[used], positions[used], params), atol=1e-9
+        )
+    assert not np.allclose(
+        _polar_command(goal, positions, params),
+        _polar_command(goal[:30], seen[:30], params),
+        atol=1e-3,
+    )

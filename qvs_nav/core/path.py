@@ -1,18 +1,19 @@
 """The image path psi_0..psi_N and its matched point sets M_i (section 2)."""
+
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .transfer import fit_plane_parallax
+from qvs_nav.core.perception.transfer import fit_plane_parallax
 
 
 @dataclass
 class MatchedSet:
     """M_i: points matched between psi_i and psi_{i+1}, normalized coordinates in both views."""
 
-    ids: np.ndarray       # (n,) ids of the points, unique within the path
+    ids: np.ndarray  # (n,) ids of the points, unique within the path
     in_first: np.ndarray  # (n, 2) i x_j in psi_i
-    in_next: np.ndarray   # (n, 2) i+1 x_j in psi_{i+1}
+    in_next: np.ndarray  # (n, 2) i+1 x_j in psi_{i+1}
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -20,7 +21,8 @@ class MatchedSet:
 
 @dataclass
 class ImagePath:
-    """psi_0..psi_N as the N sets M_0..M_{N-1}; taught poses (N + 1) where known, for evaluation."""
+    """psi_0..psi_N as the N sets M_0..M_{N-1}; taught poses (N + 1) where known, for
+    evaluation."""
 
     sets: list
     poses: list = field(default_factory=list)
@@ -38,7 +40,9 @@ def subsample(i1: np.ndarray, i2: np.ndarray, max_count: int, rng) -> tuple:
     return i1[keep], i2[keep]
 
 
-def subsample_spread(i1: np.ndarray, i2: np.ndarray, max_count: int, pixels: np.ndarray, cells: int = 6) -> tuple:
+def subsample_spread(
+    i1: np.ndarray, i2: np.ndarray, max_count: int, pixels: np.ndarray, cells: int = 6
+) -> tuple:
     """At most max_count of the matches (i1, i2), spread over psi_i's image, kept in order.
 
     pixels are the matches' positions in psi_i. Their bounding box is cut into cells x cells
@@ -79,14 +83,20 @@ def subsample_chained(matches: list, max_count: int, rng, chained_share: float =
             kept.append((i1, i2))
             continue
         backward = np.isin(i1, kept[-1][1]) if kept else np.zeros(len(i1), bool)
-        forward = np.isin(i2, matches[i + 1][0]) & ~backward if i + 1 < len(matches) else np.zeros(len(i1), bool)
+        forward = (
+            np.isin(i2, matches[i + 1][0]) & ~backward
+            if i + 1 < len(matches)
+            else np.zeros(len(i1), bool)
+        )
         chosen = []
         budget = int(chained_share * max_count)
         for group in (np.flatnonzero(backward), np.flatnonzero(forward)):
             take = rng.choice(group, min(len(group), budget - len(chosen)), replace=False)
             chosen.extend(take.tolist())
         rest = np.setdiff1d(np.arange(len(i1)), chosen)
-        chosen = np.sort(np.concatenate([chosen, rng.choice(rest, max_count - len(chosen), replace=False)])).astype(int)
+        chosen = np.sort(
+            np.concatenate([chosen, rng.choice(rest, max_count - len(chosen), replace=False)])
+        ).astype(int)
         kept.append((i1[chosen], i2[chosen]))
     return kept
 
@@ -112,7 +122,9 @@ def matched_path(found: list, matches: list, camera, threshold_px: float) -> tup
     A point matched in several consecutive images keeps one id along the path (matches chained).
     """
     nodes = [(i, k) for i, f in enumerate(found) for k in range(len(f))]
-    root = _union_find([((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes)
+    root = _union_find(
+        [((i, a), (i + 1, b)) for i, (i1, i2) in enumerate(matches) for a, b in zip(i1, i2)], nodes
+    )
     labels = {}
     sets = []
     for i, (i1, i2) in enumerate(matches):

@@ -1,12 +1,15 @@
-"""Stacking the terms and solving for the velocity (section 2.3.5, eqs. 6-7), on the controlled DOFs."""
+"""Stacking the terms and solving for the velocity (section 2.3.5, eqs. 6-7), on the controlled
+DOFs."""
+
 import numpy as np
 
-from ..rotation import thetau_from_rotation
-from .objectives import Term, point_interaction
+from qvs_nav.core.control.objectives import Term, point_interaction
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
 
 
 def solve(terms: list, gain: float, dof_mask: np.ndarray) -> np.ndarray:
-    """v = -lambda L+ e with L and e the stacks of the terms' matrices and errors (eq. 7, section 2.3.5).
+    """v = -lambda L+ e with L and e the stacks of the terms' matrices and errors (eq. 7, section
+    2.3.5).
 
     Only the columns of the controlled degrees of freedom enter the pseudo-inverse; the other
     components of v are exactly zero. L+ e is computed as pseudo_solve does, without L+ itself.
@@ -32,7 +35,9 @@ def saturate(v: np.ndarray, limits: np.ndarray) -> np.ndarray:
     return v / ratio if ratio > 1.0 else v
 
 
-def ibvs_term(points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray, matrix: str = "mean") -> Term:
+def ibvs_term(
+    points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray, matrix: str = "mean"
+) -> Term:
     """Classical image-based visual servoing: e = s - s*, v = -lambda L+ e (eq. 6).
 
     matrix "current" is L_s at the current points; "mean" is (L_s + L_s*) / 2 (Malis 2004), the

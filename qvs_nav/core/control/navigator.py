@@ -7,23 +7,44 @@ Method 1, `ibvs-each`: IBVS converging on each psi_j in turn. Method 2, `ibvs-sk
 et al. 2002): IBVS on psi_j, switching to psi_{j+1} as soon as enough of M_j is visible.
 The navigator is a pure state machine: positions in, velocity out, time as an argument.
 """
+
 import warnings
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..camera import Camera
-from ..errors import QvsNavError
-from ..homography import decompose_homography, estimate_homography, plane_normals
-from ..path import ImagePath
-from ..points import placed
-from ..rotation import thetau_from_rotation
-from ..structure import depth_in_view1, depth_in_view2, depth_ratio_rho, triangulated_depths
-from .law import consistent_points, ibvs_term, position_based_twist, saturate, solve
-from .objectives import orientation_term, progress_term, tilt_term, visibility_term
-from .unicycle import goal_bearing, polar_velocity
-from .virtual_roll import VirtualRoll
+from qvs_nav.core.control.law import (
+    consistent_points,
+    ibvs_term,
+    position_based_twist,
+    saturate,
+    solve,
+)
+from qvs_nav.core.control.objectives import (
+    orientation_term,
+    progress_term,
+    tilt_term,
+    visibility_term,
+)
+from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
+from qvs_nav.core.control.virtual_roll import VirtualRoll
+from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.geometry.homography import (
+    decompose_homography,
+    estimate_homography,
+    plane_normals,
+)
+from qvs_nav.core.geometry.points import placed
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
+from qvs_nav.core.geometry.structure import (
+    depth_in_view1,
+    depth_in_view2,
+    depth_ratio_rho,
+    triangulated_depths,
+)
+from qvs_nav.core.path import ImagePath
 
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
 
@@ -33,56 +54,104 @@ class ControlParams:
     """Every constant of the law, with its default; see README.md for the choices they encode."""
 
     method: str = "qualitative"
-    gain: float = 0.5                 # lambda of eqs. 6-7
-    k: float = 10.0                   # sharpness of h_k (eq. 11)
-    area_freedom: float = 0.2         # p: a_n kept in [1 - p, 1 + p] (section 2.3.2)
-    free_margin_px: float = 40.0      # alpha: I_free is the image shrunk by this (section 2.3.3)
-    theta_bound: float = 0.2          # p_theta (rad): theta u_i kept in [-p_theta, p_theta] (eq. 18)
-    thetau_axes: tuple = (0, 1)       # rotations controlled by V_thetau (the paper: x and y)
-    orientation: str = "tilt"         # V_thetau on "thetau" (x, y of theta u, literal) or the optical-axis "tilt"
-    z_star: float = 1.0               # Z* of eq. 17
-    plane_distance: float = 1.0       # d_{i+1} of L_s (unknown; it scales the translation gain)
-    points_in_vs: str = "predicted"   # V_s and V_an on every predicted point in front, or "visible" only
-    balance_vs: bool = True           # scale the V_s block by 1/sqrt(n) against the 1-row V_an
-    thetau_weight: float = 3.0        # weight of the theta u rows
-    min_visible: int = 4              # points of M_i in view for it to be an interest set ...
-    interest_share: float = 0.0       # ... and at least this share of M_i (0: the literal "some points")
-    final_share: float = 0.8          # share of M_{N-1} in view to switch to IBVS on psi_N ...
-    final_in_intervals: bool = False  # ... and, if set, a_n and the orientation inside their intervals
-    skip_share: float = 0.5           # Method 2: share of M_j in view to switch to psi_{j+1}
-    switch_tolerance: float = 0.01    # Method 1: RMS error (normalized) to switch to psi_{j+1}
-    ibvs_matrix: str = "mean"         # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
-    goal_tolerance: float = 0.002     # RMS error (normalized, 1 px at f = 500) on psi_N that ends the task
-    final_progress: float = 0.01      # the IBVS on psi_N has converged when its median point error falls by
-                                      # less than this share over stall_time at a mean speed under stall_speed;
-                                      # then done if that error is under plateau_tolerance ...
-    plateau_tolerance: float = 0.01   # ... (5 px at f = 500: a planar robot cannot remove a lateral offset),
-                                      # else `stalled` (stopped)
-    final_recoveries: int = 2         # a final IBVS stalled over plateau_tolerance: position-based approaches
-                                      # to psi_N (_recover) before it ends `stalled` (0: none) ...
+    gain: float = 0.5  # lambda of eqs. 6-7
+    k: float = 10.0  # sharpness of h_k (eq. 11)
+    area_freedom: float = 0.2  # p: a_n kept in [1 - p, 1 + p] (section 2.3.2)
+    free_margin_px: float = 40.0  # alpha: I_free is the image shrunk by this (section 2.3.3)
+    theta_bound: float = 0.2  # p_theta (rad): theta u_i kept in [-p_theta, p_theta] (eq. 18)
+    thetau_axes: tuple = (0, 1)  # rotations controlled by V_thetau (the paper: x and y)
+    orientation: str = (
+        "tilt"  # V_thetau on "thetau" (x, y of theta u, literal) or the optical-axis "tilt"
+    )
+    z_star: float = 1.0  # Z* of eq. 17
+    plane_distance: float = 1.0  # d_{i+1} of L_s (unknown; it scales the translation gain)
+    points_in_vs: str = (
+        "predicted"  # V_s and V_an on every predicted point in front, or "visible" only
+    )
+    balance_vs: bool = True  # scale the V_s block by 1/sqrt(n) against the 1-row V_an
+    thetau_weight: float = 3.0  # weight of the theta u rows
+    min_visible: int = 4  # points of M_i in view for it to be an interest set ...
+    interest_share: float = (
+        0.0  # ... and at least this share of M_i (0: the literal "some points")
+    )
+    final_share: float = 0.8  # share of M_{N-1} in view to switch to IBVS on psi_N ...
+    final_in_intervals: bool = (
+        False  # ... and, if set, a_n and the orientation inside their intervals
+    )
+    skip_share: float = 0.5  # Method 2: share of M_j in view to switch to psi_{j+1}
+    switch_tolerance: float = 0.01  # Method 1: RMS error (normalized) to switch to psi_{j+1}
+    ibvs_matrix: str = "mean"  # IBVS interaction matrix: "current" L_s or "mean" (L_s + L_s*)/2
+    goal_tolerance: float = (
+        0.002  # RMS error (normalized, 1 px at f = 500) on psi_N that ends the task
+    )
+    final_progress: float = (
+        0.01  # the IBVS on psi_N has converged when its median point error falls by
+    )
+    # less than this share over stall_time at a mean speed under stall_speed;
+    # then done if that error is under plateau_tolerance ...
+    plateau_tolerance: float = (
+        0.01  # ... (5 px at f = 500: a planar robot cannot remove a lateral offset),
+    )
+    # else `stalled` (stopped)
+    final_recoveries: int = (
+        2  # a final IBVS stalled over plateau_tolerance: position-based approaches
+    )
+    # to psi_N (_recover) before it ends `stalled` (0: none) ...
     final_recovery_time: float = 4.0  # ... each for at most this long (s) ...
-    final_recovery_share: float = 0.5 # ... or until the median point error is under this share of the stall's,
-    final_recovery_growth: float = 3.0  # or over this multiple of it (the decomposition misleads it)
-    stall_speed: float = 0.01         # mean velocity over stall_time (m/s and rad/s together) below this ...
-    stall_time: float = 2.0           # ... for this long (s) without a new interest set is a stall
-    recovery: str = "advance"         # on a stall: "advance" to M_{i+1}, or "tighten" I_free by tighten_px
-    tighten_px: float = 60.0          # "tighten": margin added to alpha at each stall on the same interest set
-    max_tightening: int = 2           # "tighten": stalls tightened on one set before M_{i+1} is made the interest set
+    final_recovery_share: float = (
+        0.5  # ... or until the median point error is under this share of the stall's,
+    )
+    final_recovery_growth: float = (
+        3.0  # or over this multiple of it (the decomposition misleads it)
+    )
+    stall_speed: float = (
+        0.01  # mean velocity over stall_time (m/s and rad/s together) below this ...
+    )
+    stall_time: float = 2.0  # ... for this long (s) without a new interest set is a stall
+    recovery: str = (
+        "advance"  # on a stall: "advance" to M_{i+1}, or "tighten" I_free by tighten_px
+    )
+    tighten_px: float = (
+        60.0  # "tighten": margin added to alpha at each stall on the same interest set
+    )
+    max_tightening: int = (
+        2  # "tighten": stalls tightened on one set before M_{i+1} is made the interest set
+    )
     max_velocity: tuple = (0.2, 0.2, 0.2, 0.6, 0.6, 0.6)  # per-axis saturation, m/s and rad/s
-    outlier_floor: float = 0.02       # an IBVS point is dropped if the residual of its error after the 6-DOF
-                                      # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
-    homography_threshold_px: float = 2.0   # also the essential matrix's (unicycle.goal_bearing)
-    planar_approach: str = "polar"    # a planar robot goes to psi_N by the "polar" law, then IBVS; or "ibvs" only
-    polar_gains: tuple = (0.5, 1.5, -0.5)  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
-    polar_handover: float = 0.03      # median point error (normalized, 15 px at f = 500) under which IBVS takes over ...
-    polar_handover_frames: int = 3    # ... on this many frames in a row, the goal's set in view
+    outlier_floor: float = (
+        0.02  # an IBVS point is dropped if the residual of its error after the 6-DOF
+    )
+    # least squares exceeds the median by this (10 px) and 5.2 MAD (consistent_points)
+    homography_threshold_px: float = 2.0  # also the essential matrix's (unicycle.goal_bearing)
+    planar_approach: str = (
+        "polar"  # a planar robot goes to psi_N by the "polar" law, then IBVS; or "ibvs" only
+    )
+    polar_gains: tuple = (
+        0.5,
+        1.5,
+        -0.5,
+    )  # k_rho, k_alpha, k_beta of the polar law (unicycle.polar_velocity)
+    polar_handover: float = (
+        0.03  # median point error (normalized, 15 px at f = 500) under which IBVS takes over ...
+    )
+    polar_handover_frames: int = 3  # ... on this many frames in a row, the goal's set in view
     polar_max_angle_deg: float = 60.0
-    goal_depth_baseline: float = 0.3  # ||t/d|| to psi_N under which its points' depths are carried (_goal_depths) ...
-    goal_depth_error: float = 0.1     # ... with the median point error under this (normalized, 50 px at f = 500) ...
-    goal_depth_frames: int = 300      # ... from eq. 5's of at most this many frames before (0: eq. 5 always)
-    min_geometry_points: int = 12     # points in view to estimate the homography to psi_{i+1}, and its inliers
-    normal_prior: str = "previous"    # decomposition choice: normal nearest the "previous" one (on a new
-                                      # interest set: homography.decompose_homography's None) or the "optical_axis"
+    goal_depth_baseline: float = (
+        0.3  # ||t/d|| to psi_N under which its points' depths are carried (_goal_depths) ...
+    )
+    goal_depth_error: float = (
+        0.1  # ... with the median point error under this (normalized, 50 px at f = 500) ...
+    )
+    goal_depth_frames: int = (
+        300  # ... from eq. 5's of at most this many frames before (0: eq. 5 always)
+    )
+    min_geometry_points: int = (
+        12  # points in view to estimate the homography to psi_{i+1}, and its inliers
+    )
+    normal_prior: str = (
+        "previous"  # decomposition choice: normal nearest the "previous" one (on a new
+    )
+    # interest set: homography.decompose_homography's None) or the "optical_axis"
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -92,36 +161,53 @@ class ControlParams:
         if self.recovery not in ("tighten", "advance"):
             raise ValueError(f"recovery must be 'tighten' or 'advance', got {self.recovery!r}")
         if self.normal_prior not in ("previous", "optical_axis"):
-            raise ValueError(f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}")
+            raise ValueError(
+                f"normal_prior must be 'previous' or 'optical_axis', got {self.normal_prior!r}"
+            )
         if self.planar_approach not in ("polar", "ibvs"):
-            raise ValueError(f"planar_approach must be 'polar' or 'ibvs', got {self.planar_approach!r}")
-        if not (self.final_recoveries >= 0 and self.final_recovery_time > 0
-                and 0 <= self.final_recovery_share <= 1 <= self.final_recovery_growth):
-            raise ValueError("final recoveries need final_recoveries >= 0, final_recovery_time > 0 and "
-                             "final_recovery_share <= 1 <= final_recovery_growth, got "
-                             f"{self.final_recoveries}, {self.final_recovery_time}, {self.final_recovery_share}, "
-                             f"{self.final_recovery_growth}")
+            raise ValueError(
+                f"planar_approach must be 'polar' or 'ibvs', got {self.planar_approach!r}"
+            )
+        if not (
+            self.final_recoveries >= 0
+            and self.final_recovery_time > 0
+            and 0 <= self.final_recovery_share <= 1 <= self.final_recovery_growth
+        ):
+            raise ValueError(
+                "final recoveries need final_recoveries >= 0, final_recovery_time > 0 and "
+                "final_recovery_share <= 1 <= final_recovery_growth, got "
+                f"{self.final_recoveries}, {self.final_recovery_time}, "
+                f"{self.final_recovery_share}, "
+                f"{self.final_recovery_growth}"
+            )
         if self.polar_handover_frames < 1:
-            raise ValueError(f"polar_handover_frames must be at least 1, got {self.polar_handover_frames}")
+            raise ValueError(
+                f"polar_handover_frames must be at least 1, got {self.polar_handover_frames}"
+            )
         if self.points_in_vs not in ("predicted", "visible"):
-            raise ValueError(f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}")
+            raise ValueError(
+                f"points_in_vs must be 'predicted' or 'visible', got {self.points_in_vs!r}"
+            )
 
 
 @dataclass
 class Observation:
-    """Current normalized positions of each set's points (NaN where unknown) and which are in view."""
+    """Current normalized positions of each set's points (NaN where unknown) and which are in
+    view."""
 
     positions: list
     visible: list
-    tracked: list = None   # per set, which positions were tracked (the others transferred); None: exact
+    tracked: list = (
+        None  # per set, which positions were tracked (the others transferred); None: exact
+    )
 
 
 @dataclass
 class Command:
     velocity: np.ndarray
-    state: str                  # qualitative | final | ibvs | done | stalled | lost
-    interest: int               # index i of the interest set M_i (or of the set servoed on)
-    visible: int                # points of that set in view
+    state: str  # qualitative | final | ibvs | done | stalled | lost
+    interest: int  # index i of the interest set M_i (or of the set servoed on)
+    visible: int  # points of that set in view
     objectives: dict = field(default_factory=dict)
 
 
@@ -150,30 +236,49 @@ class Navigator:
         self.state = "qualitative" if self.params.method == "qualitative" else "ibvs"
         self.switches = []
         self.stalls = []
-        self._forced = False      # the interest set was made so by a stall, not by step 4
+        self._forced = False  # the interest set was made so by a stall, not by step 4
         self._recent = deque()
         self._final = deque()
-        self._recovery = None     # (start time, median point error at the stall) while _recover drives
+        self._recovery = (
+            None  # (start time, median point error at the stall) while _recover drives
+        )
         self._normal = None
-        self._threshold = self.params.homography_threshold_px / camera.fx   # normalized
+        self._threshold = self.params.homography_threshold_px / camera.fx  # normalized
         # the candidate normals of each M_i's plane in psi_{i+1}'s frame by the path's own pair
         # psi_{i+1} -> psi_i (homography.plane_normals, by_normals)
-        self._pair_normals = [plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets]
+        self._pair_normals = [
+            plane_normals(S.in_next, S.in_first, self._threshold) for S in path.sets
+        ]
         # a camera that turns about x and y but cannot roll ends on a virtual one that can
-        self._virtual_roll = VirtualRoll() if not self.dof_mask[5] and self.dof_mask[3:5].all() else None
-        self._handed_over = False  # the polar law has handed a planar robot over to the IBVS (_steering)
-        self._near_handover = 0    # frames in a row under polar_handover (_steering)
-        self._goal_samples = deque(maxlen=self.params.goal_depth_frames)  # Z*_j/d of M_{N-1} (_goal_depths)
-        self._goal_depth = None    # their median, once near psi_N
-        self._pair_depth = self._triangulated(path.sets[-1])  # M_{N-1}'s depths in psi_N by psi_{N-1}, psi_N
+        self._virtual_roll = (
+            VirtualRoll() if not self.dof_mask[5] and self.dof_mask[3:5].all() else None
+        )
+        self._handed_over = (
+            False  # the polar law has handed a planar robot over to the IBVS (_steering)
+        )
+        self._near_handover = 0  # frames in a row under polar_handover (_steering)
+        self._goal_samples = deque(
+            maxlen=self.params.goal_depth_frames
+        )  # Z*_j/d of M_{N-1} (_goal_depths)
+        self._goal_depth = None  # their median, once near psi_N
+        self._pair_depth = self._triangulated(
+            path.sets[-1]
+        )  # M_{N-1}'s depths in psi_N by psi_{N-1}, psi_N
 
     @property
     def free_area(self) -> tuple:
-        """I_free (x_m, x_M, y_m, y_M), normalized: the image shrunk by alpha, more after stalls."""
+        """I_free (x_m, x_M, y_m, y_M), normalized: the image shrunk by alpha, more after
+        stalls."""
         cam, p = self.camera, self.params
-        m = min(p.free_margin_px + self.tightened * p.tighten_px, 0.45 * min(cam.width, cam.height))
-        return ((m - cam.cx) / cam.fx, (cam.width - 1 - m - cam.cx) / cam.fx,
-                (m - cam.cy) / cam.fy, (cam.height - 1 - m - cam.cy) / cam.fy)
+        m = min(
+            p.free_margin_px + self.tightened * p.tighten_px, 0.45 * min(cam.width, cam.height)
+        )
+        return (
+            (m - cam.cx) / cam.fx,
+            (cam.width - 1 - m - cam.cx) / cam.fx,
+            (m - cam.cy) / cam.fy,
+            (cam.height - 1 - m - cam.cy) / cam.fy,
+        )
 
     # ------------------------------------------------------------------ geometry
     def geometry(self, index: int, positions: np.ndarray) -> tuple:
@@ -208,18 +313,33 @@ class Navigator:
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
             prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
-            motion = decompose_homography(H, a[inliers], b[inliers], prior, (a[~inliers], b[~inliers]),
-                                          self._threshold, known_normals=self._pair_normals[index])[0]
+            motion = decompose_homography(
+                H,
+                a[inliers],
+                b[inliers],
+                prior,
+                (a[~inliers], b[~inliers]),
+                self._threshold,
+                known_normals=self._pair_normals[index],
+            )[0]
         except QvsNavError:
             return None, np.ones(n)
         if self.params.normal_prior == "previous":
             self._normal = motion.normal
         if np.linalg.norm(motion.t_over_d) < 1e-9:
-            rho = np.ones(n) / np.clip(np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None)
+            rho = np.ones(n) / np.clip(
+                np.column_stack([positions, np.ones(n)]) @ (motion.R @ motion.normal), 1e-3, None
+            )
         else:
             with np.errstate(invalid="ignore"):
-                rho = depth_ratio_rho(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
-        rho = np.where(np.isfinite(rho) & (rho > 1e-3), rho, np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0)
+                rho = depth_ratio_rho(
+                    motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions)
+                )
+        rho = np.where(
+            np.isfinite(rho) & (rho > 1e-3),
+            rho,
+            np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0,
+        )
         return motion, rho
 
     # ------------------------------------------------------------------ one iteration
@@ -247,8 +367,12 @@ class Navigator:
         object, its interest set M_18 by 4 to 6 points while M_17 had 30 in view."""
         p = self.params
         known = [int(placed(x).sum()) for x in obs.positions]
-        return [i for i, c in enumerate(counts)
-                if c >= max(p.min_visible, p.interest_share * len(self.path.sets[i])) and known[i] >= p.min_geometry_points]
+        return [
+            i
+            for i, c in enumerate(counts)
+            if c >= max(p.min_visible, p.interest_share * len(self.path.sets[i]))
+            and known[i] >= p.min_geometry_points
+        ]
 
     def _select_interest(self, obs, counts, t):
         """Step 4: the furthest set with enough visible points, never going back while the
@@ -315,11 +439,17 @@ class Navigator:
             if p.orientation == "tilt":
                 tu = tilt_term(rotation, p.theta_bound, p.k)
             else:
-                tu = orientation_term(thetau_from_rotation(rotation), p.theta_bound, p.k, p.thetau_axes)
+                tu = orientation_term(
+                    thetau_from_rotation(rotation), p.theta_bound, p.k, p.thetau_axes
+                )
             in_intervals &= bool(np.all(np.abs(tu.error) < 1e-2))
             terms.append(tu.weighted(p.thetau_weight))
             objectives["V_thetau"] = tu.value
-        if i == last and counts[last] >= p.final_share * len(S) and (in_intervals or not p.final_in_intervals):
+        if (
+            i == last
+            and counts[last] >= p.final_share * len(S)
+            and (in_intervals or not p.final_in_intervals)
+        ):
             self.state = "final"
             return self._ibvs(obs, last, "final", True, t)
         v = solve(terms, p.gain, self.dof_mask)
@@ -327,7 +457,8 @@ class Navigator:
         return Command(v, self.state, i, counts[i], objectives)
 
     def _usable(self, obs, i) -> np.ndarray:
-        """The points of M_i that V_s and V_an use: in view, or every one predicted (points_in_vs)."""
+        """The points of M_i that V_s and V_an use: in view, or every one predicted
+        (points_in_vs)."""
         if self.params.points_in_vs == "visible":
             return obs.visible[i]
         return placed(obs.positions[i])
@@ -367,11 +498,19 @@ class Navigator:
         p = self.params
         N = self.path.N
         j = self.target
-        if p.method == "ibvs-skip" and j < N and counts[j] >= p.skip_share * len(self.path.sets[j]):
+        if (
+            p.method == "ibvs-skip"
+            and j < N
+            and counts[j] >= p.skip_share * len(self.path.sets[j])
+        ):
             self.target = j = j + 1
             self.switches.append(t)
         command = self._ibvs(obs, j - 1, "ibvs", j == N, t)
-        if p.method == "ibvs-each" and j < N and command.objectives.get("rms", np.inf) < p.switch_tolerance:
+        if (
+            p.method == "ibvs-each"
+            and j < N
+            and command.objectives.get("rms", np.inf) < p.switch_tolerance
+        ):
             self.target += 1
             self.switches.append(t)
         return command
@@ -391,22 +530,40 @@ class Navigator:
         rolls = goal and self._virtual_roll is not None
         points = self._virtual_roll.view(positions, t) if rolls else positions
         if goal:
-            near = np.median(np.linalg.norm(points[visible] - S.in_next[visible], axis=1)) < p.goal_depth_error
+            near = (
+                np.median(np.linalg.norm(points[visible] - S.in_next[visible], axis=1))
+                < p.goal_depth_error
+            )
             rho = self._goal_depths(motion, rho, positions, near)
         inverse_depth = 1.0 / (rho * p.plane_distance)
-        servoed = self._measured_points(visible, None if obs.tracked is None else obs.tracked[index]) if goal else visible
+        servoed = (
+            self._measured_points(visible, None if obs.tracked is None else obs.tracked[index])
+            if goal
+            else visible
+        )
         used = servoed.copy()
-        used[servoed] = consistent_points(ibvs_term(points[servoed], S.in_next[servoed],
-                                                    np.full(servoed.sum(), np.median(inverse_depth[servoed])),
-                                                    p.ibvs_matrix), p.outlier_floor)
+        used[servoed] = consistent_points(
+            ibvs_term(
+                points[servoed],
+                S.in_next[servoed],
+                np.full(servoed.sum(), np.median(inverse_depth[servoed])),
+                p.ibvs_matrix,
+            ),
+            p.outlier_floor,
+        )
         term = ibvs_term(points[used], S.in_next[used], inverse_depth[used], p.ibvs_matrix)
         if rolls:
-            v = self._virtual_roll.command(solve([term], p.gain, np.ones(6, bool)), t, p.max_velocity)
+            v = self._virtual_roll.command(
+                solve([term], p.gain, np.ones(6, bool)), t, p.max_velocity
+            )
         else:
             v = solve([term], p.gain, self.dof_mask)
         distances = np.linalg.norm(term.error.reshape(-1, 2), axis=1)
-        errors = {"rms": float(np.sqrt(np.mean(distances ** 2) / 2)), "median": float(np.median(distances)),
-                  "outliers": int(servoed.sum() - used.sum())}
+        errors = {
+            "rms": float(np.sqrt(np.mean(distances**2) / 2)),
+            "median": float(np.median(distances)),
+            "outliers": int(servoed.sum() - used.sum()),
+        }
         if rolls:
             errors["virtual_roll_deg"] = float(np.degrees(self._virtual_roll.angle))
         enough = goal and self._sees_the_goal(positions, visible)
@@ -425,13 +582,21 @@ class Navigator:
             if ended == "done" and not enough:
                 ended = "stalled"
             if ended == "stalled" and self._start_recovery(motion, errors["median"], t, index):
-                return Command(self._recover(motion, errors["median"], t), "recovery", index, int(visible.sum()), errors)
+                return Command(
+                    self._recover(motion, errors["median"], t),
+                    "recovery",
+                    index,
+                    int(visible.sum()),
+                    errors,
+                )
             if ended:
                 self.state = ended
                 return Command(np.zeros(6), ended, index, int(visible.sum()), errors)
         return Command(v, state, index, int(visible.sum()), errors)
 
-    def _goal_depths(self, motion, rho: np.ndarray, positions: np.ndarray, near: bool) -> np.ndarray:
+    def _goal_depths(
+        self, motion, rho: np.ndarray, positions: np.ndarray, near: bool
+    ) -> np.ndarray:
         """rho_j of M_{N-1}'s points near psi_N carried from their depths in psi_N, a deviation
         from eq. 5: once the decomposition's ||t/d|| first falls under goal_depth_baseline, the
         image `near` psi_N's (the median point error under goal_depth_error),
@@ -461,14 +626,20 @@ class Navigator:
         if self._goal_depth is None:
             if translation >= p.goal_depth_baseline:
                 with np.errstate(invalid="ignore"):
-                    depth = depth_in_view1(motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions))
+                    depth = depth_in_view1(
+                        motion.R, motion.t_over_d, S.in_next, np.nan_to_num(positions)
+                    )
                 self._goal_samples.append(np.where(placed(positions), depth, np.nan))
                 return rho
             if not self._goal_samples or not near:
                 return rho
             self._goal_depth = self._relative_to_pair(_median_depths(np.array(self._goal_samples)))
         depth = self._goal_depth
-        carried = depth if motion is None else depth_in_view2(motion.R, motion.t_over_d, S.in_next, depth)
+        carried = (
+            depth
+            if motion is None
+            else depth_in_view2(motion.R, motion.t_over_d, S.in_next, depth)
+        )
         return np.where(np.isfinite(carried) & (carried > 1e-3), carried, rho)
 
     def _triangulated(self, S):
@@ -504,9 +675,16 @@ class Navigator:
         axis on the third, drove on to 9.8 cm beside psi_N and stalled there."""
         p = self.params
         planar = self.dof_mask.sum() == 2 and self.dof_mask[2] and self.dof_mask[4]  # v_z and w_y
-        if self._handed_over or p.planar_approach != "polar" or p.method != "qualitative" or not planar:
+        if (
+            self._handed_over
+            or p.planar_approach != "polar"
+            or p.method != "qualitative"
+            or not planar
+        ):
             return False
-        self._near_handover = self._near_handover + 1 if median_error < p.polar_handover and sees_the_goal else 0
+        self._near_handover = (
+            self._near_handover + 1 if median_error < p.polar_handover and sees_the_goal else 0
+        )
         if self._near_handover >= p.polar_handover_frames:
             self._handed_over = True
             self._final.clear()  # the end conditions watch the IBVS from here
@@ -551,7 +729,9 @@ class Navigator:
         points in view 2.4 cm from psi_19, a median point error of 1.5 px, the 22 others, all
         off the plane, without a position; counted against the 60 the run was stalled).
         """
-        return visible.sum() >= max(self.params.final_share * placed(positions).sum(), 0.5 * len(positions))
+        return visible.sum() >= max(
+            self.params.final_share * placed(positions).sum(), 0.5 * len(positions)
+        )
 
     def _start_recovery(self, motion, error: float, t: float, index: int) -> bool:
         """Whether a stall of the final IBVS starts a recovery (_recover): not for a planar robot
@@ -586,13 +766,19 @@ class Navigator:
             return None
         p = self.params
         started, stalled_error = self._recovery
-        if motion is None or t - started >= p.final_recovery_time \
-                or not p.final_recovery_share * stalled_error <= error <= p.final_recovery_growth * stalled_error:
+        if (
+            motion is None
+            or t - started >= p.final_recovery_time
+            or not p.final_recovery_share * stalled_error
+            <= error
+            <= p.final_recovery_growth * stalled_error
+        ):
             self._recovery = None
             self._final.clear()
             return None
         if self._virtual_roll is not None:
-            self._virtual_roll.hold()  # the IBVS's twist computed this iteration is not carried out
+            # the IBVS's twist computed this iteration is not carried out
+            self._virtual_roll.hold()
         v = position_based_twist(motion.R, p.plane_distance * motion.t_over_d, p.gain)
         v[~self.dof_mask] = 0.0
         return v
@@ -620,14 +806,19 @@ class Navigator:
             self._final.popleft()
         recent = [(s, e, v) for s, e, v in self._final if s >= t - p.stall_time]
         now = float(np.median([e for s, e, _ in recent if s >= t - p.stall_time / 4]))
-        if t - recent[0][0] >= 0.95 * p.stall_time and recent[0][1] - now <= p.final_progress * recent[0][1] \
-                and np.linalg.norm(np.mean([v for _, _, v in recent], axis=0)) < p.stall_speed:
+        if (
+            t - recent[0][0] >= 0.95 * p.stall_time
+            and recent[0][1] - now <= p.final_progress * recent[0][1]
+            and np.linalg.norm(np.mean([v for _, _, v in recent], axis=0)) < p.stall_speed
+        ):
             return "done" if now < p.plateau_tolerance else "stalled"
         first_t, first_error, _ = self._final[0]
-        if t - first_t >= 0.95 * 5 * p.stall_time and first_error - now <= p.final_progress * first_error:
+        if (
+            t - first_t >= 0.95 * 5 * p.stall_time
+            and first_error - now <= p.final_progress * first_error
+        ):
             return "done" if now < p.plateau_tolerance else "stalled"
         return None
 
     def _stop(self, state, index, counts) -> Command:
         return Command(np.zeros(6), state, index, counts[index] if index < len(counts) else 0)
-

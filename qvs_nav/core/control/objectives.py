@@ -5,18 +5,20 @@ visual measure, the feature that replaces s in eq. 6) and the interaction matrix
 gives for it (rows over (vx, vy, vz, wx, wy, wz), camera frame). All image coordinates are
 normalized (x = K^-1 p).
 """
+
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotation import cross, sinc, skew
-from .smoothing import interval
+from qvs_nav.core.control.smoothing import interval
+from qvs_nav.core.geometry.rotation import cross, sinc, skew
 
 
 @dataclass
 class Term:
-    """One stacked block of the law: objective value V, error e = grad V (m,), interaction matrix L (m, 6)."""
+    """One stacked block of the law: objective value V, error e = grad V (m,), interaction matrix L
+    (m, 6)."""
 
     value: float
     error: np.ndarray
@@ -28,7 +30,8 @@ class Term:
 
 # ---------------------------------------------------------------- V_an, progress along the path
 def centred_moments(points: np.ndarray) -> dict:
-    """Centre of gravity and centred moments mu_ij = sum (x - xg)^i (y - yg)^j, i + j <= 3 (section 2.3.2).
+    """Centre of gravity and centred moments mu_ij = sum (x - xg)^i (y - yg)^j, i + j <= 3
+    (section 2.3.2).
 
     With d = (x - xg, y - yg) the (n, 2) centred points, d^T d holds the second-order moments
     and (d * d)^T d the third-order ones: two matrix products for the seven sums."""
@@ -37,7 +40,15 @@ def centred_moments(points: np.ndarray) -> dict:
     d = points - centre
     (m20, m11), (_, m02) = (d.T @ d).tolist()
     (m30, m21), (m12, m03) = ((d * d).T @ d).tolist()
-    mu = {(2, 0): m20, (1, 1): m11, (0, 2): m02, (3, 0): m30, (2, 1): m21, (1, 2): m12, (0, 3): m03}
+    mu = {
+        (2, 0): m20,
+        (1, 1): m11,
+        (0, 2): m02,
+        (3, 0): m30,
+        (2, 1): m21,
+        (1, 2): m12,
+        (0, 3): m03,
+    }
     return {"xg": float(centre[0]), "yg": float(centre[1]), "mu": mu}
 
 
@@ -74,34 +85,54 @@ def _area_interaction(m: dict, an: float, z_star: float) -> np.ndarray:
 def progress_term(points, desired_points, freedom: float, k: float, z_star: float = 1.0) -> Term:
     """V_an with the interval [a_n* (1 - p), a_n* (1 + p)], a_n* = 1 (eqs. 9-12, 17)."""
     moments = centred_moments(points)  # once, for a and for L_an
-    an = float(np.sqrt(area_measure(desired_points) / (moments["mu"][(2, 0)] + moments["mu"][(0, 2)])))
+    an = float(
+        np.sqrt(area_measure(desired_points) / (moments["mu"][(2, 0)] + moments["mu"][(0, 2)]))
+    )
     value, gradient = interval(an, 1.0 - freedom, 1.0 + freedom, k)
     return Term(float(value), np.array([gradient]), _area_interaction(moments, an, z_star))
 
 
 # ---------------------------------------------------------------- V_s, feature positions
 def point_interaction(points: np.ndarray, inverse_depth: np.ndarray) -> np.ndarray:
-    """Interaction matrix of image points, rows (x_j, y_j): [S/d Q] with S_j/d = [-1, 0, x; 0, -1, y]/Z_j.
+    """Interaction matrix of image points, rows (x_j, y_j): [S/d Q] with S_j/d = [-1, 0, x; 0, -1,
+    y]/Z_j.
 
     Section 2.3.3 writes 1/Z_j = 1/(rho_j d_{i+1}); the caller passes 1/Z_j.
     """
     x, y = np.asarray(points, float).T
     iz = np.asarray(inverse_depth, float)
     L = np.zeros((len(x), 2, 6))
-    L[:, 0, 0], L[:, 0, 2], L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = -iz, x * iz, x * y, -(1.0 + x * x), y
-    L[:, 1, 1], L[:, 1, 2], L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = -iz, y * iz, 1.0 + y * y, -x * y, -x
+    L[:, 0, 0], L[:, 0, 2], L[:, 0, 3], L[:, 0, 4], L[:, 0, 5] = (
+        -iz,
+        x * iz,
+        x * y,
+        -(1.0 + x * x),
+        y,
+    )
+    L[:, 1, 1], L[:, 1, 2], L[:, 1, 3], L[:, 1, 4], L[:, 1, 5] = (
+        -iz,
+        y * iz,
+        1.0 + y * y,
+        -x * y,
+        -x,
+    )
     return L.reshape(-1, 6)
 
 
 def visibility_term(points, inverse_depth, free_area, k: float) -> Term:
-    """V_s = sum_j g(x_m - x_j) + g(x_j - x_M) + g(y_m - y_j) + g(y_j - y_M) over I_free (section 2.3.3).
+    """V_s = sum_j g(x_m - x_j) + g(x_j - x_M) + g(y_m - y_j) + g(y_j - y_M) over I_free (section
+    2.3.3).
 
     free_area = (x_m, x_M, y_m, y_M), the image bounds shrunk by alpha, normalized coordinates.
     The error stacks (dV/dx_j, dV/dy_j); the interaction matrix is that of the points (L_s).
     """
     xm, xM, ym, yM = free_area
     value, gradient = interval(points, (xm, ym), (xM, yM), k)  # columns x and y at once
-    return Term(float(np.sum(value[:, 0] + value[:, 1])), gradient.ravel(), point_interaction(points, inverse_depth))
+    return Term(
+        float(np.sum(value[:, 0] + value[:, 1])),
+        gradient.ravel(),
+        point_interaction(points, inverse_depth),
+    )
 
 
 # ---------------------------------------------------------------- V_thetau, orientation
@@ -151,7 +182,10 @@ def optical_axis_tilt_interaction(R: np.ndarray) -> np.ndarray:
         ds = (z0 / s, z1 / s, 0.0)
         dc = [(dp * s - phi * d) / (s * s) for dp, d in zip(dphi, ds)]
         c = phi / s
-        rows = ((-z1 * dc[0], -z1 * dc[1] - c, -z1 * dc[2]), (z0 * dc[0] + c, z0 * dc[1], z0 * dc[2]))
+        rows = (
+            (-z1 * dc[0], -z1 * dc[1] - c, -z1 * dc[2]),
+            (z0 * dc[0] + c, z0 * dc[1], z0 * dc[2]),
+        )
     L = np.zeros((2, 6))
     L[:, 3:] = [cross(row, z) for row in rows]
     return L

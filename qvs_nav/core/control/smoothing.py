@@ -1,4 +1,5 @@
 """The smooth interval penalty of section 2.3.2: g, h_k and O (eqs. 10-13)."""
+
 import numpy as np
 
 
@@ -26,7 +27,7 @@ def O(x, k: float):  # noqa: E743 - the paper's name
 
 def _O(x, kpi_x, k: float):  # noqa: E743
     """O(x) from x and k pi x."""
-    return k * x * x / (2.0 * (1.0 + kpi_x ** 2))
+    return k * x * x / (2.0 * (1.0 + kpi_x**2))
 
 
 def g_prime(x, k: float):
@@ -41,7 +42,8 @@ def interval_penalty(x, low, high, k: float):
 
 
 def interval_gradient(x, low, high, k: float):
-    """dV/dx = (x - high) h(x - high) + O(x - high) + (x - low) h(low - x) - O(low - x) (eqs. 12, 19)."""
+    """dV/dx = (x - high) h(x - high) + O(x - high) + (x - low) h(low - x) - O(low - x) (eqs. 12,
+    19)."""
     return interval(x, low, high, k)[1]
 
 
@@ -55,5 +57,7 @@ def interval(x, low, high, k: float) -> tuple:
     kpi_above, kpi_below = kpi * above, kpi * below
     h_above, h_below = _h(kpi_above), _h(kpi_below)
     penalty = 0.5 * above * above * h_above + 0.5 * below * below * h_below
-    gradient = above * h_above - below * h_below + _O(above, kpi_above, k) - _O(below, kpi_below, k)
+    gradient = (
+        above * h_above - below * h_below + _O(above, kpi_above, k) - _O(below, kpi_below, k)
+    )
     return penalty, gradient

@@ -8,9 +8,10 @@ the heading up to 20 deg off). The paper leaves the non-holonomic constraints to
 Aicardi et al. (1995), on the bearing of psi_N that the essential matrix of the current view
 and psi_N gives, until the points are near their positions in psi_N; the IBVS ends the task.
 """
+
 import numpy as np
 
-from ..structure import essential_motion
+from qvs_nav.core.geometry.structure import essential_motion
 
 
 def goal_bearing(goal: np.ndarray, current: np.ndarray, threshold: float) -> tuple:

@@ -10,10 +10,11 @@ moves by exactly (v, w). A deviation from eq. 6 for this robot only, where the l
 over its five columns cannot remove the error of a roll it gathered on the way (rotations about
 two axes do not commute) and trades it for a translation and a tilt.
 """
+
 import numpy as np
 
-from ..rotation import rotation_from_thetau
-from .law import saturate
+from qvs_nav.core.control.law import saturate
+from qvs_nav.core.geometry.rotation import rotation_from_thetau
 
 
 def _roll(angle: float) -> np.ndarray:
@@ -26,10 +27,11 @@ class VirtualRoll:
 
     def __init__(self):
         self.angle = 0.0
-        self._last = None   # (t, w_z) of the last command
+        self._last = None  # (t, w_z) of the last command
 
     def view(self, points: np.ndarray, t: float) -> np.ndarray:
-        """The virtual camera's normalized points x_v = R2(phi)^T x at time t (rows; NaN stays NaN),
+        """The virtual camera's normalized points x_v = R2(phi)^T x at time t (rows; NaN stays
+        NaN),
         phi first turned by the last command's w_z over the time since it was given."""
         if self._last is not None:
             self.angle += self._last[1] * (t - self._last[0])

@@ -4,17 +4,18 @@ Per image: Harris-ranked ORB points and descriptors. Then a vocabulary trained o
 descriptors, the tf-idf retrieval index, and the topological graph: each image is verified
 against its `candidates` best-scoring other images only, so the build grows with n k, not n^2.
 """
+
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import features
-from ..camera import Camera
-from .graph import Graph, link
-from .retrieval import RetrievalIndex
-from .store import MemoryWriter
-from .visual_memory import MemoryImage, VisualMemory
-from .vocabulary import train_vocabulary
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.memory.graph import Graph, link
+from qvs_nav.core.memory.retrieval import RetrievalIndex
+from qvs_nav.core.memory.store import MemoryWriter
+from qvs_nav.core.memory.visual_memory import MemoryImage, VisualMemory
+from qvs_nav.core.memory.vocabulary import train_vocabulary
+from qvs_nav.core.perception import features
 
 
 def _quiet(iterable, **_):
@@ -23,11 +24,13 @@ def _quiet(iterable, **_):
 
 @dataclass
 class BuildParams:
-    verification: str = None            # homography (planar) or fundamental; None: the route's, else fundamental
-    min_matches: int = 30               # verified matches an edge needs
-    candidates: int = 6                 # retrieval candidates verified per image
+    verification: str = (
+        None  # homography (planar) or fundamental; None: the route's, else fundamental
+    )
+    min_matches: int = 30  # verified matches an edge needs
+    candidates: int = 6  # retrieval candidates verified per image
     vocabulary_size: int = 2048
-    threshold_px: float = 2.0           # RANSAC inlier threshold of the verification
+    threshold_px: float = 2.0  # RANSAC inlier threshold of the verification
 
 
 def candidate_pairs(index: RetrievalIndex, image_words: list, k: int) -> list:
@@ -40,7 +43,9 @@ def candidate_pairs(index: RetrievalIndex, image_words: list, k: int) -> list:
     return sorted(pairs)
 
 
-def build_memory(frames, camera: Camera, params: BuildParams = None, store=None, progress=_quiet) -> VisualMemory:
+def build_memory(
+    frames, camera: Camera, params: BuildParams = None, store=None, progress=_quiet
+) -> VisualMemory:
     """A VisualMemory from frames (image, stamp, pose-or-None); store(id, image) -> file name keeps
     each image (on disk, for instance) so that the memory itself holds features only."""
     params = params or BuildParams()
@@ -49,26 +54,40 @@ def build_memory(frames, camera: Camera, params: BuildParams = None, store=None,
     for i, (image, stamp, pose) in enumerate(progress(frames, desc="features", unit="image")):
         found.append(features.detect(image))
         file = store(i, image) if store else ""
-        images.append(MemoryImage(i, file, float(stamp), None if pose is None else [float(v) for v in pose]))
-    descriptors = np.concatenate([f.descriptors for f in found]) if found else np.zeros((0, 32), np.uint8)
+        images.append(
+            MemoryImage(i, file, float(stamp), None if pose is None else [float(v) for v in pose])
+        )
+    descriptors = (
+        np.concatenate([f.descriptors for f in found]) if found else np.zeros((0, 32), np.uint8)
+    )
     vocabulary = train_vocabulary(descriptors, params.vocabulary_size)
     image_words = [vocabulary.quantize(f.descriptors) for f in found]
     index = RetrievalIndex.build(image_words, len(vocabulary))
     links = []
-    for a, b in progress(candidate_pairs(index, image_words, params.candidates), desc="graph", unit="pair"):
+    for a, b in progress(
+        candidate_pairs(index, image_words, params.candidates), desc="graph", unit="pair"
+    ):
         edge = link(found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
         if edge is not None:
             links.append(edge)
     return VisualMemory(
-        camera=camera, verification=model, min_matches=params.min_matches, images=images,
+        camera=camera,
+        verification=model,
+        min_matches=params.min_matches,
+        images=images,
         points=np.concatenate([f.points for f in found]).astype(np.float32),
-        descriptors=descriptors, words=np.concatenate(image_words).astype(np.int32),
+        descriptors=descriptors,
+        words=np.concatenate(image_words).astype(np.int32),
         offsets=np.cumsum([0] + [len(f) for f in found]).astype(np.int64),
-        vocabulary=vocabulary, index=index, graph=Graph(len(images), links),
+        vocabulary=vocabulary,
+        index=index,
+        graph=Graph(len(images), links),
     )
 
 
-def build_memory_dir(root, frames, camera: Camera, params: BuildParams = None, progress=_quiet) -> VisualMemory:
+def build_memory_dir(
+    root, frames, camera: Camera, params: BuildParams = None, progress=_quiet
+) -> VisualMemory:
     """Build a memory from frames straight into the directory `root`, atomically (store.py)."""
     with MemoryWriter(root) as writer:
         memory = build_memory(frames, camera, params, writer.store_image, progress)

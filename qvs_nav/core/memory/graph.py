@@ -7,19 +7,21 @@ smaller image's features that are verified matches, so a path through strongly l
 shorter than one through weak links, and every step costs at least 1. The image path is a
 shortest path (Dijkstra, SciPy's csgraph).
 """
+
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from .. import features
-from ..errors import QvsNavError
+from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.perception import features
 
 
 @dataclass
 class Link:
-    """Verified matches between images a and b: feature indices (n,) in each, and the edge weight."""
+    """Verified matches between images a and b: feature indices (n,) in each, and the edge
+    weight."""
 
     a: int
     b: int
@@ -29,9 +31,17 @@ class Link:
     model: np.ndarray = None  # the verified homography or fundamental matrix (pixels); not stored
 
 
-def link(fa: features.Features, fb: features.Features, a: int, b: int, model: str, min_matches: int,
-         threshold_px: float = 2.0) -> Link:
-    """The edge between two images, or None when they share fewer than min_matches verified matches.
+def link(
+    fa: features.Features,
+    fb: features.Features,
+    a: int,
+    b: int,
+    model: str,
+    min_matches: int,
+    threshold_px: float = 2.0,
+) -> Link:
+    """The edge between two images, or None when they share fewer than min_matches verified
+    matches.
 
     Pairs with fewer descriptor matches than min_matches are not verified at all: RANSAC on
     their mostly wrong matches would run to its iteration limit for nothing."""
@@ -57,9 +67,16 @@ class Graph:
     links: list = field(default_factory=list)
 
     def __post_init__(self):
-        self.links = sorted((l if l.a < l.b else Link(l.b, l.a, l.in_b, l.in_a, l.weight) for l in self.links),
-                            key=lambda l: (l.a, l.b))
-        self._by_pair = {(l.a, l.b): l for l in self.links}
+        self.links = sorted(
+            (
+                edge
+                if edge.a < edge.b
+                else Link(edge.b, edge.a, edge.in_b, edge.in_a, edge.weight)
+                for edge in self.links
+            ),
+            key=lambda edge: (edge.a, edge.b),
+        )
+        self._by_pair = {(edge.a, edge.b): edge for edge in self.links}
 
     def between(self, a: int, b: int):
         """(indices in a, indices in b) of the verified matches of edge a-b, or None."""
@@ -71,12 +88,12 @@ class Graph:
     def matrix(self, extra: list = ()) -> sp.csr_matrix:
         """Symmetric weight matrix, with `extra` links to nodes past `size` (the query views)."""
         links = list(self.links) + list(extra)
-        n = max([self.size] + [max(l.a, l.b) + 1 for l in extra])
+        n = max([self.size] + [max(edge.a, edge.b) + 1 for edge in extra])
         if not links:
             return sp.csr_matrix((n, n))
-        a = np.array([l.a for l in links])
-        b = np.array([l.b for l in links])
-        w = np.array([l.weight for l in links])
+        a = np.array([edge.a for edge in links])
+        b = np.array([edge.b for edge in links])
+        w = np.array([edge.weight for edge in links])
         return sp.csr_matrix((np.r_[w, w], (np.r_[a, b], np.r_[b, a])), shape=(n, n))
 
     def components(self) -> np.ndarray:
@@ -85,8 +102,9 @@ class Graph:
 
     def shortest_path(self, start: int, goal: int, extra: list = ()) -> list:
         """Node ids of a least-weight path start..goal, or [] when goal is not reachable."""
-        distances, predecessors = dijkstra(self.matrix(extra), directed=False, indices=start,
-                                           return_predecessors=True)
+        distances, predecessors = dijkstra(
+            self.matrix(extra), directed=False, indices=start, return_predecessors=True
+        )
         if not np.isfinite(distances[goal]):
             return []
         path = [goal]

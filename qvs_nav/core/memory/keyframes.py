@@ -9,11 +9,12 @@ first frame and then a frame as soon as it is far enough from the last one kept:
 - by appearance: `shift_px`, the median image motion of corners of the last kept image,
   tracked by KLT into the frame (or all of them lost), without any pose.
 """
+
 import numpy as np
 
-from .. import features
-from ..rotation import thetau_from_rotation
-from ..tracking import track_klt
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
+from qvs_nav.core.perception import features
+from qvs_nav.core.perception.tracking import track_klt
 
 
 def by_time(stamps, period: float) -> list:
@@ -31,7 +32,8 @@ def by_distance(poses, spacing: float, rotation_scale: float = 1.0) -> list:
     for i in range(1, len(poses)):
         a, b = poses[i - 1], poses[i]
         travelled += np.linalg.norm(b[:3, 3] - a[:3, 3]) + rotation_scale * np.linalg.norm(
-            thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
+            thetau_from_rotation(a[:3, :3].T @ b[:3, :3])
+        )
         if travelled >= spacing - 1e-6:
             kept.append(i)
             travelled = 0.0
@@ -40,6 +42,7 @@ def by_distance(poses, spacing: float, rotation_scale: float = 1.0) -> list:
 
 def by_appearance(images, shift_px: float, corners: int = 200) -> list:
     """Indices of the frames kept when the image has moved by `shift_px` since the last kept."""
+
     def reference_of(image):
         return features.corners(image, maxCorners=corners, qualityLevel=0.01, minDistance=8)
 
@@ -47,7 +50,11 @@ def by_appearance(images, shift_px: float, corners: int = 200) -> list:
     reference = reference_of(images[0]) if kept else None
     for i in range(1, len(images)):
         moved, found = track_klt(images[kept[-1]], images[i], reference)
-        shift = np.median(np.linalg.norm(moved[found] - reference[found], axis=1)) if found.any() else np.inf
+        shift = (
+            np.median(np.linalg.norm(moved[found] - reference[found], axis=1))
+            if found.any()
+            else np.inf
+        )
         if shift >= shift_px:
             kept.append(i)
             reference = reference_of(images[i])

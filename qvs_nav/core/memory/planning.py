@@ -6,32 +6,43 @@ each that shares enough verified matches. The image path psi_0..psi_N is the sho
 between the two ends; for each consecutive pair it carries the matched set M_i and the plane +
 parallax geometry (homography, epipole, reference point) that transfer needs (eqs. 1-4, 21).
 """
+
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import features
-from ..errors import LocalizationError, PlanningError, QvsNavError
-from ..homography import decompose_homography, euclidean_homography, normalized_homography
-from ..path import ImagePath, matched_path, subsample, subsample_spread
-from .graph import Graph, link
-from .visual_memory import VisualMemory
+from qvs_nav.core.errors import LocalizationError, PlanningError, QvsNavError
+from qvs_nav.core.geometry.homography import (
+    decompose_homography,
+    euclidean_homography,
+    normalized_homography,
+)
+from qvs_nav.core.memory.graph import Graph, link
+from qvs_nav.core.memory.visual_memory import VisualMemory
+from qvs_nav.core.path import ImagePath, matched_path, subsample, subsample_spread
+from qvs_nav.core.perception import features
 
 
 @dataclass
 class Localization:
     """Memory images ranked for one view, best first (see localize)."""
 
-    found: features.Features   # the view's interest points
-    ids: np.ndarray            # memory ids, best first
-    scores: np.ndarray         # the ranking score, in [0, 1], decreasing
+    found: features.Features  # the view's interest points
+    ids: np.ndarray  # memory ids, best first
+    scores: np.ndarray  # the ranking score, in [0, 1], decreasing
     retrieval_scores: np.ndarray
-    links: list                # graph.Link to each ranked image (None below min_matches)
+    links: list  # graph.Link to each ranked image (None below min_matches)
 
     def results(self) -> list:
-        return [{"id": int(i), "score": float(s), "retrieval_score": float(r),
-                 "verified_matches": 0 if l is None else len(l.in_a)}
-                for i, s, r, l in zip(self.ids, self.scores, self.retrieval_scores, self.links)]
+        return [
+            {
+                "id": int(i),
+                "score": float(s),
+                "retrieval_score": float(r),
+                "verified_matches": 0 if edge is None else len(edge.in_a),
+            }
+            for i, s, r, edge in zip(self.ids, self.scores, self.retrieval_scores, self.links)
+        ]
 
 
 def _translation_over_depth(memory: VisualMemory, found: features.Features, edge) -> float:
@@ -41,7 +52,9 @@ def _translation_over_depth(memory: VisualMemory, found: features.Features, edge
     m2 = memory.camera.to_normalized(memory.features(edge.b).points[edge.in_b])
     Hn = euclidean_homography(normalized_homography(edge.model, memory.camera.K), m1)
     singular = np.linalg.svd(Hn, compute_uv=False)
-    if singular[0] - singular[2] < 1e-3:  # H is a rotation: the same camera centre (no plane normal to find)
+    if (
+        singular[0] - singular[2] < 1e-3
+    ):  # H is a rotation: the same camera centre (no plane normal to find)
         return float(singular[0] - singular[2])
     try:
         motion = decompose_homography(Hn, m1, m2)[0]
@@ -50,7 +63,9 @@ def _translation_over_depth(memory: VisualMemory, found: features.Features, edge
     return float(np.linalg.norm(motion.t_over_d))
 
 
-def localize(memory: VisualMemory, image: np.ndarray, k: int = 5, candidates: int = 10, node: int = -1) -> Localization:
+def localize(
+    memory: VisualMemory, image: np.ndarray, k: int = 5, candidates: int = 10, node: int = -1
+) -> Localization:
     """The k memory images most similar to `image` (qualitative localization: no pose is returned).
 
     The `candidates` best images by retrieval score are verified against the view and re-ranked
@@ -64,31 +79,52 @@ def localize(memory: VisualMemory, image: np.ndarray, k: int = 5, candidates: in
     """
     found = features.detect(image)
     ranked = memory.index.query(memory.vocabulary.quantize(found.descriptors), max(k, candidates))
-    links = [link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
-             for m in ranked.ids]
+    links = [
+        link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
+        for m in ranked.ids
+    ]
     if memory.verification == "homography":
-        score = np.array([0.0 if l is None else 1.0 / (1.0 + _translation_over_depth(memory, found, l)) for l in links])
+        score = np.array(
+            [
+                0.0 if edge is None else 1.0 / (1.0 + _translation_over_depth(memory, found, edge))
+                for edge in links
+            ]
+        )
     else:
-        score = np.array([0.0 if l is None else len(l.in_a) / max(len(found), 1) for l in links])
+        score = np.array(
+            [0.0 if edge is None else len(edge.in_a) / max(len(found), 1) for edge in links]
+        )
     order = np.lexsort((-ranked.scores, -score))[:k]
-    return Localization(found, ranked.ids[order], score[order], ranked.scores[order], [links[i] for i in order])
+    return Localization(
+        found, ranked.ids[order], score[order], ranked.scores[order], [links[i] for i in order]
+    )
 
 
 @dataclass
 class PlannedPath:
-    nodes: list          # per path image: a memory id, or 'start' / 'goal' for a new view
-    path: ImagePath      # the sets M_0..M_{N-1} (normalized coordinates), taught poses where known
-    models: list         # PlaneParallax of each set
-    found: list          # Features of each path image
-    matches: list        # (i1, i2) feature indices of each set's matches
+    nodes: list  # per path image: a memory id, or 'start' / 'goal' for a new view
+    path: ImagePath  # the sets M_0..M_{N-1} (normalized coordinates), taught poses where known
+    models: list  # PlaneParallax of each set
+    found: list  # Features of each path image
+    matches: list  # (i1, i2) feature indices of each set's matches
 
     def summary(self) -> dict:
         """The plan as JSON: path ids, set sizes and each pair's transfer geometry."""
-        geometry = [{"homography": m.H.tolist(), "planar": m.planar,
-                     "epipole": None if m.planar else m.epipole.tolist(),
-                     "reference_point": None if m.planar else int(m.reference)} for m in self.models]
-        return {"path": self.nodes, "sets": [len(s) for s in self.path.sets], "geometry": geometry,
-                "poses": [None if p is None else list(map(float, p)) for p in self.path.poses]}
+        geometry = [
+            {
+                "homography": m.H.tolist(),
+                "planar": m.planar,
+                "epipole": None if m.planar else m.epipole.tolist(),
+                "reference_point": None if m.planar else int(m.reference),
+            }
+            for m in self.models
+        ]
+        return {
+            "path": self.nodes,
+            "sets": [len(s) for s in self.path.sets],
+            "geometry": geometry,
+            "poses": [None if p is None else list(map(float, p)) for p in self.path.poses],
+        }
 
 
 class _End:
@@ -98,18 +134,33 @@ class _End:
         self.label = label
         if isinstance(spec, (int, np.integer)):
             if not 0 <= spec < len(memory):
-                raise LocalizationError(f"{label}: memory image {spec} does not exist (ids 0..{len(memory) - 1})")
-            self.node, self.found, self.links, self.image = int(spec), memory.features(int(spec)), [], None
+                raise LocalizationError(
+                    f"{label}: memory image {spec} does not exist (ids 0..{len(memory) - 1})"
+                )
+            self.node, self.found, self.links, self.image = (
+                int(spec),
+                memory.features(int(spec)),
+                [],
+                None,
+            )
             return
         found = localize(memory, spec, k, node=node)
         self.node, self.image, self.found = node, spec, found.found
-        self.links = [l for l in found.links if l is not None]
+        self.links = [edge for edge in found.links if edge is not None]
         if not self.links:
             best = max((r["verified_matches"] for r in found.results()), default=0)
-            top = f"best retrieval score {found.retrieval_scores.max():.3f}, best verified matches {best}" \
-                if len(found.ids) else "the memory is empty"
-            raise LocalizationError(f"the {label} view cannot be localized in the memory: {top} (an edge needs "
-                                    f"{memory.min_matches})")
+            top = (
+                (
+                    f"best retrieval score {found.retrieval_scores.max():.3f}, best verified "
+                    f"matches {best}"
+                )
+                if len(found.ids)
+                else "the memory is empty"
+            )
+            raise LocalizationError(
+                f"the {label} view cannot be localized in the memory: {top} (an edge needs "
+                f"{memory.min_matches})"
+            )
 
 
 def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError:
@@ -117,16 +168,28 @@ def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError
     sizes = np.bincount(labels)
 
     def where(end):
-        touching = sorted({int(labels[l.b if l.a == end.node else l.a]) for l in end.links}) if end.links \
+        touching = (
+            sorted({int(labels[edge.b if edge.a == end.node else edge.a]) for edge in end.links})
+            if end.links
             else [int(labels[end.node])]
+        )
         return ", ".join(f"component {c} ({sizes[c]} images)" for c in touching)
 
-    return PlanningError(f"the goal is not reachable from the start: the start is in {where(start)}, the goal in "
-                         f"{where(goal)}; the memory graph has {len(sizes)} components of sizes {sizes.tolist()}")
+    return PlanningError(
+        f"the goal is not reachable from the start: the start is in {where(start)}, the goal in "
+        f"{where(goal)}; the memory graph has {len(sizes)} components of sizes {sizes.tolist()}"
+    )
 
 
-def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None, seed: int = 1,
-         max_per_parallax_set: int = None) -> PlannedPath:
+def plan(
+    memory: VisualMemory,
+    start,
+    goal,
+    k: int = 5,
+    max_per_set: int = None,
+    seed: int = 1,
+    max_per_parallax_set: int = None,
+) -> PlannedPath:
     """The image path from start to goal, each a memory id or an image (localized and inserted).
 
     The controller gets at most max_per_set matches per set of a planar memory, spread over the
@@ -148,14 +211,21 @@ def plan(memory: VisualMemory, start, goal, k: int = 5, max_per_set: int = None,
     if not nodes:
         raise _unreachable(memory, s, g)
     if len(nodes) < 2:
-        raise PlanningError(f"start and goal are the same memory image ({s.node}): there is no path to follow")
+        raise PlanningError(
+            f"start and goal are the same memory image ({s.node}): there is no path to follow"
+        )
     ends = {e.node: e for e in (s, g) if e.image is not None}
     rng = np.random.default_rng(seed)
     found = [ends[v].found if v in ends else memory.features(v) for v in nodes]
     inserted = Graph(n + 2, extra)  # the new views' links: to the memory, and between them
-    matches = [inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])]
+    matches = [
+        inserted.between(a, b) or memory.graph.between(a, b) for a, b in zip(nodes[:-1], nodes[1:])
+    ]
     if memory.verification == "homography" and max_per_set:
-        matches = [subsample_spread(i1, i2, max_per_set, f.points[i1]) for f, (i1, i2) in zip(found, matches)]
+        matches = [
+            subsample_spread(i1, i2, max_per_set, f.points[i1])
+            for f, (i1, i2) in zip(found, matches)
+        ]
     elif memory.verification != "homography" and max_per_parallax_set:
         matches = [subsample(i1, i2, max_per_parallax_set, rng) for i1, i2 in matches]
     path, models = matched_path(found, matches, memory.camera, 2.0)

@@ -3,19 +3,21 @@
 Each image is a bag of visual words weighted by tf-idf (Sivic & Zisserman; the weighting of
 DBoW2): v_w = (n_w,I / n_I) idf_w, L1-normalized, with idf_w = log((N + 1) / N_w) where DBoW2
 has log(N / N_w): the +1 keeps a word found in every image of a small memory from weighing
-nothing (with N = 3 images and a small vocabulary, DBoW2's idf makes whole vectors zero). Two images score
+nothing (with N = 3 images and a small vocabulary, DBoW2's idf makes whole vectors zero). Two
+images score
 s(a, b) = 1 - |a - b|_1 / 2, which for L1-normalized non-negative vectors is the sum over the
 words they share of min(a_w, b_w): only the posting lists of the query's words are read, so a
 query costs the length of those lists, not the size of the memory. The lists are the columns of
 a SciPy sparse matrix (images x words). The result is a ranking of memory images; no pose is
 estimated (the localization is qualitative).
 """
+
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import DegenerateInputError
+from qvs_nav.core.errors import DegenerateInputError
 
 
 def tfidf_vector(words: np.ndarray, idf: np.ndarray) -> sp.csr_matrix:
@@ -27,7 +29,7 @@ def tfidf_vector(words: np.ndarray, idf: np.ndarray) -> sp.csr_matrix:
 
 @dataclass
 class Ranked:
-    ids: np.ndarray     # memory image ids, best first
+    ids: np.ndarray  # memory image ids, best first
     scores: np.ndarray  # their scores in [0, 1]
 
 
@@ -38,7 +40,9 @@ class RetrievalIndex:
         self.idf = np.asarray(idf, dtype=np.float32)
         self.vectors = sp.csr_matrix(vectors, dtype=np.float32)
         if self.vectors.shape[1] != len(self.idf):
-            raise DegenerateInputError(f"index vectors have {self.vectors.shape[1]} words, idf {len(self.idf)}")
+            raise DegenerateInputError(
+                f"index vectors have {self.vectors.shape[1]} words, idf {len(self.idf)}"
+            )
         self._postings = self.vectors.tocsc()
 
     @classmethod

@@ -4,8 +4,10 @@
       memory.json              manifest (format, version, camera, image table, counts, data folder)
       data-<stamp>-<hex>/      one generation of the memory's data
         images/000000.png      the memory images (grey PNG)
-        features.npz           points (F,2) f4, descriptors (F,32) u1, words (F,) i4, offsets (n+1,) i8
-        index.npz              vocabulary (K,32) u1, idf (K,) f4, indptr (n+1,) / indices / data: the
+        features.npz           points (F,2) f4, descriptors (F,32) u1, words (F,) i4, offsets
+        (n+1,) i8
+        index.npz              vocabulary (K,32) u1, idf (K,) f4, indptr (n+1,) / indices / data:
+        the
                                images' tf-idf vectors (CSR, images x words)
         graph.npz              edges (E,2) i4 (a < b), weights (E,) f8, match_offsets (E+1,) i8,
                                matches (M,2) i4: feature indices in a and b of each edge's matches
@@ -15,6 +17,7 @@ build writes a new generation folder, then replaces memory.json in one os.replac
 that is interrupted leaves the previous manifest, and so the previous memory, intact. Older
 generations are removed after the switch.
 """
+
 import json
 import os
 import secrets
@@ -27,22 +30,40 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from ..camera import Camera
-from ..errors import MemoryFormatError
-from .graph import Graph, Link
-from .retrieval import RetrievalIndex
-from .visual_memory import MemoryImage, VisualMemory
-from .vocabulary import Vocabulary
+from qvs_nav.core.errors import MemoryFormatError
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.memory.graph import Graph, Link
+from qvs_nav.core.memory.retrieval import RetrievalIndex
+from qvs_nav.core.memory.visual_memory import MemoryImage, VisualMemory
+from qvs_nav.core.memory.vocabulary import Vocabulary
 
 FORMAT = "qvs_nav visual memory"
-VERSION = 2  # 2: feature points at the centres of ORB's pyramid pixels (features.detect); 1: ORB's pt
+VERSION = (
+    2  # 2: feature points at the centres of ORB's pyramid pixels (features.detect); 1: ORB's pt
+)
 
 MANIFEST = "memory.json"
 
 _ARRAYS = {
-    "features.npz": {"points": (2, "f"), "descriptors": (2, "u"), "words": (1, "i"), "offsets": (1, "i")},
-    "index.npz": {"vocabulary": (2, "u"), "idf": (1, "f"), "indptr": (1, "i"), "indices": (1, "i"), "data": (1, "f")},
-    "graph.npz": {"edges": (2, "i"), "weights": (1, "f"), "match_offsets": (1, "i"), "matches": (2, "i")},
+    "features.npz": {
+        "points": (2, "f"),
+        "descriptors": (2, "u"),
+        "words": (1, "i"),
+        "offsets": (1, "i"),
+    },
+    "index.npz": {
+        "vocabulary": (2, "u"),
+        "idf": (1, "f"),
+        "indptr": (1, "i"),
+        "indices": (1, "i"),
+        "data": (1, "f"),
+    },
+    "graph.npz": {
+        "edges": (2, "i"),
+        "weights": (1, "f"),
+        "match_offsets": (1, "i"),
+        "matches": (2, "i"),
+    },
 }
 
 
@@ -92,7 +113,8 @@ class MemoryWriter:
         return name
 
     def commit(self, memory: VisualMemory) -> Path:
-        """Write the arrays and the manifest; remove older generations. Returns the manifest path."""
+        """Write the arrays and the manifest; remove older generations. Returns the manifest
+        path."""
         for name, arrays in _arrays_of(memory).items():
             _save_arrays(self.data_dir / name, arrays)
         manifest = _manifest(memory, self.name)
@@ -116,16 +138,28 @@ def _arrays_of(memory: VisualMemory) -> dict:
     links = memory.graph.links
     vectors = memory.index.vectors
     return {
-        "features.npz": dict(points=memory.points, descriptors=memory.descriptors, words=memory.words,
-                             offsets=memory.offsets),
-        "index.npz": dict(vocabulary=memory.vocabulary.words, idf=memory.index.idf, indptr=vectors.indptr,
-                          indices=vectors.indices, data=vectors.data),
+        "features.npz": dict(
+            points=memory.points,
+            descriptors=memory.descriptors,
+            words=memory.words,
+            offsets=memory.offsets,
+        ),
+        "index.npz": dict(
+            vocabulary=memory.vocabulary.words,
+            idf=memory.index.idf,
+            indptr=vectors.indptr,
+            indices=vectors.indices,
+            data=vectors.data,
+        ),
         "graph.npz": dict(
-            edges=np.array([(l.a, l.b) for l in links], np.int32).reshape(-1, 2),
-            weights=np.array([l.weight for l in links], np.float64),
-            match_offsets=np.cumsum([0] + [len(l.in_a) for l in links]).astype(np.int64),
-            matches=np.concatenate([np.column_stack([l.in_a, l.in_b]) for l in links]).astype(np.int32)
-            if links else np.zeros((0, 2), np.int32),
+            edges=np.array([(edge.a, edge.b) for edge in links], np.int32).reshape(-1, 2),
+            weights=np.array([edge.weight for edge in links], np.float64),
+            match_offsets=np.cumsum([0] + [len(edge.in_a) for edge in links]).astype(np.int64),
+            matches=np.concatenate(
+                [np.column_stack([edge.in_a, edge.in_b]) for edge in links]
+            ).astype(np.int32)
+            if links
+            else np.zeros((0, 2), np.int32),
         ),
     }
 
@@ -133,31 +167,50 @@ def _arrays_of(memory: VisualMemory) -> dict:
 def _manifest(memory: VisualMemory, data: str) -> dict:
     c = memory.camera
     return {
-        "format": FORMAT, "version": VERSION, "data": data,
+        "format": FORMAT,
+        "version": VERSION,
+        "data": data,
         "camera": dict(fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, width=c.width, height=c.height),
-        "verification": memory.verification, "min_matches": memory.min_matches,
-        "counts": {"images": len(memory), "features": int(len(memory.points)), "words": len(memory.vocabulary),
-                   "edges": len(memory.graph.links)},
-        "images": [{"id": im.id, "file": im.file, "stamp": im.stamp, "pose": im.pose} for im in memory.images],
+        "verification": memory.verification,
+        "min_matches": memory.min_matches,
+        "counts": {
+            "images": len(memory),
+            "features": int(len(memory.points)),
+            "words": len(memory.vocabulary),
+            "edges": len(memory.graph.links),
+        },
+        "images": [
+            {"id": im.id, "file": im.file, "stamp": im.stamp, "pose": im.pose}
+            for im in memory.images
+        ],
     }
 
 
 # -- loading ------------------------------------------------------------------------------------
 
+
 def _read_manifest(root: Path) -> dict:
     path = root / MANIFEST
     if not path.is_file():
-        raise MemoryFormatError(path, "missing: not a visual memory (make one with `qvs-nav teach` "
-                                      "or `qvs-nav memory build`)")
+        raise MemoryFormatError(
+            path,
+            "missing: not a visual memory (make one with `qvs-nav teach` "
+            "or `qvs-nav memory build`)",
+        )
     try:
         manifest = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise MemoryFormatError(path, f"unreadable manifest: {err}") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise MemoryFormatError(path, f"not a visual memory manifest (format should be {FORMAT!r})")
+        raise MemoryFormatError(
+            path, f"not a visual memory manifest (format should be {FORMAT!r})"
+        )
     if manifest.get("version") != VERSION:
-        raise MemoryFormatError(path, f"format version {manifest.get('version')!r}, this qvs_nav reads version "
-                                      f"{VERSION}: rebuild the memory")
+        raise MemoryFormatError(
+            path,
+            f"format version {manifest.get('version')!r}, this qvs_nav reads version "
+            f"{VERSION}: rebuild the memory",
+        )
     for key in ("data", "camera", "verification", "min_matches", "counts", "images"):
         if key not in manifest:
             raise MemoryFormatError(path, f"field {key!r} missing")
@@ -165,7 +218,8 @@ def _read_manifest(root: Path) -> dict:
 
 
 def is_current(root) -> bool:
-    """Whether `root` holds a memory manifest of this format version (caches are rebuilt if not)."""
+    """Whether `root` holds a memory manifest of this format version (caches are rebuilt if
+    not)."""
     try:
         _read_manifest(Path(root))
     except MemoryFormatError:
@@ -185,8 +239,11 @@ def _load_arrays(path: Path) -> dict:
         if key not in arrays:
             raise MemoryFormatError(path, f"array {key!r} missing")
         if arrays[key].ndim != ndim or arrays[key].dtype.kind != kind:
-            raise MemoryFormatError(path, f"array {key!r} is {arrays[key].dtype}{arrays[key].shape}, "
-                                          f"expected {ndim}-D of kind {kind!r}")
+            raise MemoryFormatError(
+                path,
+                f"array {key!r} is {arrays[key].dtype}{arrays[key].shape}, "
+                f"expected {ndim}-D of kind {kind!r}",
+            )
     return arrays
 
 
@@ -198,10 +255,19 @@ def _check(condition: bool, path: Path, problem: str) -> None:
 def _images(manifest: dict, path: Path) -> list:
     out = []
     for i, entry in enumerate(manifest["images"]):
-        _check(isinstance(entry, dict) and entry.get("id") == i and isinstance(entry.get("file"), str),
-               path, f"images[{i}]: expected {{id: {i}, file: ...}}, got {entry!r}")
+        _check(
+            isinstance(entry, dict)
+            and entry.get("id") == i
+            and isinstance(entry.get("file"), str),
+            path,
+            f"images[{i}]: expected {{id: {i}, file: ...}}, got {entry!r}",
+        )
         pose = entry.get("pose")
-        _check(pose is None or (isinstance(pose, list) and len(pose) == 6), path, f"images[{i}].pose: expected 6 numbers")
+        _check(
+            pose is None or (isinstance(pose, list) and len(pose) == 6),
+            path,
+            f"images[{i}].pose: expected 6 numbers",
+        )
         out.append(MemoryImage(i, entry["file"], float(entry.get("stamp", 0.0)), pose))
     return out
 
@@ -215,27 +281,61 @@ def load_memory(root) -> VisualMemory:
     _check(data_dir.is_dir(), data_dir, "missing data folder named by memory.json")
     images = _images(manifest, mpath)
     n = len(images)
-    _check(manifest["counts"].get("images") == n, mpath, f"counts.images is {manifest['counts'].get('images')}, "
-                                                          f"the image table has {n}")
+    _check(
+        manifest["counts"].get("images") == n,
+        mpath,
+        f"counts.images is {manifest['counts'].get('images')}, the image table has {n}",
+    )
     feats = _load_arrays(data_dir / "features.npz")
     index = _load_arrays(data_dir / "index.npz")
     graph = _load_arrays(data_dir / "graph.npz")
     fpath, ipath, gpath = (data_dir / name for name in _ARRAYS)
     offsets = feats["offsets"]
     F = len(feats["points"])
-    _check(len(offsets) == n + 1, fpath, f"offsets has {len(offsets)} entries for {n} images (expected {n + 1})")
-    _check(offsets[0] == 0 and offsets[-1] == F and np.all(np.diff(offsets) >= 0), fpath,
-           f"offsets do not partition the {F} features")
-    _check(len(feats["descriptors"]) == F and len(feats["words"]) == F, fpath, "points, descriptors and words differ in length")
+    _check(
+        len(offsets) == n + 1,
+        fpath,
+        f"offsets has {len(offsets)} entries for {n} images (expected {n + 1})",
+    )
+    _check(
+        offsets[0] == 0 and offsets[-1] == F and np.all(np.diff(offsets) >= 0),
+        fpath,
+        f"offsets do not partition the {F} features",
+    )
+    _check(
+        len(feats["descriptors"]) == F and len(feats["words"]) == F,
+        fpath,
+        "points, descriptors and words differ in length",
+    )
     K = len(index["vocabulary"])
-    _check(len(index["indptr"]) == n + 1, ipath, f"the index holds {len(index['indptr']) - 1} images, memory.json {n}")
-    _check(len(index["idf"]) == K and (F == 0 or feats["words"].max() < K), ipath, "vocabulary, idf and words disagree")
+    _check(
+        len(index["indptr"]) == n + 1,
+        ipath,
+        f"the index holds {len(index['indptr']) - 1} images, memory.json {n}",
+    )
+    _check(
+        len(index["idf"]) == K and (F == 0 or feats["words"].max() < K),
+        ipath,
+        "vocabulary, idf and words disagree",
+    )
     edges = graph["edges"]
-    _check(edges.size == 0 or (edges.min() >= 0 and edges.max() < n), gpath, f"edges name images outside 0..{n - 1}")
-    _check(len(graph["match_offsets"]) == len(edges) + 1 and graph["match_offsets"][-1] == len(graph["matches"]),
-           gpath, "match_offsets do not partition the matches")
+    _check(
+        edges.size == 0 or (edges.min() >= 0 and edges.max() < n),
+        gpath,
+        f"edges name images outside 0..{n - 1}",
+    )
+    _check(
+        len(graph["match_offsets"]) == len(edges) + 1
+        and graph["match_offsets"][-1] == len(graph["matches"]),
+        gpath,
+        "match_offsets do not partition the matches",
+    )
     for i, im in enumerate(images):
-        _check((data_dir / im.file).is_file(), data_dir / im.file, f"image file of memory image {i} missing")
+        _check(
+            (data_dir / im.file).is_file(),
+            data_dir / im.file,
+            f"image file of memory image {i} missing",
+        )
     try:
         camera = Camera.from_dict(manifest["camera"])
     except (TypeError, ValueError) as err:
@@ -245,11 +345,23 @@ def load_memory(root) -> VisualMemory:
     except (TypeError, ValueError) as err:
         raise MemoryFormatError(ipath, f"tf-idf vectors: {err}") from None
     mo, matches = graph["match_offsets"], graph["matches"]
-    links = [Link(int(a), int(b), matches[mo[e]:mo[e + 1], 0], matches[mo[e]:mo[e + 1], 1], float(w))
-             for e, ((a, b), w) in enumerate(zip(edges, graph["weights"]))]
+    links = [
+        Link(
+            int(a), int(b), matches[mo[e] : mo[e + 1], 0], matches[mo[e] : mo[e + 1], 1], float(w)
+        )
+        for e, ((a, b), w) in enumerate(zip(edges, graph["weights"]))
+    ]
     return VisualMemory(
-        camera=camera, verification=str(manifest["verification"]), min_matches=int(manifest["min_matches"]),
-        images=images, points=feats["points"], descriptors=feats["descriptors"], words=feats["words"],
-        offsets=offsets, vocabulary=Vocabulary(index["vocabulary"]), index=RetrievalIndex(index["idf"], vectors),
-        graph=Graph(n, links), data_dir=data_dir,
+        camera=camera,
+        verification=str(manifest["verification"]),
+        min_matches=int(manifest["min_matches"]),
+        images=images,
+        points=feats["points"],
+        descriptors=feats["descriptors"],
+        words=feats["words"],
+        offsets=offsets,
+        vocabulary=Vocabulary(index["vocabulary"]),
+        index=RetrievalIndex(index["idf"], vectors),
+        graph=Graph(n, links),
+        data_dir=data_dir,
     )

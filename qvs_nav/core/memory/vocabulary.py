@@ -11,12 +11,13 @@ its IVF_PROBES nearest lists only: about 2 ms, and 91 % of descriptors get their
 word (measured on the 10,000-image benchmark memory) -- the approximation DBoW2's tree makes
 too. Memory and views are quantized by the same index, so a descriptor always gets one word.
 """
+
 import os
 
 import faiss
 import numpy as np
 
-from ..errors import DegenerateInputError
+from qvs_nav.core.errors import DegenerateInputError
 
 DESCRIPTOR_BITS = 256
 POINTS_PER_WORD = 10
@@ -53,21 +54,34 @@ class Vocabulary:
         return nearest[:, 0].astype(np.int32)
 
 
-def train_vocabulary(descriptors: np.ndarray, size: int = 2048, max_samples: int = 200_000,
-                     iterations: int = 15, seed: int = 1) -> Vocabulary:
+def train_vocabulary(
+    descriptors: np.ndarray,
+    size: int = 2048,
+    max_samples: int = 200_000,
+    iterations: int = 15,
+    seed: int = 1,
+) -> Vocabulary:
     """k-means vocabulary of at most `size` words, and at most one per POINTS_PER_WORD descriptors
     (a small memory gets a small vocabulary, not clusters of one descriptor)."""
     descriptors = np.asarray(descriptors, dtype=np.uint8)
     k = min(size, len(descriptors) // POINTS_PER_WORD)
     if k < 2:
-        raise DegenerateInputError(f"a vocabulary needs at least {2 * POINTS_PER_WORD} descriptors, "
-                                   f"got {len(descriptors)}")
+        raise DegenerateInputError(
+            f"a vocabulary needs at least {2 * POINTS_PER_WORD} descriptors, "
+            f"got {len(descriptors)}"
+        )
     rng = np.random.default_rng(seed)
     if len(descriptors) > max_samples:
         descriptors = descriptors[rng.choice(len(descriptors), max_samples, replace=False)]
     bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
-    kmeans = faiss.Kmeans(DESCRIPTOR_BITS, k, niter=iterations, seed=seed, max_points_per_centroid=10_000,
-                          min_points_per_centroid=POINTS_PER_WORD)
+    kmeans = faiss.Kmeans(
+        DESCRIPTOR_BITS,
+        k,
+        niter=iterations,
+        seed=seed,
+        max_points_per_centroid=10_000,
+        min_points_per_centroid=POINTS_PER_WORD,
+    )
     threads = faiss.omp_get_max_threads()
     faiss.omp_set_num_threads(os.cpu_count() or 1)  # k-means is the one large FAISS job: all cores
     try:

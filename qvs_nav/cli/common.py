@@ -1,0 +1,99 @@
+"""What several subcommands share: argument types, the memory-build options, JSON output."""
+
+import argparse
+import json
+from dataclasses import fields
+from pathlib import Path
+
+
+def pose_argument(text: str):
+    """A pose 'tx ty tz rx ry rz' (scene frame, theta-u in radians) as a 4x4 matrix."""
+    from qvs_nav.core.geometry.pose import pose_from_vector
+
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"pose must be six numbers 'tx ty tz rx ry rz', got {text!r}"
+        ) from None
+    if len(values) != 6:
+        raise argparse.ArgumentTypeError(
+            f"pose must be six numbers 'tx ty tz rx ry rz', got {len(values)}"
+        )
+    return pose_from_vector(values)
+
+
+def param_argument(text: str):
+    """NAME=VALUE of a ControlParams field, the value read as that field's type."""
+    from qvs_nav.core.control.navigator import ControlParams
+
+    name, sep, value = text.partition("=")
+    known = {f.name: f.type for f in fields(ControlParams)}
+    if not sep or name not in known:
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE with NAME one of {', '.join(known)}; got {text!r}"
+        )
+    kind = known[name]
+    try:
+        if kind in ("bool", bool):
+            return name, value.lower() in ("1", "true", "yes", "on")
+        if kind in ("float", float):
+            return name, float(value)
+        if kind in ("int", int):
+            return name, int(value)
+        if kind in ("tuple", tuple):
+            return name, tuple(
+                int(v) if v.strip().lstrip("-").isdigit() else float(v) for v in value.split(",")
+            )
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: cannot read {value!r} as {kind}") from None
+    return name, value
+
+
+def write_json(path: Path, payload) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=1, default=float))
+    print(f"wrote {path}")
+
+
+def memory_build_arguments(parser) -> None:
+    """The options of a memory build (teach, memory build)."""
+    parser.add_argument(
+        "--out", type=Path, required=True, help="memory directory (replaced atomically)"
+    )
+    parser.add_argument(
+        "--verification",
+        choices=["homography", "fundamental"],
+        help=(
+            "geometric verification of matches (default: the scene's teach trajectory's, "
+            "else fundamental)"
+        ),
+    )
+    parser.add_argument(
+        "--min-matches", type=int, default=30, help="verified matches an edge needs"
+    )
+    parser.add_argument(
+        "--candidates", type=int, default=6, help="retrieval candidates verified per image"
+    )
+    parser.add_argument("--vocabulary-size", type=int, default=2048, help="visual words (at most)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def build_params(args):
+    """The BuildParams of memory_build_arguments' options."""
+    from qvs_nav.core.memory.build import BuildParams
+
+    return BuildParams(
+        verification=args.verification,
+        min_matches=args.min_matches,
+        candidates=args.candidates,
+        vocabulary_size=args.vocabulary_size,
+    )
+
+
+def print_memory(out: Path) -> int:
+    """The summary of the memory just written."""
+    from qvs_nav.cli.memory import info, info_text
+
+    print(info_text(info(out)))
+    return 0

@@ -1,1 +1,0 @@
-"""The paper's experiments (section 3) in closed loop on the simulator."""

@@ -1,0 +1,1 @@
+"""The geometry of views: cameras, rotations, poses, points, homographies, structure."""

@@ -1,0 +1,2 @@
+"""Perception in the navigation loop: features, tracking, registration, recognition, transfer,
+observations."""

@@ -1,1 +1,0 @@
-"""The rendered simulator: scenes as data, a homography renderer, robot kinematics, ground truth."""

@@ -1,0 +1,487 @@
+"""Closed-loop runs: the navigator drives the simulated robot along an image path.
+
+`ideal` features are the exact projections of the path's 3-D points, as in the paper's own
+simulations: M_i holds the points visible in both psi_i and psi_{i+1}, and at each iteration a
+point counts as visible when it projects inside the image, in front of the camera and is not
+occluded. `tracked` features come from rendered pixels: detection and matching on the path
+images, KLT tracking and transfer in the loop (tracked.py).
+
+The robot and its camera are the simulator's (core/sim), so a run can meet the camera's faults,
+delayed frames and commands (`Conditions`); when tracking is lost the run re-plans from the
+current view, as the servo_controller node does, up to `max_replans` times; after a re-plan
+that fails the robot stays stopped and the next try comes `replan_interval` later.
+"""
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
+from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.geometry.points import placed
+from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
+from qvs_nav.core.geometry.rotation import angle_between_rotations_deg
+from qvs_nav.core.memory.planning import plan
+from qvs_nav.core.memory.visual_memory import VisualMemory
+from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.perception import features as feature_detection
+from qvs_nav.core.perception.observation import TrackedObserver
+from qvs_nav.eval.scenarios import Scenario
+from qvs_nav.eval.tracked import MIN_MATCHES, rendered_path
+from qvs_nav.sim import truth
+from qvs_nav.sim.faults import Faults, draw_delay
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.robot import dof_mask
+from qvs_nav.sim.scene import Scene
+from qvs_nav.sim.simulator import Frame, Simulator
+
+
+@dataclass
+class RunSettings:
+    dt: float = 0.05  # s per iteration
+    max_iterations: int = 3000
+    points: int = 4000  # 3-D points sampled on the scene's planes (ideal features)
+    max_per_set: int = 60  # points kept in each M_i (ideal or tracked; a planar memory's plan)
+    max_per_parallax_set: int = (
+        120  # points kept in each M_i of a non-planar memory's plan (planning.plan)
+    )
+    margin_px: float = 10.0  # a point of M_i is inside both path images by this much
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """What a run meets besides its scenario: camera faults, pixel noise, delays, re-plans.
+
+    A latency is (mean, jitter) in seconds, drawn uniformly in [mean - jitter, mean + jitter]
+    for each frame: frame_latency from the capture to the controller, command_latency from the
+    controller to the robot (the controller itself takes no simulated time). Frames the camera
+    drops or sends malformed (faults) reach no controller: the last command holds, and the
+    simulator stops the robot once it is `command_timeout` old. A failed re-plan is tried again
+    `replan_interval` seconds later (the view may have cleared: an occluder gone, a frozen
+    camera back) while attempts of the `max_replans` remain.
+    """
+
+    faults: Faults = Faults()
+    noise_sigma: float = 0.0
+    frame_latency: tuple = (0.0, 0.0)
+    command_latency: tuple = (0.0, 0.0)
+    command_timeout: float = 0.2
+    max_replans: int = 0
+    replan_interval: float = 0.5
+    seed: int = 1
+
+    def delay(self, rng) -> float:
+        """Seconds from an image's capture to the arrival of the command computed from it."""
+        return draw_delay(self.frame_latency, rng) + draw_delay(self.command_latency, rng)
+
+
+@dataclass
+class RunResult:
+    success: bool
+    iterations: int
+    path_length: float
+    final_translation_error: float
+    final_rotation_error_deg: float
+    min_visible_points: int
+    interest_set_switches: list
+    stalls: list
+    method: str
+    scenario: str
+    features: str
+    end_state: str
+    failure: str = ""  # "" on success, else lost tracking | left the view | stall | timeout
+    reason: str = ""  # what the controller reported when the run ended
+    replans: int = 0
+    frames_lost: int = 0  # dropped or malformed frames, which gave no command
+    final_speed: float = 0.0  # norm of the twist the robot holds at the end (0: stopped)
+    trajectory: list = field(default_factory=list)
+    path_poses: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in ("trajectory", "path_poses")}
+
+
+def ideal_path(scene: Scene, camera: Camera, poses: list, settings: RunSettings) -> tuple:
+    """M_0..M_{N-1} from exact projections of 3-D points sampled on the scene (and its free
+    points)."""
+    rng = np.random.default_rng(settings.seed)
+    X = np.vstack([truth.sample_surface_points(scene, settings.points, rng), scene.points])
+    seen = [truth.visible(scene, camera, p, X, margin=settings.margin_px) for p in poses]
+    sets = []
+    for i in range(len(poses) - 1):
+        ids = np.flatnonzero(seen[i] & seen[i + 1])
+        if len(ids) > settings.max_per_set:
+            ids = np.sort(rng.choice(ids, settings.max_per_set, replace=False))
+        project = lambda pose: camera.to_normalized(truth.project(camera, pose, X[ids])[0])  # noqa: E731
+        sets.append(MatchedSet(ids, project(poses[i]), project(poses[i + 1])))
+    return ImagePath(sets, list(poses)), X
+
+
+def ideal_observation(
+    scene: Scene, camera: Camera, pose: np.ndarray, path: ImagePath, X: np.ndarray
+) -> Observation:
+    positions, visible = [], []
+    for S in path.sets:
+        Xs = X[S.ids]
+        pixels, depth = truth.project(camera, pose, Xs)
+        front = depth > 1e-6
+        normalized = np.where(front[:, None], camera.to_normalized(np.nan_to_num(pixels)), np.nan)
+        positions.append(normalized)
+        visible.append(truth.visible(scene, camera, pose, Xs))
+    return Observation(positions, visible)
+
+
+def planned_route(
+    scenario: Scenario,
+    memory: VisualMemory,
+    renderer: Renderer,
+    settings: RunSettings,
+    start_image: np.ndarray = None,
+) -> tuple:
+    """(poses, PlannedPath, images): the path the memory plans from the scenario's start view (or
+    `start_image`) to its goal view (psi_N of the scenario), instead of the scenario's own path."""
+    goal = scenario.path[-1]
+    start_image = renderer.render(scenario.start) if start_image is None else start_image
+    goal_image = renderer.render(goal)
+    planned = plan(
+        memory,
+        start_image,
+        goal_image,
+        max_per_set=settings.max_per_set,
+        seed=settings.seed,
+        max_per_parallax_set=settings.max_per_parallax_set,
+    )
+    taught = planned.path.poses[1:-1]
+    if any(p is None for p in taught):
+        raise QvsNavError(
+            "the memory has images without a taught pose; a simulated run needs them all"
+        )
+    poses = [scenario.start] + [pose_from_vector(p) for p in taught] + [goal]
+    planned.path.poses = poses
+    images = [start_image] + [memory.image(v) for v in planned.nodes[1:-1]] + [goal_image]
+    return poses, planned, images
+
+
+class Route:
+    """The image path being followed and how a frame becomes an Observation (ideal or tracked).
+
+    The path is the scenario's (psi_0 the start view), or the one `memory` plans. `replan`
+    restarts it from the current view, as the path_planner node does after tracking is lost:
+    in a memory, a new plan from the current image to the goal image; on the scenario's path,
+    the current view followed by the furthest path image psi_j it shares at least MIN_MATCHES
+    verified matches with (ideal features: common points in view), then psi_{j+1}..psi_N.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        scene: Scene,
+        settings: RunSettings,
+        features: str,
+        memory: VisualMemory = None,
+        renderer: Renderer = None,
+    ):
+        if features not in ("ideal", "tracked"):
+            raise ValueError(f"features must be 'ideal' or 'tracked', got {features!r}")
+        self.scenario, self.scene, self.settings, self.features, self.memory = (
+            scenario,
+            scene,
+            settings,
+            features,
+            memory,
+        )
+        self.renderer = renderer or Renderer(scene)
+        if memory is not None:
+            poses, planned, images = planned_route(scenario, memory, self.renderer, settings)
+            self._use(poses, images, planned.path, planned.models)
+        else:
+            poses = [scenario.start] + list(scenario.path)
+            self._use(
+                poses, [self.renderer.render(p) for p in poses] if features == "tracked" else None
+            )
+        self.taught = list(self.poses)
+
+    def _use(self, poses, images, path: ImagePath = None, models=None):
+        """Follow psi_0..psi_N at `poses` (their images for tracked features; path and models
+        when already matched)."""
+        self.poses, self.images = poses, images
+        if self.features == "ideal":
+            self.path, self.X = ideal_path(self.scene, self.scene.camera, poses, self.settings)
+            return
+        if path is None:
+            path, models = rendered_path(
+                images,
+                self.scene.camera,
+                self.scenario.verification,
+                max_per_set=self.settings.max_per_set,
+                seed=self.settings.seed,
+            )
+            path.poses = poses
+        self.path = path
+        self.tracked = TrackedObserver(path, models, self.scene.camera, images)
+
+    def observe(self, frame: Frame) -> Observation:
+        if self.features == "ideal":
+            return ideal_observation(self.scene, self.scene.camera, frame.pose, self.path, self.X)
+        return self.tracked.observe(frame.image, defer=True)
+
+    def prepare_next(self) -> None:
+        """With tracked features, what prepares the next frame's tracking (the entering points'
+        registration, the search for sets) runs on the worker thread while the simulator renders
+        that frame (TrackedObserver.prepare_in_background); the run is the same."""
+        if self.features == "tracked":
+            self.tracked.prepare_in_background()
+
+    def replan(self, frame: Frame) -> str:
+        """Restart the path from this frame's view; '' when done, else why it failed."""
+        try:
+            if self.memory is not None:
+                here = replace(self.scenario, start=frame.pose)
+                poses, planned, images = planned_route(
+                    here, self.memory, self.renderer, self.settings, frame.image
+                )
+                self._use(poses, images, planned.path, planned.models)
+                return ""
+            j = self._relocalize(frame)
+            if j is None:
+                return "the current view shares too few points with every path image"
+            self._use(
+                [frame.pose] + self.poses[j:],
+                None if self.images is None else [frame.image] + self.images[j:],
+            )
+            return ""
+        except QvsNavError as error:
+            return str(error)
+
+    def _relocalize(self, frame: Frame):
+        """The index in self.poses of the path image psi_1..psi_N the current view shares the
+        most with (the furthest of equals), if at least MIN_MATCHES: qualitative localization,
+        as the memory's (planning.localize). Not the furthest image that shares MIN_MATCHES: on
+        exp1 that is psi_19 from 1.4 m away, and the one wide-baseline set M_0 to it lost its
+        off-plane points on the way (stalled 3 cm short) or the camera drifted off the object."""
+        camera = self.scene.camera
+        if self.features == "ideal":
+            X = self.X
+            here = truth.visible(self.scene, camera, frame.pose, X, margin=self.settings.margin_px)
+            shares = lambda j: int(
+                (
+                    here
+                    & truth.visible(
+                        self.scene,
+                        camera,
+                        self.poses[j],
+                        X,  # noqa: E731
+                        margin=self.settings.margin_px,
+                    )
+                ).sum()
+            )
+        else:
+            found = feature_detection.detect(frame.image)
+            shares = lambda j: len(
+                feature_detection.match_and_verify(  # noqa: E731
+                    found, feature_detection.detect(self.images[j]), self.scenario.verification
+                )[0]
+            )
+        counts = [shares(j) for j in range(1, len(self.poses))]
+        best = len(counts) - int(np.argmax(counts[::-1]))
+        return best if counts[best - 1] >= MIN_MATCHES else None
+
+
+def _failure(state: str, command, observation: Observation, navigator: Navigator) -> tuple:
+    """(class, reason) of a run that ended in `state` without reaching the goal."""
+    if state == "lost":
+        positions = observation.positions[command.interest]
+        predicted = int(placed(positions).sum())
+        if predicted >= 3:
+            return "left the view", (
+                f"M_{command.interest}: {predicted} points predicted, "
+                f"{command.visible} of them in the image"
+            )
+        return "lost tracking", f"M_{command.interest}: {predicted} points tracked or transferred"
+    index = (
+        navigator.interest if command is None else command.interest
+    )  # a baseline's: M_{target-1}
+    if navigator.stalls:
+        return "stall", f"out of iterations after {len(navigator.stalls)} stalls on M_{index}"
+    return "timeout", f"out of iterations on M_{index}"
+
+
+class Episode:
+    """One run, iteration by iteration: frame -> observation -> command -> (delayed) robot."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        scene: Scene,
+        params: ControlParams,
+        settings: RunSettings = None,
+        features: str = "ideal",
+        memory: VisualMemory = None,
+        conditions: Conditions = None,
+    ):
+        self.settings, self.conditions = settings or RunSettings(), conditions or Conditions()
+        self.scenario, self.params, self.features = scenario, params, features
+        c = self.conditions
+        self.sim = Simulator(
+            scene,
+            scenario.kinematics,
+            scenario.start,
+            self.settings.dt,
+            c.command_timeout,
+            noise_sigma=c.noise_sigma,
+            seed=c.seed,
+            faults=c.faults,
+        )
+        self.route = Route(
+            scenario, scene, self.settings, features, memory, self.sim.renderer
+        )  # one renderer
+        self.mask = dof_mask(scenario.kinematics)
+        self.navigator = Navigator(self.route.path, scene.camera, self.mask, params)
+        self.rng = np.random.default_rng(c.seed)
+        self.frame = self.sim.frame()
+        self.trajectory, self.length = [], 0.0
+        self.state, self.failure, self.reason = "running", "", ""
+        self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = (
+            [],
+            [],
+            0,
+            0,
+            None,
+        )
+        self._retry_at, self._replan_error = (
+            -np.inf,
+            "",
+        )  # after a failed re-plan: when to try again, why it failed
+
+    @property
+    def ended(self) -> bool:
+        return self.state != "running"
+
+    def tick(self) -> object:
+        """One frame period: the controller's command for the current frame (None when the frame
+        was lost), then the robot moves with the commands that arrive meanwhile."""
+        frame = self.frame
+        self.trajectory.append([frame.stamp, *pose_to_vector(frame.pose)])
+        command = None
+        if frame.dropped or frame.malformed:
+            self.frames_lost += 1
+        else:
+            observation = self.route.observe(frame)
+            command = self.navigator.step(observation, frame.stamp)
+            self.min_visible = (
+                command.visible
+                if self.min_visible is None
+                else min(self.min_visible, command.visible)
+            )
+            self.sim.send(command.velocity, frame.stamp + self.conditions.delay(self.rng))
+            self.route.prepare_next()
+            if command.state == "done":
+                self.state = "done"
+            elif command.state == "stalled":
+                self._end(
+                    "stall",
+                    "the IBVS on psi_N stopped converging, median point error "
+                    f"{command.objectives['median']:.4f} (RMS {command.objectives['rms']:.4f})",
+                )
+            elif command.state == "lost":
+                self._lost(frame, command, observation)
+        if self.ended:
+            return command
+        if len(self.trajectory) >= self.settings.max_iterations:
+            self._end(*_failure("running", command, None, self.navigator))
+            return command
+        self._move()
+        return command
+
+    def _lost(self, frame, command, observation):
+        """Re-plan from the current view (the lost command has stopped the robot), unless a failed
+        re-plan is waiting for its next try or no attempt is left."""
+        if frame.stamp < self._retry_at:
+            return
+        failure, reason = _failure("lost", command, observation, self.navigator)
+        if self.replans >= self.conditions.max_replans:
+            self._end(
+                failure,
+                f"{reason}; re-planning failed: {self._replan_error}"
+                if self._replan_error
+                else reason,
+            )
+            return
+        self.replans += 1
+        self._replan_error = self.route.replan(frame)
+        if self._replan_error:
+            self._retry_at = frame.stamp + self.conditions.replan_interval
+            return
+        self._keep_history()
+        self.navigator = Navigator(
+            self.route.path, self.route.scene.camera, self.mask, self.params
+        )
+
+    def _keep_history(self):
+        self.switches += [round(s / self.settings.dt) for s in self.navigator.switches]
+        self.stalls += self.navigator.stalls
+
+    def _end(self, failure: str, reason: str):
+        """A failed run: the robot is sent a zero twist, as the controller node does."""
+        self.state, self.failure, self.reason = "failed", failure, reason
+        self.sim.send(np.zeros(6), self.frame.stamp + self.conditions.delay(self.rng))
+
+    def _move(self):
+        before = self.frame.pose[:3, 3]
+        self.frame = self.sim.step()
+        self.length += float(np.linalg.norm(self.frame.pose[:3, 3] - before))
+
+    def settle(self) -> None:
+        """After the end, let the commands still in flight reach the robot."""
+        while self.sim.in_flight:
+            self._move()
+
+    def result(self) -> RunResult:
+        self.settle()
+        self._keep_history()
+        pose, goal = self.frame.pose, self.route.taught[-1]
+        return RunResult(
+            success=self.state == "done",
+            iterations=len(self.trajectory),
+            path_length=self.length,
+            final_translation_error=float(np.linalg.norm(pose[:3, 3] - goal[:3, 3])),
+            final_rotation_error_deg=angle_between_rotations_deg(pose[:3, :3], goal[:3, :3]),
+            min_visible_points=int(self.min_visible or 0),
+            interest_set_switches=self.switches,
+            stalls=self.stalls,
+            method=self.params.method,
+            scenario=self.scenario.name,
+            features=self.features,
+            end_state="done" if self.state == "done" else self.failure,
+            failure=self.failure,
+            reason=self.reason,
+            replans=self.replans,
+            frames_lost=self.frames_lost,
+            final_speed=float(np.linalg.norm(self.sim.active_twist())),
+            trajectory=self.trajectory,
+            path_poses=[pose_to_vector(p).tolist() for p in self.route.taught],
+        )
+
+
+def run(
+    scenario: Scenario,
+    scene: Scene,
+    params: ControlParams,
+    settings: RunSettings = None,
+    progress=None,
+    features: str = "ideal",
+    memory: VisualMemory = None,
+    conditions: Conditions = None,
+) -> RunResult:
+    """Drive the robot from psi_0 along the scenario's path (or the path planned in `memory`)
+    until done, failed or out of iterations."""
+    episode = Episode(scenario, scene, params, settings, features, memory, conditions)
+    iteration = 0
+    while not episode.ended:
+        command = episode.tick()
+        if progress and command is not None:
+            progress(iteration, command)
+        iteration += 1
+    return episode.result()

@@ -1,0 +1,221 @@
+"""servo_controller: the qualitative visual-servoing law (or a baseline) on the tracked points.
+
+Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
+with core/control/navigator.py and publishes it on cmd_vel (geometry_msgs/Twist, camera frame),
+with a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
+objective values). It stops with a zero Twist when the goal is reached, when the law cannot
+compute a velocity, and, through a watchdog on the node's clock (use_sim_time honoured), when
+no tracked points have come for `watchdog_timeout` seconds: the robot never keeps the last
+velocity. When tracking is lost it stops and calls path_planner's `plan_path` with an empty
+start and goal (the current view, relocalized in the memory, and the goal image), then resumes
+on the new plan; after `max_replans` re-plans it stays stopped in state `lost`.
+"""
+
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from nav_msgs.srv import GetPlan
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from qvs_nav.core.control.navigator import ControlParams, Navigator
+from qvs_nav.core.errors import QvsNavError
+from qvs_nav.ros.common import (
+    COMMAND_QOS,
+    LATCHED_QOS,
+    SENSOR_QOS,
+    camera_parameter,
+    declare,
+    run_node,
+)
+from qvs_nav.ros.convert import (
+    MessageError,
+    PlanMismatchError,
+    from_time,
+    observation_from_message,
+    path_from_sets,
+    twist_message,
+)
+from qvs_nav.sim.robot import dof_mask
+
+ROLE = (
+    "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the "
+    "tracked points"
+)
+PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
+    "method": "control law: qualitative, ibvs-each, ibvs-skip",
+    "kinematics": "controlled degrees of freedom: arm6, camera5 or planar",
+    "gain": "lambda of the law",
+    "max_replans": (
+        "paths re-planned from the current view after tracking is lost (0: stop at once)"
+    ),
+    "replan_interval": "seconds of the node's clock after a failed re-plan before the next try",
+    "watchdog_timeout": (
+        "seconds of the node's clock without tracked points before the robot is stopped"
+    ),
+    "camera": "fx, fy, cx, cy, width, height of the camera",
+}
+LEVELS = {
+    "done": DiagnosticStatus.OK,
+    "lost": DiagnosticStatus.ERROR,
+    "stalled": DiagnosticStatus.ERROR,
+    "stopped": DiagnosticStatus.WARN,
+    "recovery": DiagnosticStatus.WARN,  # the final IBVS had stalled
+    "replanning": DiagnosticStatus.WARN,
+}
+
+
+class ServoController(Node):
+    def __init__(self, **kwargs):
+        super().__init__("servo_controller", **kwargs)
+        self.p = declare(self, PARAMETERS)
+        self.camera = camera_parameter(self.p["camera"])
+        self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
+        self.mask = dof_mask(self.p["kinematics"])
+        self.navigator, self.last_points = None, None
+        self.replans, self.replanning, self.retry_at = 0, False, None
+        self.planner = self.create_client(GetPlan, "plan_path")
+        self.moving, self.state = False, "waiting"
+        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
+        self.create_subscription(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
+        self.create_subscription(PointCloud2, "tracked_points", self.on_points, SENSOR_QOS)
+        self.create_timer(self.p["watchdog_timeout"] / 4, self.on_watchdog)
+
+    def on_sets(self, msg: PointCloud2) -> None:
+        try:
+            path = path_from_sets(msg)
+        except MessageError as err:
+            self.get_logger().error(f"path/sets dropped: {err}")
+            return
+        self.navigator = Navigator(path, self.camera, self.mask, self.params)
+        if not self.replanning:
+            self.replans = (
+                0  # a new request, not this node's own re-plan: its re-plans are all there
+            )
+        self.replanning, self.retry_at = False, None
+        self.get_logger().info(
+            f"new path of {path.N} sets (the plan of t={from_time(msg.header.stamp):.3f}), "
+            f"method {self.params.method}"
+        )
+        self.status("waiting", "new path: waiting for tracked points")
+
+    def on_points(self, msg: PointCloud2) -> None:
+        if self.navigator is None:
+            return
+        try:
+            observation = observation_from_message(msg, self.navigator.path)
+            self.last_points = self.get_clock().now()
+            command = self.navigator.step(observation, from_time(msg.header.stamp))
+            velocity = command.velocity
+            if not np.all(np.isfinite(velocity)):
+                raise QvsNavError(f"the law gave a non-finite velocity {velocity.tolist()}")
+        except PlanMismatchError as err:  # the watchdog stops the robot if only such clouds come
+            self.get_logger().warning(f"tracked points dropped: {err}", throttle_duration_sec=1.0)
+            return
+        except QvsNavError as err:  # a malformed cloud, or the law cannot give a velocity
+            self.stop("stopped", f"no velocity: {err}")
+            return
+        if command.state == "lost":
+            self.on_lost(command)
+            return
+        self.cmd_pub.publish(twist_message(velocity))
+        self.moving = bool(np.any(velocity != 0))
+        self.status(
+            command.state,
+            f"interest set M_{command.interest}, {command.visible} points visible",
+            stamp=msg.header.stamp,
+            interest=command.interest,
+            visible=command.visible,
+            **{k: float(v) for k, v in command.objectives.items()},
+        )
+        if command.state == "done" and self.state != "done":
+            self.get_logger().info("navigation ended: goal reached")
+        self.state = command.state
+
+    def on_lost(self, command) -> None:
+        """Too few points of the interest set: stop, and ask path_planner for a path from the
+        current view (it relocalizes it in the memory); the tracker and this node take the new
+        plan when it is published. A re-plan that fails is tried again replan_interval later; after
+        max_replans attempts, stay stopped."""
+        if self.replanning:
+            self.stop("replanning", "tracking lost: waiting for the new path")
+            return
+        if self.retry_at is not None and self.get_clock().now() < self.retry_at:
+            self.stop(
+                "replanning",
+                f"tracking lost on M_{command.interest}: the last re-plan failed, "
+                f"the next try after {self.p['replan_interval']} s",
+            )
+            return
+        if self.replans >= self.p["max_replans"] or not self.planner.service_is_ready():
+            self.stop(
+                "lost",
+                f"tracking lost on M_{command.interest} ({command.visible} points visible); "
+                f"{self.replans} re-plans done, none left or no planner",
+            )
+            return
+        self.replans += 1
+        self.replanning = True
+        self.planner.call_async(GetPlan.Request()).add_done_callback(self.on_replanned)
+        self.stop(
+            "replanning",
+            f"tracking lost on M_{command.interest}: re-planning from the current view "
+            f"({self.replans} of {self.p['max_replans']})",
+        )
+
+    def on_replanned(self, future) -> None:
+        if future.result() is None or not future.result().plan.poses:
+            self.replanning = False  # a lost frame after retry_at tries again, or gives up
+            self.retry_at = self.get_clock().now() + Duration(seconds=self.p["replan_interval"])
+            self.get_logger().error("re-planning from the current view failed (see path_planner)")
+
+    def on_watchdog(self) -> None:
+        if self.last_points is None or not self.moving:
+            return
+        silent = (self.get_clock().now() - self.last_points).nanoseconds * 1e-9
+        if silent > self.p["watchdog_timeout"]:
+            self.stop(
+                "stopped",
+                f"no tracked points of the current plan for {silent:.2f} s "
+                f"(watchdog {self.p['watchdog_timeout']} s)",
+            )
+
+    def on_shutdown(self) -> None:
+        """Leave the robot stopped when the node goes down (the zero Twist acknowledged, or 1
+        s)."""
+        self.stop("stopped", "the controller is shutting down")
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
+
+    def stop(self, state: str, why: str) -> None:
+        self.cmd_pub.publish(Twist())
+        self.moving = False
+        self.get_logger().warning(f"robot stopped: {why}", throttle_duration_sec=1.0)
+        self.status(state, why)
+
+    def status(self, state: str, message: str, stamp=None, **values) -> None:
+        """Publish the status; stamped as the tracked points (so the image) a command came from,
+        else with the node's clock."""
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else stamp
+        level = LEVELS.get(state, DiagnosticStatus.OK)
+        pairs = [KeyValue(key="state", value=state)] + [
+            KeyValue(key=k, value=str(v)) for k, v in values.items()
+        ]
+        msg.status = [
+            DiagnosticStatus(
+                level=level, name="qvs_nav/servo_controller", message=message, values=pairs
+            )
+        ]
+        self.status_pub.publish(msg)
+
+
+def main(argv=None) -> int:
+    return run_node("servo_controller", ROLE, ServoController, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,2 @@
+"""The rendered simulator: scenes as data, a homography renderer, robot kinematics, ground
+truth."""

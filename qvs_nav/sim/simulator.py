@@ -1,0 +1,133 @@
+"""The simulated camera-carrying robot: a pose advanced by camera-frame twists, and its images.
+
+Time is the simulator's own: frame k is taken at t = k dt. A command holds until the next one;
+a command older than `command_timeout` seconds of simulated time counts as zero (a robot whose
+controller went silent stops instead of keeping its last velocity). A command may reach the
+robot during a period (a delayed command): it takes effect from its arrival time. Camera faults
+(faults.py) are applied to the frames when configured.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from qvs_nav.core.errors import DegenerateInputError
+from qvs_nav.sim.faults import Faults, motion_blur, occlude
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.robot import integrate
+from qvs_nav.sim.scene import Scene
+
+
+@dataclass
+class Frame:
+    index: int
+    stamp: float  # seconds of simulated time
+    image: np.ndarray
+    pose: np.ndarray  # 4x4 scene_T_camera, the ground truth
+    dropped: bool = False  # lost by the camera (faults.drop_share): not published
+    malformed: str = ""  # "encoding" or "truncated": published broken (faults.bad_share)
+
+
+def checked_twist(twist) -> np.ndarray:
+    """The twist as 6 floats; DegenerateInputError unless it is 6 finite numbers."""
+    twist = np.asarray(twist, dtype=float).reshape(6)
+    if not np.all(np.isfinite(twist)):
+        raise DegenerateInputError(
+            f"a velocity command must be 6 finite numbers, got {twist.tolist()}"
+        )
+    return twist
+
+
+class Simulator:
+    def __init__(
+        self,
+        scene: Scene,
+        kinematics: str,
+        start: np.ndarray,
+        dt: float,
+        command_timeout: float = 0.2,
+        gain: float = 1.0,
+        noise_sigma: float = 0.0,
+        seed: int = 1,
+        faults: Faults = Faults(),
+    ):
+        if not dt > 0:
+            raise DegenerateInputError(f"the frame period must be positive, got {dt}")
+        integrate(np.eye(4), np.zeros(6), dt, kinematics)  # rejects an unknown kinematics now
+        self.renderer = Renderer(scene)
+        self.kinematics, self.dt, self.command_timeout = kinematics, dt, command_timeout
+        self.gain, self.noise_sigma = gain, noise_sigma
+        self.rng = np.random.default_rng(seed)
+        self.faults, self.fault_rng, self.last_image = (
+            faults,
+            np.random.default_rng(faults.seed),
+            None,
+        )
+        self.broken = 0
+        self.pose = np.array(start, dtype=float)
+        self.index = 0
+        self.twist = np.zeros(6)
+        self.twist_stamp = -np.inf
+        self.in_flight = []  # (arrival time, twist) of delayed commands not yet applied
+
+    @property
+    def stamp(self) -> float:
+        return self.index * self.dt
+
+    def command(self, twist, at: float = None) -> None:
+        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
+        or from time `at` when given (within the coming period: see step)."""
+        self.twist, self.twist_stamp = checked_twist(twist), self.stamp if at is None else at
+
+    def send(self, twist, arrival: float) -> None:
+        """A delayed command: the twist reaches the robot at time `arrival` and holds from then on.
+
+        Commands arrive in the order they were sent, as one DDS writer's samples do: a command
+        whose own delay is shorter waits for those still in flight (so a stop sent after the
+        last command is never overtaken by it)."""
+        latest = max((a for a, _ in self.in_flight), default=arrival)
+        self.in_flight.append((max(arrival, latest), checked_twist(twist)))
+
+    def active_twist(self, at: float = None) -> np.ndarray:
+        """The twist applied from time `at` (default: the current frame's): the last command, or
+        zero once it is older than command_timeout."""
+        at = self.stamp if at is None else at
+        return self.twist if at - self.twist_stamp <= self.command_timeout + 1e-9 else np.zeros(6)
+
+    def frame(self) -> Frame:
+        f, t = self.faults, self.stamp
+        if f.frozen(t) and self.last_image is not None:
+            image = self.last_image
+        else:
+            image = self.renderer.render(
+                self.pose, self.gain * f.gain(t), self.noise_sigma, self.rng
+            )
+            v = self.active_twist()  # the scene centre's image motion at 1 m: (-vx - wy, -vy + wx)
+            image = occlude(
+                motion_blur(image, f.blur_px, (-v[0] - v[4], -v[1] + v[3])),
+                f.occluder(t, image.shape[1]),
+            )
+        self.last_image = image
+        dropped = bool(self.fault_rng.random() < f.drop_share)
+        malformed = ""
+        if f.bad_share > 0 and self.fault_rng.random() < f.bad_share:
+            malformed, self.broken = ("encoding", "truncated")[self.broken % 2], self.broken + 1
+        return Frame(self.index, self.stamp, image, self.pose.copy(), dropped, malformed)
+
+    def step(self) -> Frame:
+        """Move for one period and take the next frame.
+
+        The commands in flight that arrive during the period hold each from its arrival time on
+        (clamped into the period), so the motion is integrated piecewise.
+        """
+        t, end = self.stamp, self.stamp + self.dt
+        arrivals = [c for c in self.in_flight if c[0] <= end + 1e-12]
+        self.in_flight = [c for c in self.in_flight if c[0] > end + 1e-12]
+        for when, twist in sorted(arrivals, key=lambda a: a[0]):
+            when = min(max(when, t), end)
+            self.pose = integrate(self.pose, self.active_twist(t), when - t, self.kinematics)
+            self.command(twist, at=when)
+            t = when
+        self.pose = integrate(self.pose, self.active_twist(t), end - t, self.kinematics)
+        self.index += 1
+        return self.frame()
