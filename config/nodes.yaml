@@ -1,5 +1,7 @@
-# Default parameters of the five nodes (ros2 run qvs_nav <node> --ros-args --params-file nodes.yaml).
-# Each node declares exactly these, with a description (nodes/common.py: declare).
+# The five nodes' parameters at their defaults (the defaults live in the code's descriptors:
+# `ros2 param describe`, or <node> --help). A params file to start from:
+#   ros2 run qvs_nav <node> --ros-args --params-file nodes.yaml
+
 sim_camera_robot:
   ros__parameters:
     scene: planar
@@ -9,6 +11,8 @@ sim_camera_robot:
     lockstep: false
     lockstep_timeout: 0.5
     command_timeout: 0.2
+    max_linear_speed: 1.0
+    max_angular_speed: 2.0
     gain: 1.0
     noise_sigma: 0.0
     gain_range: [1.0, 1.0]
@@ -16,9 +20,9 @@ sim_camera_robot:
     blur_px: 0.0
     occluder_share: 0.0
     occluder_start: 0.0
-    occluder_duration: 1.0e+9
+    occluder_duration: 1000000000.0
     drop_share: 0.0
-    freeze_start: 1.0e+9
+    freeze_start: 1000000000.0
     freeze_duration: 0.0
     bad_share: 0.0
     fault_seed: 2
@@ -26,9 +30,15 @@ sim_camera_robot:
     camera_frame: camera
     scene_frame: scene
 memory_server:
-  ros__parameters: {memory: ''}
+  ros__parameters:
+    memory: ''
 path_planner:
-  ros__parameters: {memory: '', k: 5, max_per_set: 60, max_per_parallax_set: 120, seed: 1}
+  ros__parameters:
+    memory: ''
+    k: 5
+    max_per_set: 60
+    max_per_parallax_set: 120
+    seed: 1
 tracker:
   ros__parameters:
     threshold_px: 2.0
@@ -40,8 +50,9 @@ servo_controller:
     method: qualitative
     kinematics: arm6
     gain: 0.5
+    max_linear_speed: 0.2
+    max_angular_speed: 0.6
     max_replans: 3
     replan_interval: 0.5
     watchdog_timeout: 0.2
     camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
-

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
-from qvs_nav.core.control.navigator import Observation
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.ros.convert import (
@@ -76,22 +76,23 @@ def test_twists_and_stamps_round_trip_and_nan_is_refused():
         twist_array(msg)
 
 
-def test_config_nodes_yaml_holds_exactly_the_declared_parameters():
+def test_config_nodes_yaml_is_every_nodes_parameters_at_their_declared_defaults():
+    """config/nodes.yaml, the params file users start from, holds each node's parameters with
+    the defaults its descriptors declare (same names, same values and types)."""
     import importlib
 
-    from qvs_nav.ros.common import node_defaults
+    import yaml
 
-    defaults = node_defaults()
-    for name in (
-        "sim_camera_robot",
-        "memory_server",
-        "path_planner",
-        "tracker",
-        "servo_controller",
-    ):
+    from qvs_nav.resources import config_dir
+
+    data = yaml.safe_load((config_dir() / "nodes.yaml").read_text())
+    for name in ("sim_camera_robot", "memory_server", "path_planner", "tracker", "servo_controller"):
         declared = importlib.import_module(f"qvs_nav.ros.{name}").PARAMETERS
-        assert set(defaults[name]) == set(declared), name
-        assert all(isinstance(d, str) and d for d in declared.values())
+        values = data[name]["ros__parameters"]
+        assert list(values) == list(declared), name
+        for key, param in declared.items():
+            assert values[key] == param.default and type(values[key]) is type(param.default), key
+            assert param.description
 
 
 def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set():

@@ -316,7 +316,7 @@ def test_the_visibility_constraint_tolerates_a_share_of_points_behind(scenes):
 def test_by_normals_decides_only_with_a_clear_margin():
     """The solution whose normal is nearest one of the known normals comes first when the other's
     is more than twice as far and over 2 deg; with both within 2 deg the given order stays."""
-    normal = lambda deg: np.array([np.sin(np.radians(deg)), 0.0, np.cos(np.radians(deg))])  # noqa: E731
+    normal = lambda deg: np.array([np.sin(np.radians(deg)), 0.0, np.cos(np.radians(deg))])
     first, second = (PlanarMotion(np.eye(3), np.zeros(3), normal(a)) for a in (20.0, 1.0))
     assert by_normals([first, second], [normal(0.0)])[0] is second
     assert (

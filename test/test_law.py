@@ -10,7 +10,8 @@ from qvs_nav.core.control.law import (
     saturate,
     solve,
 )
-from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
+from qvs_nav.core.control.navigator import ControlParams, Navigator
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.homography import decompose_homography, estimate_homography
@@ -186,7 +187,7 @@ def test_consistent_points_drops_only_the_point_no_motion_explains():
     current, goal = _projections_after(
         [0.04, -0.01, 0.01, 0.0, np.radians(2.0), np.radians(7.0)], X
     )
-    screen = lambda s: consistent_points(ibvs_term(s, goal, np.ones(40)), 0.02)  # noqa: E731
+    screen = lambda s: consistent_points(ibvs_term(s, goal, np.ones(40)), 0.02)
     assert screen(current).all()
     current[7] += [0.04, 0.0]
     assert np.flatnonzero(~screen(current)).tolist() == [7]
@@ -361,7 +362,7 @@ def _ibvs_on_a_plane(
     X = np.column_stack(
         [np.random.default_rng(3).uniform(-0.4, 0.4, (30, 2)), np.repeat(depths, 15)]
     )
-    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
     nav = Navigator(
@@ -578,7 +579,7 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
             [-0.022, 0.08, 0.032, -0.092, 0.017, -0.061],
         )
     )
-    project = lambda pose, X: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose, X: dehomogenize(truth.to_camera(pose, X))
     path = ImagePath(
         [
             MatchedSet(np.arange(20), project(C, XA), project(P1, XA)),
@@ -616,13 +617,13 @@ def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_vie
         pose_from_vector(v)
         for v in ([0.0] * 6, [0.3, 0.05, 0.2, 0.02, 0.1, 0.3], [0.05, 0.0, 0.02, 0.0, 0.02, 0.05])
     )
-    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))
     path, camera = (
         ImagePath([MatchedSet(np.arange(60), project(P0), project(P1))], [P0, P1]),
         Camera(),
     )
     true_normal = P1[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    angle = lambda n: np.degrees(np.arccos(min(1.0, abs(float(n @ true_normal)))))  # noqa: E731
+    angle = lambda n: np.degrees(np.arccos(min(1.0, abs(float(n @ true_normal)))))
     navigator_errors, in_view_errors = [], []
     for _ in range(10):
         now = project(C) + rng.normal(0.0, 1.0 / camera.fx, (60, 2))
@@ -659,7 +660,7 @@ def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
             [-0.004, -0.155, -0.187, -0.091, 0.202, -0.018],
         )
     )
-    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))
     path, camera = (
         ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1]),
         Camera(),
@@ -700,7 +701,7 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
         ]
     )
     P0, P1 = pose_from_vector([0.1, 0.05, -0.6, 0.02, 0.05, 0.0]), np.eye(4)
-    project = lambda pose: dehomogenize(truth.to_camera(pose, X))  # noqa: E731
+    project = lambda pose: dehomogenize(truth.to_camera(pose, X))
     camera = Camera()
     path = ImagePath([MatchedSet(np.arange(len(X)), project(P0), project(P1))], [P0, P1])
     near = pose_from_vector([0.015, -0.01, -0.01, 0.005, -0.004, 0.003])

@@ -66,7 +66,7 @@ def test_vocabulary_assigns_each_descriptor_its_nearest_word_in_hamming_distance
     rng = np.random.default_rng(3)
     vocabulary = Vocabulary(rng.integers(0, 256, (300, 32), dtype=np.uint8))
     descriptors = rng.integers(0, 256, (200, 32), dtype=np.uint8)
-    bits = lambda a: np.unpackbits(a, axis=1).astype(int)  # noqa: E731
+    bits = lambda a: np.unpackbits(a, axis=1).astype(int)
     hamming = np.abs(bits(descriptors)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(
         axis=2
     )
@@ -80,7 +80,7 @@ def test_inverted_index_score_is_the_l1_score_of_the_tfidf_vectors():
     images = [rng.integers(0, K, rng.integers(50, 300)) for _ in range(40)]
     index = RetrievalIndex.build(images, K)
     query = np.concatenate([images[7][:100], rng.integers(0, K, 60)])
-    dense = lambda words: np.bincount(words, minlength=K) / len(words) * index.idf  # noqa: E731
+    dense = lambda words: np.bincount(words, minlength=K) / len(words) * index.idf
     q = dense(query) / dense(query).sum()
     expected = [1 - 0.5 * np.abs(q - dense(w) / dense(w).sum()).sum() for w in images]
     np.testing.assert_allclose(index.scores(query), expected, atol=1e-6)
@@ -467,7 +467,7 @@ def test_large_vocabularies_assign_words_through_an_inverted_file(renderers):
     held_out = descriptors[10 * APPROXIMATE_FROM :][
         rng.choice(len(descriptors) - 10 * APPROXIMATE_FROM, 500, False)
     ]
-    bits = lambda a: np.unpackbits(a, axis=1).astype(np.int16)  # noqa: E731
+    bits = lambda a: np.unpackbits(a, axis=1).astype(np.int16)
     hamming = np.abs(bits(held_out)[:, None, :] - bits(vocabulary.words)[None, :, :]).sum(axis=2)
     words = vocabulary.quantize(held_out)
     excess = hamming[np.arange(len(words)), words] - hamming.min(axis=1)

@@ -106,7 +106,7 @@ def test_empty_ends_use_the_latest_images_and_failures_give_an_empty_path(
     start = image_message(
         render(pose_from_vector([-0.55, -0.4, -0.8, 0.0, 0.0, 0.0])), 0.0, "camera"
     )
-    received = lambda: all(v is not None for v in h.planner.latest.values())  # noqa: E731
+    received = lambda: all(v is not None for v in h.planner.latest.values())
     for _ in range(100):  # sensor-data QoS is best effort: publish until one arrives
         h.camera.publish(start)
         if h.spin_until(received, timeout=0.2):

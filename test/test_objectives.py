@@ -222,7 +222,7 @@ def test_progress_term_pulls_forward_when_the_set_looks_small():
 def test_optical_axis_tilt_interaction_is_exact(goal):
     pose = pose_from_vector([0.1, 0.2, -0.5, 0.2, -0.1, 0.05])
     goal_pose = pose @ pose_from_vector(goal)
-    tilt = lambda T: optical_axis_tilt(relative_motion(T, goal_pose)[0])  # noqa: E731
+    tilt = lambda T: optical_axis_tilt(relative_motion(T, goal_pose)[0])
     fd = fd_jacobian(tilt, pose)
     assert (
         relative_error(optical_axis_tilt_interaction(relative_motion(pose, goal_pose)[0]), fd)

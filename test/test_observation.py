@@ -6,7 +6,7 @@ import numpy as np
 from qvs_nav.core.geometry.homography import estimate_homography
 from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.path import subsample_chained, subsample_spread
-from qvs_nav.core.perception.observation import TrackedObserver, _median_sign
+from qvs_nav.core.perception.observer import TrackedObserver, _median_sign
 from qvs_nav.core.perception.recognition import SetRecognizer
 from qvs_nav.core.perception.tracking import track_klt
 from qvs_nav.core.perception.transfer import view_geometry

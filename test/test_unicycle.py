@@ -4,7 +4,8 @@ exact geometry of simulated views."""
 import numpy as np
 
 from qvs_nav.core.control.law import saturate
-from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
+from qvs_nav.core.control.navigator import ControlParams, Navigator
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.points import dehomogenize

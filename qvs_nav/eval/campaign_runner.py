@@ -231,7 +231,7 @@ HEADER = (
 
 def table_row(c: dict) -> list:
     f = c["failures"]
-    med = lambda key, scale=1.0: f"{c[key]['median'] * scale:.1f}" if c[key] else "-"  # noqa: E731
+    med = lambda key, scale=1.0: f"{c[key]['median'] * scale:.1f}" if c[key] else "-"
     return [
         c["scenario"],
         c["method"],

@@ -4,8 +4,8 @@
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 _PLANE_AXES = {
     "planar": (0, 1, "x (m)", "y (m)"),

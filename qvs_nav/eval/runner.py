@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qvs_nav.core.control.navigator import ControlParams, Navigator, Observation
+from qvs_nav.core.control.navigator import ControlParams, Navigator
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.points import placed
@@ -26,7 +26,8 @@ from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.visual_memory import VisualMemory
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.perception import features as feature_detection
-from qvs_nav.core.perception.observation import TrackedObserver
+from qvs_nav.core.perception.observation import Observation
+from qvs_nav.core.perception.observer import TrackedObserver
 from qvs_nav.eval.scenarios import Scenario
 from qvs_nav.eval.tracked import MIN_MATCHES, rendered_path
 from qvs_nav.sim import truth
@@ -114,7 +115,7 @@ def ideal_path(scene: Scene, camera: Camera, poses: list, settings: RunSettings)
         ids = np.flatnonzero(seen[i] & seen[i + 1])
         if len(ids) > settings.max_per_set:
             ids = np.sort(rng.choice(ids, settings.max_per_set, replace=False))
-        project = lambda pose: camera.to_normalized(truth.project(camera, pose, X[ids])[0])  # noqa: E731
+        project = lambda pose: camera.to_normalized(truth.project(camera, pose, X[ids])[0])
         sets.append(MatchedSet(ids, project(poses[i]), project(poses[i + 1])))
     return ImagePath(sets, list(poses)), X
 
@@ -272,7 +273,7 @@ class Route:
                         self.scene,
                         camera,
                         self.poses[j],
-                        X,  # noqa: E731
+                        X,
                         margin=self.settings.margin_px,
                     )
                 ).sum()
@@ -280,7 +281,7 @@ class Route:
         else:
             found = feature_detection.detect(frame.image)
             shares = lambda j: len(
-                feature_detection.match_and_verify(  # noqa: E731
+                feature_detection.match_and_verify(
                     found, feature_detection.detect(self.images[j]), self.scenario.verification
                 )[0]
             )

@@ -196,7 +196,7 @@ def messages(path, topics: dict) -> tuple:
                 (c.topic, stamp, deserialize_message(raw, classes[c.topic]))
                 for c, stamp, raw in reader.messages(connections=connections)
             ]
-        except Exception as err:  # noqa: BLE001 - a damaged file fails anywhere in the parsers and decompressors
+        except Exception as err:
             raise BagError(f"{path}: the bag is damaged ({type(err).__name__}: {err})") from None
         return records, custom_data(path)
     finally:

@@ -1,23 +1,24 @@
-"""What every qvs_nav node shares: parameters declared with descriptors and the defaults of
-config/nodes.yaml, QoS profiles, and main()."""
+"""What every qvs_nav node shares: QoS profiles, the base class `QvsNode` (parameters declared
+from the node's PARAMETERS, every callback guarded), and `run_node`, the nodes' main()."""
 
 import argparse
 import faulthandler
-import functools
 import signal
 import sys
+import time
+import traceback
 
 import cv2
 import rclpy
-import yaml
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 
-from qvs_nav.core.geometry.camera import Camera
-from qvs_nav.resources import config_dir
+from qvs_nav.core.errors import QvsNavError
+from qvs_nav.ros.params import declare, parameter_help
 
 SENSOR_QOS = qos_profile_sensor_data
 # the freshest frame only: a tracker slower than the camera skips frames instead of queueing them
@@ -30,6 +31,7 @@ LATCHED_QOS = QoSProfile(
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
 SHUTDOWN_REPORT_S = 5.0  # seconds of going down after which a node prints its stacks
+REPORT_EVERY_S = 1.0  # an unexpected error of one callback is logged at most this often
 
 
 def path_images_qos(depth: int) -> QoSProfile:
@@ -42,51 +44,90 @@ def path_images_qos(depth: int) -> QoSProfile:
     )
 
 
-PATH_IMAGES_QOS = path_images_qos(
-    100
-)  # the subscribers' (the publisher's depth is its plan's image count)
+# the subscribers' depth (the publisher's is its plan's image count)
+PATH_IMAGES_QOS = path_images_qos(100)
 
 
-@functools.cache
-def node_defaults() -> dict:
-    """{node name: {parameter: default}} from config/nodes.yaml."""
-    path = config_dir() / "nodes.yaml"
-    data = yaml.safe_load(path.read_text())
-    return {name: entry["ros__parameters"] for name, entry in data.items()}
+class QvsNode(Node):
+    """A qvs_nav node: declares its class's PARAMETERS ({name: Param}, ros/params.py) into
+    self.p, and wraps its callbacks so that no exception escapes one: an unexpected one is
+    logged with where it came from and handed to on_unexpected (the nodes that move the robot
+    stop it there), and the node goes on with the next message."""
 
+    PARAMETERS: dict = {}
 
-def declare(node, parameters: dict) -> dict:
-    """Declare {name: description} with descriptors and the defaults of config/nodes.yaml;
-    returns {name: value} (the overrides given to the node applied)."""
-    defaults = node_defaults().get(node.get_name(), {})
-    missing = set(parameters) - set(defaults)
-    if missing:
-        raise KeyError(
-            f"{config_dir() / 'nodes.yaml'}: {node.get_name()}: no default for {sorted(missing)}"
-        )
-    values = {}
-    for name, description in parameters.items():
-        node.declare_parameter(name, defaults[name], ParameterDescriptor(description=description))
-        values[name] = node.get_parameter(name).value
-    return values
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self._reported = {}
+        self.p = declare(self, self.PARAMETERS)
 
+    def on_parameters(self, changed: dict) -> None:
+        """Apply dynamic parameters set at run time; self.p already holds the new values."""
 
-def camera_parameter(value) -> Camera:
-    """The Camera of a `camera` parameter [fx, fy, cx, cy, width, height]."""
-    fx, fy, cx, cy, w, h = value
-    return Camera(fx, fy, cx, cy, int(w), int(h))
+    def on_unexpected(self, where: str, err: Exception) -> None:
+        """After a callback raised an exception it was not written for."""
+
+    def on_shutdown(self) -> None:
+        """Before the node is destroyed, whatever way the process ends."""
+
+    def guarded(self, callback, where: str = None):
+        """`callback` that logs and reports (on_unexpected) any exception instead of raising."""
+        where = where or getattr(callback, "__name__", "callback")
+
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as err:  # no input may end the node
+                self.report(where, err)
+                return None
+
+        return run
+
+    def report(self, where: str, err: Exception) -> None:
+        """Log an unexpected exception (at most every REPORT_EVERY_S per callback and type), then
+        let the node react to it; the reaction itself is guarded too."""
+        key, now = (where, type(err).__name__), time.monotonic()
+        if now - self._reported.get(key, -1e9) >= REPORT_EVERY_S:
+            self._reported[key] = now
+            frame = traceback.extract_tb(err.__traceback__)[-1] if err.__traceback__ else None
+            at = f" at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno}" if frame else ""
+            self.get_logger().error(f"{where}: unexpected {type(err).__name__}{at}: {err}")
+        try:
+            self.on_unexpected(where, err)
+        except Exception as again:
+            self.get_logger().error(f"{where}: handling {type(err).__name__} failed: {again!r}")
+
+    def subscribe(self, msg_type, topic: str, callback, qos, **kwargs):
+        return self.create_subscription(msg_type, topic, self.guarded(callback), qos, **kwargs)
+
+    def every(self, period: float, callback, **kwargs):
+        return self.create_timer(period, self.guarded(callback), **kwargs)
+
+    def serve(self, srv_type, name: str, handler, failed=lambda response: response):
+        """A service whose handler, if it raises, answers failed(a fresh response)."""
+
+        def run(request, response):
+            try:
+                return handler(request, response)
+            except Exception as err:
+                self.report(name, err)
+                return failed(srv_type.Response())
+
+        return self.create_service(srv_type, name, run)
 
 
 def run_node(name: str, role: str, factory, argv=None) -> int:
-    """`--help` prints the node's role; otherwise run the node until SIGINT or SIGTERM.
+    """`--help` prints the node's role and parameters; otherwise run the node until SIGINT or
+    SIGTERM. Returns 0, or 2 when the node cannot start (a parameter out of range, say: the
+    reason is printed).
 
     The signals only set a flag (rclpy's own handlers are off), so the node is still alive when
-    it stops: its on_shutdown() runs first (the controller sends a zero Twist), then it is
-    destroyed and rclpy shut down. `ros2 run` does not forward signals; signal the process group.
-    OpenCV runs on the node's own thread: the nodes share the machine's cores, and a thread pool
-    per process costs more than it gains (README, *The live loop*). The executor is rclpy's
-    EventsExecutor unless `--executor single` asks for the SingleThreadedExecutor: it gives
-    a lower latency and CPU use (README, *The live loop*).
+    it stops: its on_shutdown() runs first (the controller sends a zero Twist), whether the loop
+    ended by a signal or by an error, then it is destroyed and rclpy shut down. `ros2 run` does
+    not forward signals; signal the process group. OpenCV runs on the node's own thread: the
+    five nodes share the machine's cores, and a thread pool per process costs more than it
+    gains. The executor is rclpy's EventsExecutor (lower latency and CPU use) unless
+    `--executor single` asks for the SingleThreadedExecutor.
     """
     args = sys.argv[1:] if argv is None else argv
     own = args[: args.index("--ros-args")] if "--ros-args" in args else args
@@ -94,6 +135,8 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
         prog=name,
         description=f"qvs_nav {name}: {role}. ROS arguments after "
         "--ros-args (parameters: -p name:=value).",
+        epilog=parameter_help(getattr(factory, "PARAMETERS", {})),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--executor",
@@ -111,26 +154,37 @@ def run_node(name: str, role: str, factory, argv=None) -> int:
     rclpy.init(args=[name] + args, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: stop.append(number))
-    node = executor = None
     try:
         node = factory()
+    except (
+        InvalidParameterValueException,
+        InvalidParameterTypeException,
+        QvsNavError,
+        ValueError,
+    ) as err:
+        print(f"{name}: cannot start: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = None
+    try:
         executor = EXECUTORS[options.executor]()
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        getattr(node, "on_shutdown", lambda: None)()
     except ExternalShutdownException:
         pass
     finally:
-        _go_down(node, executor)
+        try:
+            node.on_shutdown()
+        finally:
+            _go_down(node, executor)
     return 0
 
 
 def _go_down(node, executor) -> None:
     """The executor shut down (its timers stopped) before the node is destroyed, then rclpy.
-    A process killed for not ending in time (the demo's 10 s after SIGINT: the simulator once,
-    on a slow machine) leaves where it hung in its log: the Python stacks after
-    SHUTDOWN_REPORT_S."""
+    A process killed for not ending in time leaves where it hung in its log: the Python
+    stacks after SHUTDOWN_REPORT_S."""
     faulthandler.dump_traceback_later(SHUTDOWN_REPORT_S)
     if executor is not None:
         executor.shutdown(timeout_sec=1.0)

@@ -10,12 +10,13 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
-from qvs_nav.core.control.navigator import Observation
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import make_pose
 from qvs_nav.core.geometry.rotation import rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.perception.observation import Observation
 
+POSITION_LIMIT = 1e6  # metres: a pose farther than this is an error, not a place
 ENCODINGS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
 
 
@@ -57,8 +58,9 @@ def image_message(image: np.ndarray, stamp, frame_id: str) -> Image:
     return msg
 
 
-def image_array(msg: Image) -> np.ndarray:
-    """The grey image (H, W) uint8 of a mono8, bgr8 or rgb8 message."""
+def image_array(msg: Image, shape: tuple = None) -> np.ndarray:
+    """The grey image (H, W) uint8 of a mono8, bgr8 or rgb8 message; of the given (H, W) shape,
+    when one is given (the camera's)."""
     channels = ENCODINGS.get(msg.encoding)
     if channels is None:
         raise MessageError(
@@ -66,6 +68,11 @@ def image_array(msg: Image) -> np.ndarray:
         )
     if msg.height == 0 or msg.width == 0 or msg.step < msg.width * channels:
         raise MessageError(f"image of {msg.width}x{msg.height} with step {msg.step} is malformed")
+    if shape is not None and (msg.height, msg.width) != tuple(shape):
+        raise MessageError(
+            f"image of {msg.width}x{msg.height}, the camera's is {shape[1]}x{shape[0]} "
+            "(the camera parameter)"
+        )
     if len(msg.data) != msg.step * msg.height:
         raise MessageError(
             f"image data has {len(msg.data)} bytes, {msg.step * msg.height} expected "
@@ -122,8 +129,12 @@ def pose_array(msg) -> np.ndarray:
     q = q / norm
     angle = 2 * np.arctan2(np.linalg.norm(q[:3]), q[3])
     axis = q[:3] / np.linalg.norm(q[:3]) if np.linalg.norm(q[:3]) > 0 else np.zeros(3)
-    p = msg.position
-    return make_pose(rotation_from_thetau(axis * angle), [p.x, p.y, p.z])
+    position = np.array([msg.position.x, msg.position.y, msg.position.z])
+    if not np.all(np.abs(position) < POSITION_LIMIT):
+        raise MessageError(
+            f"position {position.tolist()} is not finite or beyond {POSITION_LIMIT} m"
+        )
+    return make_pose(rotation_from_thetau(axis * angle), position)
 
 
 def camera_info_message(camera, stamp, frame_id: str) -> CameraInfo:

@@ -14,20 +14,41 @@ import json
 import sys
 from pathlib import Path
 from urllib.parse import urlparse
+from urllib.request import url2pathname
 
 import numpy as np
 from nav_msgs.srv import LoadMap
-from rclpy.node import Node
 from std_msgs.msg import String
 
-from qvs_nav.core.errors import MemoryFormatError
+from qvs_nav.core.errors import MemoryFormatError, QvsNavError
 from qvs_nav.core.memory.store import MANIFEST, load_memory
-from qvs_nav.ros.common import LATCHED_QOS, declare, run_node
+from qvs_nav.ros.common import LATCHED_QOS, QvsNode, run_node
+from qvs_nav.ros.params import Param
 
 ROLE = "loads a visual memory (parameter or load_memory service) and publishes which one is in use"
-PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
-    "memory": "memory directory loaded at start-up (empty: none until load_memory is called)",
+PARAMETERS = {
+    "memory": Param(
+        "",
+        "memory directory loaded at start-up (empty: none until load_memory is called); "
+        "at run time, call load_memory",
+    ),
 }
+FAILED = LoadMap.Response.RESULT_UNDEFINED_FAILURE
+
+
+def memory_location(location: str) -> Path:
+    """The directory of a load_memory `map_url`: a path, or a file:// URL of this machine
+    (percent escapes decoded); QvsNavError for a URL of another host or scheme."""
+    if "://" not in location:
+        return Path(location)
+    url = urlparse(location)
+    if url.scheme != "file":
+        raise QvsNavError(f"{location!r}: only file:// URLs and paths name a memory")
+    if url.netloc not in ("", "localhost"):
+        raise QvsNavError(
+            f"{location!r}: a memory on another host ({url.netloc}) cannot be loaded"
+        )
+    return Path(url2pathname(url.path))
 
 
 def memory_summary(root: Path, memory) -> dict:
@@ -59,20 +80,25 @@ def result_code(err: MemoryFormatError) -> int:
     return LoadMap.Response.RESULT_INVALID_MAP_DATA
 
 
-class MemoryServer(Node):
+class MemoryServer(QvsNode):
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__("memory_server", **kwargs)
-        self.p = declare(self, PARAMETERS)
         self.memory = None
         self.summary_pub = self.create_publisher(String, "memory/summary", LATCHED_QOS)
-        self.create_service(LoadMap, "load_memory", self.on_load)
+        self.serve(LoadMap, "load_memory", self.on_load, failed=_failed)
         if self.p["memory"]:
             code = self.load(self.p["memory"])
             if code != LoadMap.Response.RESULT_SUCCESS:
                 self.get_logger().error(f"no memory in use: {self.p['memory']} did not load")
 
     def load(self, location: str) -> int:
-        root = Path(urlparse(location).path if location.startswith("file://") else location)
+        try:
+            root = memory_location(location)
+        except QvsNavError as err:
+            self.get_logger().error(f"memory not loaded, the previous one stays in use: {err}")
+            return LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
         try:
             memory = load_memory(root)
         except MemoryFormatError as err:
@@ -94,6 +120,11 @@ class MemoryServer(Node):
     def on_load(self, request, response):
         response.result = self.load(request.map_url)
         return response
+
+
+def _failed(response):
+    response.result = FAILED
+    return response
 
 
 def main(argv=None) -> int:

@@ -19,7 +19,6 @@ import sys
 import numpy as np
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
@@ -28,7 +27,7 @@ from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.store import load_memory
-from qvs_nav.ros.common import LATCHED_QOS, LATEST_QOS, declare, path_images_qos, run_node
+from qvs_nav.ros.common import LATCHED_QOS, LATEST_QOS, QvsNode, path_images_qos, run_node
 from qvs_nav.ros.convert import (
     MessageError,
     image_array,
@@ -36,25 +35,42 @@ from qvs_nav.ros.convert import (
     pose_message,
     sets_message,
 )
+from qvs_nav.ros.params import Param
 
 ROLE = "plans the image path through the visual memory (service plan_path, nav_msgs/GetPlan)"
-PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
-    "memory": "memory directory (empty: the one named on memory/summary)",
-    "k": "memory images a new view is linked to (at most)",
-    "max_per_set": (
-        "matches kept per set M_i of a planar memory, spread over its first image (0: all)"
+PARAMETERS = {
+    "memory": Param(
+        "",
+        "memory directory (empty: the one named on memory/summary; at run time, "
+        "memory_server's load_memory changes it)",
     ),
-    "max_per_parallax_set": (
-        "matches kept per set M_i of a non-planar memory, a random choice (0: all)"
+    "k": Param(5, "memory images a new view is linked to (at most)", range=(1, 100), dynamic=True),
+    "max_per_set": Param(
+        60,
+        "matches kept per set M_i of a planar memory, spread over its first image (0: all)",
+        range=(0, 100000),
+        dynamic=True,
     ),
-    "seed": "seed of the random choice of the kept matches (a non-planar memory)",
+    "max_per_parallax_set": Param(
+        120,
+        "matches kept per set M_i of a non-planar memory, a random choice (0: all)",
+        range=(0, 100000),
+        dynamic=True,
+    ),
+    "seed": Param(
+        1,
+        "seed of the random choice of the kept matches (a non-planar memory)",
+        range=(0, 2**31 - 1),
+        dynamic=True,
+    ),
 }
 
 
-class PathPlanner(Node):
+class PathPlanner(QvsNode):
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__("path_planner", **kwargs)
-        self.p = declare(self, PARAMETERS)
         self.memory, self.latest = None, {"start": None, "goal": None}
         self.path_pub = self.create_publisher(Path, "path", LATCHED_QOS)
         self.sets_pub = self.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
@@ -64,18 +80,18 @@ class PathPlanner(Node):
         ]
         self.images_pub = None  # made again for each plan (publish_images)
         # kept serialized: a frame is deserialized only when a plan needs it, not 30 times a second
-        self.create_subscription(
+        self.subscribe(
             Image,
             "camera/image_raw",
             lambda raw: self.on_image("start", raw),
             LATEST_QOS,
             raw=True,
         )
-        self.create_subscription(
+        self.subscribe(
             Image, "goal_image", lambda raw: self.on_image("goal", raw), LATCHED_QOS, raw=True
         )
-        self.create_subscription(String, "memory/summary", self.on_summary, LATCHED_QOS)
-        self.create_service(GetPlan, "plan_path", self.on_plan)
+        self.subscribe(String, "memory/summary", self.on_summary, LATCHED_QOS)
+        self.serve(GetPlan, "plan_path", self.on_plan)
         if self.p["memory"]:
             self.use_memory(self.p["memory"])
 
@@ -91,6 +107,8 @@ class PathPlanner(Node):
     def on_summary(self, msg: String) -> None:
         try:
             root = json.loads(msg.data)["memory"]
+            if not isinstance(root, str):
+                raise TypeError(f"memory is {type(root).__name__}, not a directory name")
         except (ValueError, KeyError, TypeError) as err:
             self.get_logger().warning(f"memory/summary dropped: {err}")
             return

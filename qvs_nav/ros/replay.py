@@ -177,7 +177,7 @@ def replay(
         for n in nodes + [feeder.node]:
             executor.add_node(n)
         tracker, controller = nodes
-        ready = lambda: tracker.observer is not None and controller.navigator is not None  # noqa: E731
+        ready = lambda: tracker.observer is not None and controller.navigator is not None
         result = _run(items, feeder, executor, check, tolerance, timeout, progress, ready)
         for n in nodes + [feeder.node]:
             n.destroy_node()

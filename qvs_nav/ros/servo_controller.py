@@ -2,35 +2,31 @@
 
 Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
 with core/control/navigator.py and publishes it on cmd_vel (geometry_msgs/Twist, camera frame),
-with a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
-objective values). It stops with a zero Twist when the goal is reached, when the law cannot
-compute a velocity, and, through a watchdog on the node's clock (use_sim_time honoured), when
-no tracked points have come for `watchdog_timeout` seconds: the robot never keeps the last
-velocity. When tracking is lost it stops and calls path_planner's `plan_path` with an empty
-start and goal (the current view, relocalized in the memory, and the goal image), then resumes
-on the new plan; after `max_replans` re-plans it stays stopped in state `lost`.
+saturated to max_linear_speed and max_angular_speed per axis, with a `status`
+(diagnostic_msgs/DiagnosticArray: state, interest set, visible points, objective values). It
+stops with a zero Twist when the goal is reached, when the law cannot compute a velocity, when
+any callback fails unexpectedly (state `error`, naming the exception), when the node goes down,
+and, through a watchdog on the node's clock (use_sim_time honoured), when no tracked points have
+come for `watchdog_timeout` seconds: the robot never keeps the last velocity. When tracking is
+lost it stops and calls path_planner's `plan_path` with an empty start and goal (the current
+view, relocalized in the memory, and the goal image), then resumes on the new plan; after
+`max_replans` re-plans it stays stopped in state `lost`.
 """
 
 import sys
+from dataclasses import replace
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from nav_msgs.srv import GetPlan
 from rclpy.duration import Duration
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from qvs_nav.core.control.navigator import ControlParams, Navigator
+from qvs_nav.core.control.law import saturate
+from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.errors import QvsNavError
-from qvs_nav.ros.common import (
-    COMMAND_QOS,
-    LATCHED_QOS,
-    SENSOR_QOS,
-    camera_parameter,
-    declare,
-    run_node,
-)
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, QvsNode, run_node
 from qvs_nav.ros.convert import (
     MessageError,
     PlanMismatchError,
@@ -39,41 +35,68 @@ from qvs_nav.ros.convert import (
     path_from_sets,
     twist_message,
 )
-from qvs_nav.sim.robot import dof_mask
+from qvs_nav.ros.params import CAMERA, Param, camera_parameter
+from qvs_nav.sim.robot import KINEMATICS, dof_mask
 
 ROLE = (
     "computes cmd_vel with the qualitative visual-servoing law (or a baseline) from the "
     "tracked points"
 )
-PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
-    "method": "control law: qualitative, ibvs-each, ibvs-skip",
-    "kinematics": "controlled degrees of freedom: arm6, camera5 or planar",
-    "gain": "lambda of the law",
-    "max_replans": (
-        "paths re-planned from the current view after tracking is lost (0: stop at once)"
+PARAMETERS = {
+    "method": Param("qualitative", "control law", choices=METHODS),
+    "kinematics": Param("arm6", "controlled degrees of freedom", choices=tuple(KINEMATICS)),
+    "gain": Param(0.5, "lambda of the law (eqs. 6-7)", range=(0.01, 5.0), dynamic=True),
+    "max_linear_speed": Param(
+        0.2,
+        "largest |v_x|, |v_y|, |v_z| commanded, m/s; a faster twist is scaled down, its "
+        "direction kept",
+        range=(0.001, 2.0),
+        dynamic=True,
     ),
-    "replan_interval": "seconds of the node's clock after a failed re-plan before the next try",
-    "watchdog_timeout": (
-        "seconds of the node's clock without tracked points before the robot is stopped"
+    "max_angular_speed": Param(
+        0.6,
+        "largest |w_x|, |w_y|, |w_z| commanded, rad/s (as max_linear_speed)",
+        range=(0.001, 3.0),
+        dynamic=True,
     ),
-    "camera": "fx, fy, cx, cy, width, height of the camera",
+    "max_replans": Param(
+        3,
+        "paths re-planned from the current view after tracking is lost (0: stop at once)",
+        range=(0, 100),
+        dynamic=True,
+    ),
+    "replan_interval": Param(
+        0.5,
+        "seconds of the node's clock after a failed re-plan before the next try",
+        range=(0.0, 60.0),
+        dynamic=True,
+    ),
+    "watchdog_timeout": Param(
+        0.2,
+        "seconds of the node's clock without tracked points before the robot is stopped",
+        range=(0.01, 10.0),
+        dynamic=True,
+    ),
+    "camera": CAMERA,
 }
 LEVELS = {
     "done": DiagnosticStatus.OK,
     "lost": DiagnosticStatus.ERROR,
     "stalled": DiagnosticStatus.ERROR,
+    "error": DiagnosticStatus.ERROR,
     "stopped": DiagnosticStatus.WARN,
     "recovery": DiagnosticStatus.WARN,  # the final IBVS had stalled
     "replanning": DiagnosticStatus.WARN,
 }
 
 
-class ServoController(Node):
+class ServoController(QvsNode):
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__("servo_controller", **kwargs)
-        self.p = declare(self, PARAMETERS)
         self.camera = camera_parameter(self.p["camera"])
-        self.params = ControlParams(method=self.p["method"], gain=self.p["gain"])
+        self.params = self._control_params(ControlParams(method=self.p["method"]))
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.last_points = None, None
         self.replans, self.replanning, self.retry_at = 0, False, None
@@ -81,9 +104,25 @@ class ServoController(Node):
         self.moving, self.state = False, "waiting"
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
-        self.create_subscription(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
-        self.create_subscription(PointCloud2, "tracked_points", self.on_points, SENSOR_QOS)
-        self.create_timer(self.p["watchdog_timeout"] / 4, self.on_watchdog)
+        self.subscribe(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
+        self.subscribe(PointCloud2, "tracked_points", self.on_points, SENSOR_QOS)
+        self.watchdog = self.every(self.p["watchdog_timeout"] / 4, self.on_watchdog)
+
+    def _control_params(self, params: ControlParams) -> ControlParams:
+        """The law's constants with this node's gain and saturation."""
+        lin, ang = self.p["max_linear_speed"], self.p["max_angular_speed"]
+        return replace(params, gain=self.p["gain"], max_velocity=(lin, lin, lin, ang, ang, ang))
+
+    def on_parameters(self, changed: dict) -> None:
+        self.params = self._control_params(self.params)
+        if self.navigator is not None:
+            self.navigator.params = self.params
+        if "watchdog_timeout" in changed:
+            self.destroy_timer(self.watchdog)
+            self.watchdog = self.every(self.p["watchdog_timeout"] / 4, self.on_watchdog)
+
+    def on_unexpected(self, where: str, err: Exception) -> None:
+        self.stop("error", f"{where} failed: {type(err).__name__}: {err}")
 
     def on_sets(self, msg: PointCloud2) -> None:
         try:
@@ -93,9 +132,8 @@ class ServoController(Node):
             return
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
         if not self.replanning:
-            self.replans = (
-                0  # a new request, not this node's own re-plan: its re-plans are all there
-            )
+            # a new request, not this node's own re-plan: its re-plans are all there
+            self.replans = 0
         self.replanning, self.retry_at = False, None
         self.get_logger().info(
             f"new path of {path.N} sets (the plan of t={from_time(msg.header.stamp):.3f}), "
@@ -110,9 +148,6 @@ class ServoController(Node):
             observation = observation_from_message(msg, self.navigator.path)
             self.last_points = self.get_clock().now()
             command = self.navigator.step(observation, from_time(msg.header.stamp))
-            velocity = command.velocity
-            if not np.all(np.isfinite(velocity)):
-                raise QvsNavError(f"the law gave a non-finite velocity {velocity.tolist()}")
         except PlanMismatchError as err:  # the watchdog stops the robot if only such clouds come
             self.get_logger().warning(f"tracked points dropped: {err}", throttle_duration_sec=1.0)
             return
@@ -122,8 +157,8 @@ class ServoController(Node):
         if command.state == "lost":
             self.on_lost(command)
             return
-        self.cmd_pub.publish(twist_message(velocity))
-        self.moving = bool(np.any(velocity != 0))
+        if not self.command(command.velocity):
+            return
         self.status(
             command.state,
             f"interest set M_{command.interest}, {command.visible} points visible",
@@ -136,11 +171,23 @@ class ServoController(Node):
             self.get_logger().info("navigation ended: goal reached")
         self.state = command.state
 
+    def command(self, velocity: np.ndarray) -> bool:
+        """Publish the velocity, saturated to the node's limits; a velocity that is not six
+        finite numbers stops the robot instead. Returns whether it was sent."""
+        velocity = np.asarray(velocity, float)
+        if velocity.shape != (6,) or not np.all(np.isfinite(velocity)):
+            self.stop("stopped", f"no velocity: the law gave {velocity.tolist()}")
+            return False
+        velocity = saturate(velocity, self.params.max_velocity)
+        self.cmd_pub.publish(twist_message(velocity))
+        self.moving = bool(np.any(velocity != 0))
+        return True
+
     def on_lost(self, command) -> None:
         """Too few points of the interest set: stop, and ask path_planner for a path from the
         current view (it relocalizes it in the memory); the tracker and this node take the new
-        plan when it is published. A re-plan that fails is tried again replan_interval later; after
-        max_replans attempts, stay stopped."""
+        plan when it is published. A re-plan that fails is tried again replan_interval later;
+        after max_replans attempts, stay stopped."""
         if self.replanning:
             self.stop("replanning", "tracking lost: waiting for the new path")
             return
@@ -160,7 +207,8 @@ class ServoController(Node):
             return
         self.replans += 1
         self.replanning = True
-        self.planner.call_async(GetPlan.Request()).add_done_callback(self.on_replanned)
+        future = self.planner.call_async(GetPlan.Request())
+        future.add_done_callback(self.guarded(self.on_replanned))
         self.stop(
             "replanning",
             f"tracking lost on M_{command.interest}: re-planning from the current view "
@@ -185,8 +233,8 @@ class ServoController(Node):
             )
 
     def on_shutdown(self) -> None:
-        """Leave the robot stopped when the node goes down (the zero Twist acknowledged, or 1
-        s)."""
+        """Leave the robot stopped when the node goes down (the zero Twist acknowledged, or
+        1 s)."""
         self.stop("stopped", "the controller is shutting down")
         self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
 
@@ -202,9 +250,8 @@ class ServoController(Node):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         level = LEVELS.get(state, DiagnosticStatus.OK)
-        pairs = [KeyValue(key="state", value=state)] + [
-            KeyValue(key=k, value=str(v)) for k, v in values.items()
-        ]
+        pairs = [KeyValue(key="state", value=state)]
+        pairs += [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg.status = [
             DiagnosticStatus(
                 level=level, name="qvs_nav/servo_controller", message=message, values=pairs

@@ -4,10 +4,12 @@ Takes the latched plan of path_planner (`path`, `path/sets`, `path/start_image`,
 `path/goal_image` and the intermediate views' `path/images`), and from then on turns the latest
 camera/image_raw frame into the current
 positions of every point of every set M_i: tracked where KLT follows it, transferred from the
-tracked ones elsewhere (core/experiments/tracked.py). Publishes them as `tracked_points`
+tracked ones elsewhere (core/perception/observation.py). Publishes them as `tracked_points`
 (sensor_msgs/PointCloud2: set, id, x, y in normalized coordinates, NaN where unknown, tracked
 and visible flags), stamped as the image, and an annotated `debug_image`: tracked points green,
-transferred red, the free area I_free as a rectangle.
+transferred red, the free area I_free as a rectangle. A frame of another size than the
+`camera` parameter's is dropped with the reason logged (the controller's watchdog then stops
+the robot), as is one it cannot read.
 """
 
 import sys
@@ -15,19 +17,17 @@ import sys
 import cv2
 import numpy as np
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.path import transfer_models
-from qvs_nav.core.perception.observation import TrackedObserver
+from qvs_nav.core.perception.observer import TrackedObserver
 from qvs_nav.ros.common import (
     LATCHED_QOS,
     LATEST_QOS,
     PATH_IMAGES_QOS,
     SENSOR_QOS,
-    camera_parameter,
-    declare,
+    QvsNode,
     run_node,
 )
 from qvs_nav.ros.convert import (
@@ -38,22 +38,35 @@ from qvs_nav.ros.convert import (
     observation_message,
     path_from_sets,
 )
+from qvs_nav.ros.params import CAMERA, Param, camera_parameter
 
 ROLE = (
     "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
 )
-PARAMETERS = {  # name: description; the defaults are in config/nodes.yaml
-    "threshold_px": "inlier threshold of the plane + parallax fits, pixels",
-    "free_margin_px": "alpha: the margin of I_free drawn on the debug image",
-    "debug_image": "publish debug_image (drawn only while it has a subscriber)",
-    "camera": "fx, fy, cx, cy, width, height of the camera",
+PARAMETERS = {
+    "threshold_px": Param(
+        2.0,
+        "inlier threshold of the plane + parallax fits, pixels (used when a plan starts)",
+        range=(0.1, 20.0),
+    ),
+    "free_margin_px": Param(
+        40.0,
+        "alpha: the margin of I_free drawn on the debug image, pixels",
+        range=(0.0, 1000.0),
+        dynamic=True,
+    ),
+    "debug_image": Param(
+        True, "publish debug_image (drawn only while it has a subscriber)", dynamic=True
+    ),
+    "camera": CAMERA,
 }
 
 
-class Tracker(Node):
+class Tracker(QvsNode):
+    PARAMETERS = PARAMETERS
+
     def __init__(self, **kwargs):
         super().__init__("tracker", **kwargs)
-        self.p = declare(self, PARAMETERS)
         self.camera = camera_parameter(self.p["camera"])
         self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
@@ -61,18 +74,17 @@ class Tracker(Node):
         self.path_images = {}  # {stamp: {frame_id: Image}} of path/images
         self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
         self.debug_pub = self.create_publisher(Image, "debug_image", SENSOR_QOS)
-        self.create_subscription(Path, "path", lambda m: self.on_plan_part("path", m), LATCHED_QOS)
-        self.create_subscription(
-            PointCloud2, "path/sets", lambda m: self.on_plan_part("sets", m), LATCHED_QOS
-        )
-        self.create_subscription(
-            Image, "path/start_image", lambda m: self.on_plan_part("start", m), LATCHED_QOS
-        )
-        self.create_subscription(
-            Image, "path/goal_image", lambda m: self.on_plan_part("goal", m), LATCHED_QOS
-        )
-        self.create_subscription(Image, "path/images", self.on_path_image, PATH_IMAGES_QOS)
-        self.create_subscription(Image, "camera/image_raw", self.on_image, LATEST_QOS)
+        for part, msg_type, topic in (
+            ("path", Path, "path"),
+            ("sets", PointCloud2, "path/sets"),
+            ("start", Image, "path/start_image"),
+            ("goal", Image, "path/goal_image"),
+        ):
+            self.subscribe(
+                msg_type, topic, lambda m, part=part: self.on_plan_part(part, m), LATCHED_QOS
+            )
+        self.subscribe(Image, "path/images", self.on_path_image, PATH_IMAGES_QOS)
+        self.subscribe(Image, "camera/image_raw", self.on_image, LATEST_QOS)
 
     def on_plan_part(self, part: str, msg) -> None:
         self.plan[part] = msg
@@ -110,9 +122,9 @@ class Tracker(Node):
         if len(frames) != image_path.N + 1:
             raise MessageError(f"path of {len(frames)} images but {image_path.N} sets")
         views = (
-            [image_array(start)]
-            + [image_array(images[f]) for f in frames[1:-1]]
-            + [image_array(goal)]
+            [image_array(start, self.camera.shape)]
+            + [image_array(images[f], self.camera.shape) for f in frames[1:-1]]
+            + [image_array(goal, self.camera.shape)]
         )
         models = transfer_models(image_path, self.camera, self.p["threshold_px"])
         self.path = image_path
@@ -128,7 +140,7 @@ class Tracker(Node):
         if self.observer is None:
             return
         try:
-            image = image_array(msg)
+            image = image_array(msg, self.camera.shape)
             obs = self.observer.observe(image, defer=True)
         except (MessageError, QvsNavError) as err:
             self.get_logger().warning(f"frame dropped: {err}", throttle_duration_sec=1.0)

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from qvs_nav.core.errors import DegenerateInputError
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.pose import invert
 from qvs_nav.sim.scene import Scene
 from qvs_nav.sim.textures import mip_pyramid
 
 NEAR = 0.02
+EDGE_ON_M = 1e-9  # a camera this near a plane's plane sees it edge-on: the plane is not drawn
 _SUBPIXEL_BITS = 4
 _SUBPIXEL = float(1 << _SUBPIXEL_BITS)
 
@@ -81,11 +83,10 @@ class Renderer:
         self.color = color
         self._pyramids = [mip_pyramid(self._with_alpha(p.texture)) for p in scene.planes]
         self._K = self.camera.K
-        # what _layers needs of each plane, computed once: corners, origin, texel axes, normal
-        # (None: two-sided)
+        # what _layers needs of each plane, computed once: corners, origin, texel axes, unit
+        # normal, and whether it is seen from both sides
         self._planes = [
-            (p.corners, p.origin, p.axis_u, p.axis_v, None if p.two_sided else p.normal)
-            for p in scene.planes
+            (p.corners, p.origin, p.axis_u, p.axis_v, p.normal, p.two_sided) for p in scene.planes
         ]
         self._checker = self._point_sprite()
 
@@ -112,6 +113,9 @@ class Renderer:
     ) -> np.ndarray:
         """The image seen from `pose`; optional illumination gain and Gaussian pixel noise (grey
         levels)."""
+        pose = np.asarray(pose, float)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise DegenerateInputError(f"a camera pose must be a finite 4x4 matrix, got {pose}")
         cam = self.camera
         shape = cam.shape + ((3,) if self.color else ())
         image = np.full(shape, self.scene.background, np.uint8)
@@ -138,8 +142,11 @@ class Renderer:
         image."""
         R, t = cam_T_scene[:3, :3], cam_T_scene[:3, 3]
         centre = -R.T @ t
-        for index, (corners, origin, _, _, normal) in enumerate(self._planes):
-            if normal is not None and normal @ (centre - origin) <= 0:
+        for index, (corners, origin, _, _, normal, two_sided) in enumerate(self._planes):
+            # the camera's distance to the plane, signed: on the plane it sees it edge-on (its
+            # homography is singular), behind a one-sided face it does not see it
+            side = float(normal @ (centre - origin))
+            if (abs(side) if two_sided else side) <= EDGE_ON_M:
                 continue
             camera_corners = corners @ R.T + t
             polygon = clip_polygon_near(camera_corners)
@@ -157,7 +164,7 @@ class Renderer:
                     yield layer
 
     def _plane_layer(self, index, R, t, polygon, clipped):
-        _, origin, axis_u, axis_v, _ = self._planes[index]
+        _, origin, axis_u, axis_v, _, _ = self._planes[index]
         image_polygon = self.camera.project(polygon)[0]
         box = self._box(image_polygon)
         if box is None:
@@ -196,6 +203,8 @@ class Renderer:
     def _box(self, polygon: np.ndarray):
         """(rows, columns) slices of the image the polygon (pixels) covers, None when it misses the
         image."""
+        if not np.all(np.isfinite(polygon)):
+            return None
         (x0, y0), (x1, y1) = polygon.min(axis=0).tolist(), polygon.max(axis=0).tolist()
         x0, y0 = max(math.floor(x0), 0), max(math.floor(y0), 0)
         x1, y1 = (

@@ -32,3 +32,14 @@ def integrate(pose: np.ndarray, twist, dt: float, kinematics: str = "arm6") -> n
     zero."""
     v = np.where(dof_mask(kinematics), np.asarray(twist, dtype=float).reshape(6), 0.0)
     return pose @ twist_exponential(v, dt)
+
+
+def limit_twist(twist, max_linear: float, max_angular: float) -> tuple:
+    """The twist scaled down, its direction kept, so that its linear speed |(vx, vy, vz)| is at
+    most max_linear (m/s) and its angular speed |(wx, wy, wz)| at most max_angular (rad/s); and
+    the factor it was scaled by (1.0 when it was within both)."""
+    v = np.asarray(twist, dtype=float).reshape(6)
+    speeds = np.array([np.linalg.norm(v[:3]), np.linalg.norm(v[3:])])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        over = np.max(np.where(speeds > 0, speeds / np.array([max_linear, max_angular]), 0.0))
+    return (v / over, 1.0 / over) if over > 1.0 else (v, 1.0)

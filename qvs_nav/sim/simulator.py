@@ -14,7 +14,7 @@ import numpy as np
 from qvs_nav.core.errors import DegenerateInputError
 from qvs_nav.sim.faults import Faults, motion_blur, occlude
 from qvs_nav.sim.renderer import Renderer
-from qvs_nav.sim.robot import integrate
+from qvs_nav.sim.robot import integrate, limit_twist
 from qvs_nav.sim.scene import Scene
 
 
@@ -50,6 +50,7 @@ class Simulator:
         noise_sigma: float = 0.0,
         seed: int = 1,
         faults: Faults = Faults(),
+        limits: tuple = (1.0, 2.0),
     ):
         if not dt > 0:
             raise DegenerateInputError(f"the frame period must be positive, got {dt}")
@@ -69,24 +70,34 @@ class Simulator:
         self.twist = np.zeros(6)
         self.twist_stamp = -np.inf
         self.in_flight = []  # (arrival time, twist) of delayed commands not yet applied
+        self.limits = limits  # (m/s, rad/s): the robot's largest linear and angular speeds
 
     @property
     def stamp(self) -> float:
         return self.index * self.dt
 
-    def command(self, twist, at: float = None) -> None:
+    def command(self, twist, at: float = None) -> float:
         """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
-        or from time `at` when given (within the coming period: see step)."""
-        self.twist, self.twist_stamp = checked_twist(twist), self.stamp if at is None else at
+        or from time `at` when given (within the coming period: see step). A twist faster than
+        the robot's limits is scaled down to them; returns the factor (1.0: as commanded)."""
+        twist, scale = limit_twist(checked_twist(twist), *self.limits)
+        self.twist, self.twist_stamp = twist, self.stamp if at is None else at
+        return scale
 
-    def send(self, twist, arrival: float) -> None:
+    def send(self, twist, arrival: float) -> float:
         """A delayed command: the twist reaches the robot at time `arrival` and holds from then on.
 
         Commands arrive in the order they were sent, as one DDS writer's samples do: a command
         whose own delay is shorter waits for those still in flight (so a stop sent after the
-        last command is never overtaken by it)."""
+        last command is never overtaken by it). Limited as command() limits; returns the factor."""
+        twist, scale = limit_twist(checked_twist(twist), *self.limits)
         latest = max((a for a, _ in self.in_flight), default=arrival)
-        self.in_flight.append((max(arrival, latest), checked_twist(twist)))
+        self.in_flight.append((max(arrival, latest), twist))
+        return scale
+
+    def halt(self) -> None:
+        """Stop the robot now: no command holds, none is in flight."""
+        self.twist, self.in_flight = np.zeros(6), []
 
     def active_twist(self, at: float = None) -> np.ndarray:
         """The twist applied from time `at` (default: the current frame's): the last command, or
@@ -125,9 +136,19 @@ class Simulator:
         self.in_flight = [c for c in self.in_flight if c[0] > end + 1e-12]
         for when, twist in sorted(arrivals, key=lambda a: a[0]):
             when = min(max(when, t), end)
-            self.pose = integrate(self.pose, self.active_twist(t), when - t, self.kinematics)
+            self._move(self.active_twist(t), when - t)
             self.command(twist, at=when)
             t = when
-        self.pose = integrate(self.pose, self.active_twist(t), end - t, self.kinematics)
+        self._move(self.active_twist(t), end - t)
         self.index += 1
         return self.frame()
+
+    def _move(self, twist: np.ndarray, dt: float) -> None:
+        """Integrate the twist over dt. A pose that would not be finite is not taken: the robot
+        stays where it is and its command is dropped (within the speed limits this cannot
+        happen; the pose must stay usable whatever comes)."""
+        pose = integrate(self.pose, twist, dt, self.kinematics)
+        if np.all(np.isfinite(pose)):
+            self.pose = pose
+        else:
+            self.twist = np.zeros(6)

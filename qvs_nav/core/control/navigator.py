@@ -29,7 +29,7 @@ from qvs_nav.core.control.objectives import (
 )
 from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
 from qvs_nav.core.control.virtual_roll import VirtualRoll
-from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.errors import DegenerateInputError, QvsNavError
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.homography import (
     decompose_homography,
@@ -45,6 +45,7 @@ from qvs_nav.core.geometry.structure import (
     triangulated_depths,
 )
 from qvs_nav.core.path import ImagePath
+from qvs_nav.core.perception.observation import Observation, checked_observation
 
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
 
@@ -191,18 +192,6 @@ class ControlParams:
 
 
 @dataclass
-class Observation:
-    """Current normalized positions of each set's points (NaN where unknown) and which are in
-    view."""
-
-    positions: list
-    visible: list
-    tracked: list = (
-        None  # per set, which positions were tracked (the others transferred); None: exact
-    )
-
-
-@dataclass
 class Command:
     velocity: np.ndarray
     state: str  # qualitative | final | ibvs | done | stalled | lost
@@ -344,7 +333,11 @@ class Navigator:
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
-        """The velocity for this frame (zero once done or when nothing usable is in view)."""
+        """The velocity for this frame (zero once done or when nothing usable is in view),
+        saturated to max_velocity. Raises QvsNavError when the observation does not fit the
+        path or no velocity can be computed from it (points without spread, say): the caller
+        stops the robot. Every velocity returned is finite."""
+        checked_observation(obs, [len(S) for S in self.path.sets])
         counts = [int(v.sum()) for v in obs.visible]
         if self.state in ("done", "stalled"):
             return Command(np.zeros(6), self.state, self.interest, counts[self.interest])
@@ -352,6 +345,10 @@ class Navigator:
             command = self._qualitative(obs, counts, t)
         else:
             command = self._baseline(obs, counts, t)
+        if not np.all(np.isfinite(command.velocity)):
+            raise DegenerateInputError(
+                f"the {command.state} law gave a non-finite velocity {command.velocity.tolist()}"
+            )
         command.velocity = saturate(command.velocity, self.params.max_velocity)
         return command
 

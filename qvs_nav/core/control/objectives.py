@@ -12,7 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvs_nav.core.control.smoothing import interval
+from qvs_nav.core.errors import DegenerateInputError
 from qvs_nav.core.geometry.rotation import cross, sinc, skew
+
+# a = mu_20 + mu_02 under this (normalized coordinates: points within 1e-6, 5e-4 px, of their
+# centre) is no area: a_n = sqrt(a*/a) and L_an's eps terms divide by it
+MIN_AREA = 1e-12
 
 
 @dataclass
@@ -83,11 +88,17 @@ def _area_interaction(m: dict, an: float, z_star: float) -> np.ndarray:
 
 
 def progress_term(points, desired_points, freedom: float, k: float, z_star: float = 1.0) -> Term:
-    """V_an with the interval [a_n* (1 - p), a_n* (1 + p)], a_n* = 1 (eqs. 9-12, 17)."""
+    """V_an with the interval [a_n* (1 - p), a_n* (1 + p)], a_n* = 1 (eqs. 9-12, 17).
+
+    DegenerateInputError when a or a* is not a positive finite area (points that coincide:
+    a_n and L_an are undefined)."""
     moments = centred_moments(points)  # once, for a and for L_an
-    an = float(
-        np.sqrt(area_measure(desired_points) / (moments["mu"][(2, 0)] + moments["mu"][(0, 2)]))
-    )
+    a, a_star = moments["mu"][(2, 0)] + moments["mu"][(0, 2)], area_measure(desired_points)
+    if not (MIN_AREA < a < np.inf and MIN_AREA < a_star < np.inf):
+        raise DegenerateInputError(
+            f"V_an: the {len(points)} points have no spread (a = {a:.3g}, a* = {a_star:.3g})"
+        )
+    an = float(np.sqrt(a_star / a))
     value, gradient = interval(an, 1.0 - freedom, 1.0 + freedom, k)
     return Term(float(value), np.array([gradient]), _area_interaction(moments, an, z_star))
 

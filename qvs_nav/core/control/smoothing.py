@@ -25,7 +25,7 @@ def O(x, k: float):  # noqa: E743 - the paper's name
     return _O(x, k * np.pi * x, k)
 
 
-def _O(x, kpi_x, k: float):  # noqa: E743
+def _O(x, kpi_x, k: float):
     """O(x) from x and k pi x."""
     return k * x * x / (2.0 * (1.0 + kpi_x**2))
 
