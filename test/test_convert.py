@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import Image
 
-from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.ros.convert import (
     MessageError,
     PlanMismatchError,
@@ -86,7 +86,13 @@ def test_config_nodes_yaml_is_every_nodes_parameters_at_their_declared_defaults(
     from qvs_nav.resources import config_dir
 
     data = yaml.safe_load((config_dir() / "nodes.yaml").read_text())
-    for name in ("sim_camera_robot", "memory_server", "path_planner", "tracker", "servo_controller"):
+    for name in (
+        "sim_camera_robot",
+        "memory_server",
+        "path_planner",
+        "tracker",
+        "servo_controller",
+    ):
         declared = importlib.import_module(f"qvs_nav.ros.{name}").PARAMETERS
         values = data[name]["ros__parameters"]
         assert list(values) == list(declared), name

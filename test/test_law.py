@@ -11,7 +11,6 @@ from qvs_nav.core.control.law import (
     solve,
 )
 from qvs_nav.core.control.navigator import ControlParams, Navigator
-from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.control.objectives import Term
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.homography import decompose_homography, estimate_homography
@@ -19,6 +18,7 @@ from qvs_nav.core.geometry.points import dehomogenize
 from qvs_nav.core.geometry.pose import invert, pose_from_vector, twist_exponential
 from qvs_nav.core.geometry.rotation import angle_between_rotations_deg, thetau_from_rotation
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.sim import truth
 from qvs_nav.sim.robot import dof_mask
 

@@ -18,8 +18,8 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_harness import Harness, parameters
 from sensor_msgs.msg import PointCloud2
 
-from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.geometry.pose import pose_from_vector
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.eval.runner import RunSettings, ideal_observation, ideal_path
 from qvs_nav.ros import common
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS

@@ -5,12 +5,12 @@ import numpy as np
 
 from qvs_nav.core.control.law import saturate
 from qvs_nav.core.control.navigator import ControlParams, Navigator
-from qvs_nav.core.perception.observation import Observation
 from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.points import dehomogenize
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.path import ImagePath, MatchedSet
+from qvs_nav.core.perception.observation import Observation
 from qvs_nav.sim import truth
 from qvs_nav.sim.robot import dof_mask, integrate
 
