@@ -11,6 +11,7 @@ from qvs_nav.cli import (
     campaign,
     demo,
     experiment,
+    fuzz,
     memory,
     render,
     replay,
@@ -20,7 +21,19 @@ from qvs_nav.cli import (
 )
 from qvs_nav.core.errors import QvsNavError
 
-SUBCOMMANDS = (render, bench, replay, experiment, teach, memory, campaign, soak, demo, selfcheck)
+SUBCOMMANDS = (
+    render,
+    bench,
+    replay,
+    experiment,
+    teach,
+    memory,
+    campaign,
+    soak,
+    demo,
+    selfcheck,
+    fuzz,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

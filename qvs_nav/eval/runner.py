@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qvs_nav.core.control.navigator import ControlParams, Navigator
+from qvs_nav.core.control.navigator import Command, ControlParams, Navigator
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.points import placed
@@ -344,6 +344,7 @@ class Episode:
         self.frame = self.sim.frame()
         self.trajectory, self.length = [], 0.0
         self.state, self.failure, self.reason = "running", "", ""
+        self.stops = []  # (time, reason) of the frames the navigator gave no velocity for
         self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = (
             [],
             [],
@@ -370,7 +371,7 @@ class Episode:
             self.frames_lost += 1
         else:
             observation = self.route.observe(frame)
-            command = self.navigator.step(observation, frame.stamp)
+            command = self._step(observation, frame.stamp)
             self.min_visible = (
                 command.visible
                 if self.min_visible is None
@@ -395,6 +396,15 @@ class Episode:
             return command
         self._move()
         return command
+
+    def _step(self, observation: Observation, t: float) -> Command:
+        """The navigator's command; where it cannot give one (QvsNavError), a stop, as the
+        servo_controller node sends: the run goes on with the next frame."""
+        try:
+            return self.navigator.step(observation, t)
+        except QvsNavError as err:
+            self.stops.append((t, str(err)))
+            return Command(np.zeros(6), "stopped", self.navigator.interest, 0)
 
     def _lost(self, frame, command, observation):
         """Re-plan from the current view (the lost command has stopped the robot), unless a failed

@@ -158,15 +158,22 @@ def open_bag(path) -> Reader:
     try:
         reader = Reader(path)
         reader.open()
-    except (ReaderError, OSError, ValueError, KeyError) as err:
+    except ReaderError as err:
         raise BagError(f"{path}: not a readable rosbag2 bag: {err}") from None
+    except Exception as err:  # rosbags parses a damaged metadata.yaml or file as it comes
+        raise BagError(
+            f"{path}: not a readable rosbag2 bag ({type(err).__name__}: {err})"
+        ) from None
     return reader
 
 
 def custom_data(path) -> dict:
     """The custom_data of a bag's metadata.yaml (how the run was made)."""
     metadata = yaml.safe_load((Path(path) / "metadata.yaml").read_text())
-    return dict(metadata["rosbag2_bagfile_information"].get("custom_data") or {})
+    custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
+    if not isinstance(custom, dict):
+        raise BagError(f"{path}: metadata.yaml: custom_data is not a mapping")
+    return dict(custom)
 
 
 def topics_of(reader: Reader) -> dict:

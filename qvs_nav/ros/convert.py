@@ -10,11 +10,11 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
-from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.errors import DegenerateInputError, QvsNavError
 from qvs_nav.core.geometry.pose import make_pose
 from qvs_nav.core.geometry.rotation import rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.path import ImagePath, MatchedSet
-from qvs_nav.core.perception.observation import Observation
+from qvs_nav.core.perception.observation import Observation, checked_observation
 
 POSITION_LIMIT = 1e6  # metres: a pose farther than this is an error, not a place
 ENCODINGS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
@@ -200,25 +200,27 @@ def sets_message(path: ImagePath, stamp, frame_id: str) -> PointCloud2:
 
 
 def path_from_sets(msg: PointCloud2) -> ImagePath:
+    """The ImagePath of a path/sets cloud: sets 0..N-1 in order, each with at least one match,
+    whole non-negative point ids unique within their set, finite positions."""
     rows = cloud_array(msg, SET_FIELDS).astype(float)
-    index = rows[:, 0].astype(int)
-    if (
-        len(rows) == 0
-        or np.any(np.diff(index) < 0)
-        or index[0] != 0
-        or np.any(np.diff(np.unique(index)) != 1)
-    ):
+    if len(rows) == 0 or not np.all(np.isfinite(rows)):
+        raise MessageError("path/sets: no matches, or values that are not finite")
+    index, ids = rows[:, 0], rows[:, 1]
+    if np.any(index != np.round(index)) or np.any(ids != np.round(ids)) or np.any(ids < 0):
+        raise MessageError("path/sets: set indices and point ids must be whole numbers >= 0")
+    index = index.astype(int)
+    if np.any(np.diff(index) < 0) or index[0] != 0 or np.any(np.diff(np.unique(index)) != 1):
         raise MessageError(
             "path/sets must list the sets 0..N-1 in order, each with at least one match"
         )
-    return ImagePath(
-        [
-            MatchedSet(
-                rows[index == i, 1].astype(int), rows[index == i, 2:4], rows[index == i, 4:6]
-            )
-            for i in range(index.max() + 1)
-        ]
-    )
+    sets = [
+        MatchedSet(ids[index == i].astype(int), rows[index == i, 2:4], rows[index == i, 4:6])
+        for i in range(index.max() + 1)
+    ]
+    repeated = [i for i, S in enumerate(sets) if len(np.unique(S.ids)) != len(S)]
+    if repeated:
+        raise MessageError(f"path/sets: set {repeated[0]} lists a point id twice")
+    return ImagePath(sets)
 
 
 def observation_message(obs: Observation, path: ImagePath, stamp, frame_id: str) -> PointCloud2:
@@ -250,8 +252,12 @@ def observation_from_message(msg: PointCloud2, path: ImagePath) -> Observation:
             f"tracked points of set {first} do not match the path's (another plan?)"
         )
     parts = np.split(rows, np.cumsum(sizes)[:-1])
-    return Observation(
+    obs = Observation(
         [p[:, 2:4].copy() for p in parts],
         [p[:, 5] > 0.5 for p in parts],
         [p[:, 4] > 0.5 for p in parts],
     )
+    try:
+        return checked_observation(obs, sizes)
+    except DegenerateInputError as err:
+        raise MessageError(f"tracked points: {err}") from None

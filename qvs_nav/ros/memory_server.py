@@ -41,7 +41,10 @@ def memory_location(location: str) -> Path:
     (percent escapes decoded); QvsNavError for a URL of another host or scheme."""
     if "://" not in location:
         return Path(location)
-    url = urlparse(location)
+    try:
+        url = urlparse(location)
+    except ValueError as err:
+        raise QvsNavError(f"{location!r}: not a URL ({err})") from None
     if url.scheme != "file":
         raise QvsNavError(f"{location!r}: only file:// URLs and paths name a memory")
     if url.netloc not in ("", "localhost"):

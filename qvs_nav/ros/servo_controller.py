@@ -129,6 +129,7 @@ class ServoController(QvsNode):
             path = path_from_sets(msg)
         except MessageError as err:
             self.get_logger().error(f"path/sets dropped: {err}")
+            self.status(self.state, f"path/sets dropped: {err}", level=DiagnosticStatus.WARN)
             return
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
         if not self.replanning:
@@ -244,12 +245,12 @@ class ServoController(QvsNode):
         self.get_logger().warning(f"robot stopped: {why}", throttle_duration_sec=1.0)
         self.status(state, why)
 
-    def status(self, state: str, message: str, stamp=None, **values) -> None:
+    def status(self, state: str, message: str, stamp=None, level=None, **values) -> None:
         """Publish the status; stamped as the tracked points (so the image) a command came from,
-        else with the node's clock."""
+        else with the node's clock; its level the state's unless given."""
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else stamp
-        level = LEVELS.get(state, DiagnosticStatus.OK)
+        level = LEVELS.get(state, DiagnosticStatus.OK) if level is None else level
         pairs = [KeyValue(key="state", value=state)]
         pairs += [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg.status = [

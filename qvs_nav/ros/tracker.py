@@ -72,6 +72,7 @@ class Tracker(QvsNode):
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
         self.tracking = None  # the stamp of the plan tracked
         self.path_images = {}  # {stamp: {frame_id: Image}} of path/images
+        self.dropped = 0  # camera frames dropped for a reason logged
         self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
         self.debug_pub = self.create_publisher(Image, "debug_image", SENSOR_QOS)
         for part, msg_type, topic in (
@@ -143,6 +144,7 @@ class Tracker(QvsNode):
             image = image_array(msg, self.camera.shape)
             obs = self.observer.observe(image, defer=True)
         except (MessageError, QvsNavError) as err:
+            self.dropped += 1
             self.get_logger().warning(f"frame dropped: {err}", throttle_duration_sec=1.0)
             return
         self.points_pub.publish(

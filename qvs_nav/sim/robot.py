@@ -35,11 +35,19 @@ def integrate(pose: np.ndarray, twist, dt: float, kinematics: str = "arm6") -> n
 
 
 def limit_twist(twist, max_linear: float, max_angular: float) -> tuple:
-    """The twist scaled down, its direction kept, so that its linear speed |(vx, vy, vz)| is at
-    most max_linear (m/s) and its angular speed |(wx, wy, wz)| at most max_angular (rad/s); and
-    the factor it was scaled by (1.0 when it was within both)."""
+    """The (finite) twist scaled down, its direction kept, so that its linear speed |(vx, vy,
+    vz)| is at most max_linear (m/s) and its angular speed |(wx, wy, wz)| at most max_angular
+    (rad/s); and the factor it was scaled by (1.0 when it was within both)."""
     v = np.asarray(twist, dtype=float).reshape(6)
-    speeds = np.array([np.linalg.norm(v[:3]), np.linalg.norm(v[3:])])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        over = np.max(np.where(speeds > 0, speeds / np.array([max_linear, max_angular]), 0.0))
-    return (v / over, 1.0 / over) if over > 1.0 else (v, 1.0)
+    factor = 1.0
+    for part, limit in ((v[:3], max_linear), (v[3:], max_angular)):
+        speed = _norm(part)
+        if speed > limit:
+            factor = min(factor, limit / speed)
+    return (v * factor, factor) if factor < 1.0 else (v, 1.0)
+
+
+def _norm(v: np.ndarray) -> float:
+    """|v|, without overflow for components up to the largest float."""
+    m = float(np.max(np.abs(v)))
+    return 0.0 if m == 0.0 else m * float(np.linalg.norm(v / m))

@@ -28,6 +28,8 @@ _TOP_LEVEL = {
     "point_size",
     "trajectories",
 }
+MAX_IMAGE_SIDE = 8192  # pixels
+TEXTURE_SIZE = (16, 4096)  # pixels a side of a procedural texture
 _PLANE_KEYS = {"name", "corners", "texture", "two_sided"}
 _COPLANAR_TOL = 1e-6
 _MIN_SIDE = 1e-6
@@ -128,10 +130,16 @@ def _load_texture(path, fieldname, spec) -> np.ndarray:
         except KeyError as err:
             raise SceneFileError(path, fieldname + ".photo", err.args[0]) from None
     if "procedural" in spec:
+        seed, size = spec.get("seed", 0), spec.get("size", 512)
+        for key, value, low, high in (("seed", seed, 0, 2**32 - 1), ("size", size, *TEXTURE_SIZE)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise SceneFileError(
+                    path,
+                    f"{fieldname}.{key}",
+                    f"expected a whole number in [{low}, {high}], got {value!r}",
+                )
         try:
-            return textures.procedural(
-                spec["procedural"], int(spec.get("seed", 0)), int(spec.get("size", 512))
-            )
+            return textures.procedural(spec["procedural"], seed, size)
         except KeyError as err:
             raise SceneFileError(path, fieldname + ".procedural", err.args[0]) from None
     if "file" in spec:
@@ -196,13 +204,21 @@ def parse_scene(data, path=None) -> Scene:
         camera = Camera.from_dict(data.get("camera", {}))
     except (TypeError, ValueError) as err:
         raise SceneFileError(path, "camera", str(err)) from None
+    for key in ("width", "height"):
+        size = getattr(camera, key)
+        if size != int(size) or not 1 <= size <= MAX_IMAGE_SIDE:
+            raise SceneFileError(
+                path,
+                f"camera.{key}",
+                f"expected whole pixels in [1, {MAX_IMAGE_SIDE}], got {size}",
+            )
     background = data.get("background", 30)
     if not isinstance(background, (int, float)) or not 0 <= background <= 255:
         raise SceneFileError(
             path, "background", f"expected a gray level in [0, 255], got {background!r}"
         )
     point_size = data.get("point_size", 0.03)
-    if not isinstance(point_size, (int, float)) or point_size <= 0:
+    if not isinstance(point_size, (int, float)) or not 0 < point_size < 1e3:
         raise SceneFileError(
             path, "point_size", f"expected a positive size in metres, got {point_size!r}"
         )

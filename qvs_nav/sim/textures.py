@@ -30,7 +30,7 @@ PROCEDURAL = ("blobs", "checker")
 def photograph(name: str) -> np.ndarray:
     """One of scikit-image's bundled photographs (read from its package data) as a BGR uint8
     image."""
-    if name not in PHOTOGRAPHS:
+    if not isinstance(name, str) or name not in PHOTOGRAPHS:
         raise KeyError(f"unknown photograph {name!r}; known: {', '.join(PHOTOGRAPHS)}")
     path = resources.files("skimage") / "data" / PHOTOGRAPHS[name]
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -43,6 +43,8 @@ def procedural(kind: str, seed: int = 0, size: int = 512) -> np.ndarray:
     """A deterministic pattern rich in corners: 'blobs' (multi-scale smoothed noise) or
     'checker'."""
     rng = np.random.default_rng(seed)
+    if not isinstance(kind, str):
+        raise KeyError(f"unknown procedural texture {kind!r}; known: {', '.join(PROCEDURAL)}")
     if kind == "blobs":
         acc = np.zeros((size, size), np.float32)
         for cell in (64, 24, 8):

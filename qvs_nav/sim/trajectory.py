@@ -47,14 +47,18 @@ def between(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 def pose_from_spec(path, field: str, spec) -> np.ndarray:
     """A 4x4 pose from [tx, ty, tz, rx, ry, rz] or {eye, target}; errors name the file and
     field."""
-    if isinstance(spec, dict) and {"eye", "target"} <= set(spec):
-        return look_at(spec["eye"], spec["target"])
     try:
-        return pose_from_vector(spec)
-    except Exception:
+        if isinstance(spec, dict) and {"eye", "target"} <= set(spec):
+            pose = look_at(spec["eye"], spec["target"])
+        else:
+            pose = pose_from_vector(spec)
+    except Exception:  # whatever the numbers were made of
+        pose = None
+    if pose is None or not np.all(np.isfinite(pose)):
         raise SceneFileError(
             path, field, f"expected [tx, ty, tz, rx, ry, rz] or {{eye, target}}, got {spec!r}"
-        ) from None
+        )
+    return pose
 
 
 def _positive(path, field: str, value) -> float:

@@ -23,6 +23,8 @@ class Camera:
         if unknown:
             raise ValueError(f"unknown camera parameters: {sorted(unknown)}")
         cam = cls(**values)
+        if not all(isinstance(v, int | float) and np.isfinite(v) for v in vars(cam).values()):
+            raise ValueError(f"camera parameters must be finite numbers: {cam}")
         if cam.fx <= 0 or cam.fy <= 0 or cam.width <= 0 or cam.height <= 0:
             raise ValueError(f"camera focal lengths and image size must be positive: {cam}")
         return cam

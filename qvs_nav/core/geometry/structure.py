@@ -66,7 +66,7 @@ def essential_motion(
     needs no threshold) and cv2.recoverPose."""
     first, second = np.asarray(first, np.float64), np.asarray(second, np.float64)
     if len(first) < 5:
-        raise NotEnoughPointsError(f"the essential matrix needs 5 matches, got {len(first)}")
+        raise NotEnoughPointsError("the essential matrix", 5, len(first))
     E, mask = cv2.findEssentialMat(first, second, np.eye(3), method, 0.999, threshold)
     if E is None or E.shape[0] < 3 or not np.all(np.isfinite(E)):
         raise DegenerateInputError("no essential matrix fits the matches")

@@ -23,7 +23,6 @@ import os
 import secrets
 import shutil
 import time
-import zipfile
 from pathlib import Path
 
 import cv2
@@ -85,11 +84,20 @@ class MemoryWriter:
     """Writes one generation of a memory under `root`; commit() makes it the current one.
 
     Use as a context manager: leaving the block without commit() (an error, an interrupt)
-    deletes the unfinished generation and leaves the previous memory as it was.
+    deletes the unfinished generation and leaves the previous memory as it was. `root` must be
+    a new or empty directory, or a memory (it holds memory.json): a directory of other files is
+    refused (MemoryFormatError), since committing removes the older generations in it.
     """
 
     def __init__(self, root):
         self.root = Path(root)
+        if self.root.exists() and not (self.root / MANIFEST).is_file():
+            if not self.root.is_dir() or any(self.root.iterdir()):
+                raise MemoryFormatError(
+                    self.root,
+                    "exists and is not a visual memory (no memory.json): not written into; "
+                    "choose a new or empty directory",
+                )
         self.name = f"data-{time.strftime('%Y%m%dT%H%M%S')}-{secrets.token_hex(4)}"
         self.data_dir = self.root / self.name
         self._committed = False
@@ -233,8 +241,10 @@ def _load_arrays(path: Path) -> dict:
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
-    except (zipfile.BadZipFile, ValueError, EOFError, OSError) as err:
-        raise MemoryFormatError(path, f"truncated or corrupt array file ({err})") from None
+    except Exception as err:  # numpy's reader fails in many ways on a damaged file
+        raise MemoryFormatError(
+            path, f"truncated or corrupt array file ({type(err).__name__}: {err})"
+        ) from None
     for key, (ndim, kind) in _ARRAYS[path.name].items():
         if key not in arrays:
             raise MemoryFormatError(path, f"array {key!r} missing")
@@ -252,7 +262,53 @@ def _check(condition: bool, path: Path, problem: str) -> None:
         raise MemoryFormatError(path, problem)
 
 
-def _images(manifest: dict, path: Path) -> list:
+def _number(value) -> bool:
+    """A finite JSON number (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value)
+
+
+def _inside(name, parent: Path) -> bool:
+    """Whether the manifest's relative file name `name` stays inside `parent` (no absolute
+    path, no `..`, no link out of it)."""
+    if (
+        not isinstance(name, str)
+        or not name
+        or Path(name).is_absolute()
+        or ".." in Path(name).parts
+    ):
+        return False
+    return (parent / name).resolve().is_relative_to(parent.resolve())
+
+
+def _fields(manifest: dict, root: Path, path: Path) -> None:
+    """The manifest's top-level fields: their types, values, and a data folder inside root."""
+    data = manifest["data"]
+    _check(
+        isinstance(data, str) and Path(data).name == data and _inside(data, root),
+        path,
+        f"data: expected the name of a folder inside the memory, got {data!r}",
+    )
+    _check(
+        manifest["verification"] in ("homography", "fundamental"),
+        path,
+        f"verification: expected 'homography' or 'fundamental', got {manifest['verification']!r}",
+    )
+    m = manifest["min_matches"]
+    _check(
+        isinstance(m, int) and not isinstance(m, bool) and m >= 0,
+        path,
+        f"min_matches: expected a whole number >= 0, got {m!r}",
+    )
+    counts = manifest["counts"]
+    _check(isinstance(counts, dict), path, f"counts: expected a mapping, got {counts!r}")
+    _check(
+        isinstance(manifest["images"], list),
+        path,
+        f"images: expected a list, got {type(manifest['images']).__name__}",
+    )
+
+
+def _images(manifest: dict, path: Path, data_dir: Path) -> list:
     out = []
     for i, entry in enumerate(manifest["images"]):
         _check(
@@ -262,13 +318,21 @@ def _images(manifest: dict, path: Path) -> list:
             path,
             f"images[{i}]: expected {{id: {i}, file: ...}}, got {entry!r}",
         )
+        _check(
+            _inside(entry["file"], data_dir),
+            path,
+            f"images[{i}].file: {entry['file']!r} is not a file inside the data folder",
+        )
+        stamp = entry.get("stamp", 0.0)
+        _check(_number(stamp), path, f"images[{i}].stamp: expected a number, got {stamp!r}")
         pose = entry.get("pose")
         _check(
-            pose is None or (isinstance(pose, list) and len(pose) == 6),
+            pose is None
+            or (isinstance(pose, list) and len(pose) == 6 and all(map(_number, pose))),
             path,
-            f"images[{i}].pose: expected 6 numbers",
+            f"images[{i}].pose: expected 6 numbers, got {pose!r}",
         )
-        out.append(MemoryImage(i, entry["file"], float(entry.get("stamp", 0.0)), pose))
+        out.append(MemoryImage(i, entry["file"], float(stamp), pose))
     return out
 
 
@@ -277,9 +341,10 @@ def load_memory(root) -> VisualMemory:
     root = Path(root)
     manifest = _read_manifest(root)
     mpath = root / MANIFEST
-    data_dir = root / str(manifest["data"])
+    _fields(manifest, root, mpath)
+    data_dir = root / manifest["data"]
     _check(data_dir.is_dir(), data_dir, "missing data folder named by memory.json")
-    images = _images(manifest, mpath)
+    images = _images(manifest, mpath, data_dir)
     n = len(images)
     _check(
         manifest["counts"].get("images") == n,
@@ -314,7 +379,15 @@ def load_memory(root) -> VisualMemory:
         f"the index holds {len(index['indptr']) - 1} images, memory.json {n}",
     )
     _check(
-        len(index["idf"]) == K and (F == 0 or feats["words"].max() < K),
+        feats["points"].shape[1] == 2 and feats["descriptors"].shape[1] == 32,
+        fpath,
+        f"points {feats['points'].shape} and descriptors {feats['descriptors'].shape}: expected "
+        "(F, 2) and (F, 32)",
+    )
+    _check(
+        len(index["idf"]) == K
+        and index["vocabulary"].shape[1] == 32
+        and (F == 0 or (feats["words"].min() >= 0 and feats["words"].max() < K)),
         ipath,
         "vocabulary, idf and words disagree",
     )
@@ -324,12 +397,28 @@ def load_memory(root) -> VisualMemory:
         gpath,
         f"edges name images outside 0..{n - 1}",
     )
+    mo, matches = graph["match_offsets"], graph["matches"]
     _check(
-        len(graph["match_offsets"]) == len(edges) + 1
-        and graph["match_offsets"][-1] == len(graph["matches"]),
+        edges.shape[1] == 2 and matches.shape[1] == 2 and len(graph["weights"]) == len(edges),
+        gpath,
+        "edges, weights and matches disagree in shape",
+    )
+    _check(
+        len(mo) == len(edges) + 1
+        and mo[0] == 0
+        and mo[-1] == len(matches)
+        and np.all(np.diff(mo) >= 0),
         gpath,
         "match_offsets do not partition the matches",
     )
+    if len(matches):  # each match names a feature of its edge's images
+        pair = np.repeat(edges, np.diff(mo), axis=0)
+        sizes = np.diff(offsets)
+        _check(
+            matches.min() >= 0 and np.all(matches < sizes[pair]),
+            gpath,
+            "matches name features outside their images",
+        )
     for i, im in enumerate(images):
         _check(
             (data_dir / im.file).is_file(),
@@ -344,7 +433,6 @@ def load_memory(root) -> VisualMemory:
         vectors = sp.csr_matrix((index["data"], index["indices"], index["indptr"]), shape=(n, K))
     except (TypeError, ValueError) as err:
         raise MemoryFormatError(ipath, f"tf-idf vectors: {err}") from None
-    mo, matches = graph["match_offsets"], graph["matches"]
     links = [
         Link(
             int(a), int(b), matches[mo[e] : mo[e + 1], 0], matches[mo[e] : mo[e + 1], 1], float(w)

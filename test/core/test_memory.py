@@ -475,3 +475,55 @@ def test_large_vocabularies_assign_words_through_an_inverted_file(renderers):
         np.mean(excess == 0) >= 0.8 and np.median(excess) == 0 and np.percentile(excess, 95) <= 12
     )
     np.testing.assert_array_equal(Vocabulary(vocabulary.words).quantize(held_out), words)
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (lambda m: m["images"][1].update(stamp="x"), r"images\[1\]\.stamp"),
+        (lambda m: m.update(counts=[]), r"counts: expected a mapping"),
+        (lambda m: m.update(min_matches=None), r"min_matches: expected a whole number"),
+        (lambda m: m.update(verification=3), r"verification"),
+        (lambda m: m.update(data="/etc"), r"data: expected the name of a folder"),
+        (lambda m: m.update(data=".."), r"data: expected the name of a folder"),
+        (lambda m: m["images"][0].update(file="/etc/passwd"), r"images\[0\]\.file"),
+        (lambda m: m["images"][0].update(file="../../x.png"), r"images\[0\]\.file"),
+        (lambda m: m["images"][2].update(pose=[0, 0, "a", 0, 0, 0]), r"images\[2\]\.pose"),
+        (lambda m: m.update(images={}), r"images: expected a list"),
+        (lambda m: m.update(camera={"fx": "x"}), r"camera"),
+    ],
+)
+def test_a_manifest_field_of_the_wrong_type_or_value_is_named(small_memory, change, field):
+    root, _ = small_memory
+    _edit_manifest(root, change)
+    with pytest.raises(MemoryFormatError, match=r"memory\.json: " + field):
+        load_memory(root)
+
+
+def test_a_match_naming_a_feature_past_its_image_is_refused(small_memory):
+    root, data = small_memory
+    with np.load(data / "graph.npz") as npz:
+        arrays = dict(npz)
+    assert len(arrays["matches"])
+    arrays["matches"][-1, 1] = 10**6
+    with open(data / "graph.npz", "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(MemoryFormatError, match=r"graph\.npz: matches name features outside"):
+        load_memory(root)
+
+
+def test_a_memory_is_not_written_into_a_directory_of_other_files(scenes, renderers, tmp_path):
+    """teach --out and memory build --out into a folder that is not a memory: refused, and the
+    folder's files (one named like a memory generation among them) are left as they were."""
+    folder = tmp_path / "photos"
+    (folder / "data-keep").mkdir(parents=True)
+    (folder / "data-keep" / "a.txt").write_text("mine")
+    (folder / "b.txt").write_text("mine too")
+    frames = _frames(renderers["planar"], scenes["planar"].trajectories["teach"].poses()[:2])
+    with pytest.raises(MemoryFormatError, match="is not a visual memory"):
+        build_memory_dir(folder, frames, scenes["planar"].camera)
+    assert sorted(p.name for p in folder.rglob("*")) == ["a.txt", "b.txt", "data-keep"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    build_memory_dir(empty, frames, scenes["planar"].camera)  # an empty folder is fine
+    assert len(load_memory(empty)) == 2

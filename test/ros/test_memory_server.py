@@ -2,13 +2,17 @@
 memory never replaces the good one."""
 
 import json
+import shutil
+from pathlib import Path
 
+import pytest
 from nav_msgs.srv import LoadMap
 from ros_harness import Harness, parameters
 from std_msgs.msg import String
 
+from qvs_nav.core.errors import QvsNavError
 from qvs_nav.ros.common import LATCHED_QOS
-from qvs_nav.ros.memory_server import MemoryServer
+from qvs_nav.ros.memory_server import MemoryServer, memory_location
 
 
 def _call(h, client, url):
@@ -56,4 +60,33 @@ def test_load_memory_codes_and_the_latched_summary(context, planar_memory, tmp_p
     count = len(summaries)
     h.advance(0.2)
     assert len(summaries) == count and summaries[-1]["memory"] == str(good_memory.resolve())
+
+    # a manifest whose stamp is not a number, and a URL of another host: refused, memory kept
+    odd = tmp_path / "odd stamp"
+    shutil.copytree(good_memory, odd)
+    manifest = json.loads((odd / "memory.json").read_text())
+    manifest["images"][0]["stamp"] = "x"
+    (odd / "memory.json").write_text(json.dumps(manifest))
+    assert _call(h, client, str(odd)) == LoadMap.Response.RESULT_INVALID_MAP_METADATA
+    assert (
+        _call(h, client, f"file://robot2{good_memory}")
+        == LoadMap.Response.RESULT_MAP_DOES_NOT_EXIST
+    )
+    assert server.memory is not None and len(server.memory) == len(poses)
+    # percent escapes in a file:// URL are decoded (the space of "odd stamp", once repaired)
+    manifest["images"][0]["stamp"] = 0.0
+    (odd / "memory.json").write_text(json.dumps(manifest))
+    url = "file://localhost" + str(odd).replace(" ", "%20")
+    assert _call(h, client, url) == LoadMap.Response.RESULT_SUCCESS
+    assert h.spin_until(lambda: summaries[-1]["memory"] == str(odd.resolve()), 10)
     h.close()
+
+
+def test_memory_locations_from_paths_and_file_urls():
+    assert memory_location("/data/mem") == Path("/data/mem")
+    assert memory_location("relative/mem") == Path("relative/mem")
+    assert memory_location("file:///data/my%20mem") == Path("/data/my mem")
+    assert memory_location("file://localhost/data/mem") == Path("/data/mem")
+    for url in ("file://other/data/mem", "http://host/mem", "file://[::1"):
+        with pytest.raises(QvsNavError):
+            memory_location(url)

@@ -114,11 +114,9 @@ def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set(
     path = ImagePath(sets)
     positions = [rng.normal(0, 0.3, (len(S), 2)) for S in sets]
     positions[1][3] = np.nan
-    obs = Observation(
-        positions,
-        [rng.random(len(S)) > 0.5 for S in sets],
-        [rng.random(len(S)) > 0.5 for S in sets],
-    )
+    visible = [rng.random(len(S)) > 0.5 for S in sets]
+    visible[1][3] = False  # a point in view has a position
+    obs = Observation(positions, visible, [rng.random(len(S)) > 0.5 for S in sets])
     back = observation_from_message(observation_message(obs, path, 1.5, "camera"), path)
     for got, sent in zip(back.positions, obs.positions):
         np.testing.assert_array_equal(got, sent.astype(np.float32))
@@ -130,3 +128,9 @@ def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set(
     )
     with pytest.raises(PlanMismatchError, match="set 2 "):
         observation_from_message(observation_message(obs, other, 1.5, "camera"), path)
+    visible[1][3] = True  # in view without a position, or at an infinite one: refused
+    with pytest.raises(MessageError, match="M_1: points in view without a position"):
+        observation_from_message(observation_message(obs, path, 1.5, "camera"), path)
+    visible[1][3], positions[2][0] = False, np.inf
+    with pytest.raises(MessageError, match="M_2: positions infinite"):
+        observation_from_message(observation_message(obs, path, 1.5, "camera"), path)

@@ -264,7 +264,7 @@ def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
-        cwd=Path(__file__).resolve().parents[1],
+        cwd=Path(__file__).resolve().parents[2],
     )
     node = rclpy.create_node("listener", context=context)
     commands = []

@@ -27,7 +27,7 @@ from qvs_nav.ros.convert import from_time, image_array, twist_array
 from qvs_nav.ros.replay import _topics, replay, schedule
 from qvs_nav.sim.scene import load_scene
 
-BAGS = Path(__file__).resolve().parents[1] / "bags"
+BAGS = Path(__file__).resolve().parents[2] / "bags"
 TEACH, NAV = BAGS / "planar_teach", BAGS / "exp4_nav"
 REMAKE = (
     "the reference bags are remade with `make bags` (bags/README.md) when a change is intended"

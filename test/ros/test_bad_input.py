@@ -2,13 +2,14 @@
 the next good input is used."""
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
 from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from qvs_nav.ros.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import from_time, image_message
 from qvs_nav.ros.memory_server import MemoryServer
 from qvs_nav.ros.path_planner import PathPlanner
@@ -61,10 +62,9 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(
         Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
         Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000)),
     ]
-    for msg in bad:
-        camera.publish(msg)
-        h.advance(0.1)
-    assert points == []  # nothing came out of the bad frames
+    for k, msg in enumerate(bad, start=1):  # each published until the tracker has dropped it
+        assert spin_until(lambda: camera.publish(msg) or nodes[2].dropped >= k, 10.0)
+    assert nodes[2].dropped == len(bad) and points == []  # delivered, and nothing came of them
     for _ in range(100):  # best effort: publish the good frame until it gets through
         camera.publish(good)
         if spin_until(lambda: bool(points), 0.2):
@@ -84,7 +84,11 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(
         data=bytes(4),
         fields=[PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1)],
     )
+    status = []
+    h.client.create_subscription(
+        DiagnosticArray, "status", lambda m: status.append(m.status[0]), COMMAND_QOS
+    )
     sets_pub.publish(broken)
-    h.advance(0.3)
-    assert nodes[3].navigator is before
+    assert spin_until(lambda: status and "path/sets dropped" in status[-1].message)
+    assert nodes[3].navigator is before and status[-1].level == DiagnosticStatus.WARN
     h.close()
