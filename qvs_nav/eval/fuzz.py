@@ -301,6 +301,7 @@ def _check_planner(env, case) -> None:
     from rclpy.serialization import serialize_message
 
     env.fresh()
+    env.nodes["planner"].latest = {"start": None, "goal": None}  # each case from the same state
     request, images = case
     for topic, image in images:
         raw = image if isinstance(image, bytes) else serialize_message(image)

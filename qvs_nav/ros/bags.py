@@ -177,8 +177,11 @@ def custom_data(path) -> dict:
 
 
 def topics_of(reader: Reader) -> dict:
-    """{topic: type} of an open bag."""
-    return {c.topic: c.msgtype for c in reader.connections}
+    """{topic: type} of an open bag; BagError when its metadata names them with other types."""
+    try:
+        return {str(c.topic): str(c.msgtype) for c in reader.connections}
+    except Exception as err:  # a damaged metadata.yaml, as rosbags read it
+        raise BagError(f"{reader.path}: the bag's topics are damaged ({err})") from None
 
 
 def messages(path, topics: dict) -> tuple:

@@ -149,6 +149,8 @@ class ControlParams:
     min_geometry_points: int = (
         12  # points in view to estimate the homography to psi_{i+1}, and its inliers
     )
+    # only decompositions whose psi_{i+1} optical axis points into the current image (_plausible)
+    tilt_in_view: bool = True
     normal_prior: str = (
         "previous"  # decomposition choice: normal nearest the "previous" one (on a new
     )
@@ -232,6 +234,12 @@ class Navigator:
             None  # (start time, median point error at the stall) while _recover drives
         )
         self._normal = None
+        # tan of the half-diagonal field of view: the image's corner farthest from the centre
+        self._half_diagonal = max(
+            np.hypot(x / camera.fx, y / camera.fy)
+            for x in (camera.cx, camera.width - 1 - camera.cx)
+            for y in (camera.cy, camera.height - 1 - camera.cy)
+        )
         self._threshold = self.params.homography_threshold_px / camera.fx  # normalized
         # the candidate normals of each M_i's plane in psi_{i+1}'s frame by the path's own pair
         # psi_{i+1} -> psi_i (homography.plane_normals, by_normals)
@@ -302,7 +310,7 @@ class Navigator:
             if inliers.sum() < self.params.min_geometry_points:
                 return None, np.ones(n)
             prior = self._normal if self.params.normal_prior == "previous" else (0.0, 0.0, 1.0)
-            motion = decompose_homography(
+            solutions = decompose_homography(
                 H,
                 a[inliers],
                 b[inliers],
@@ -310,9 +318,13 @@ class Navigator:
                 (a[~inliers], b[~inliers]),
                 self._threshold,
                 known_normals=self._pair_normals[index],
-            )[0]
+            )
         except QvsNavError:
             return None, np.ones(n)
+        plausible = self._plausible(solutions)
+        if not plausible:
+            return None, np.ones(n)
+        motion = plausible[0]
         if self.params.normal_prior == "previous":
             self._normal = motion.normal
         if np.linalg.norm(motion.t_over_d) < 1e-9:
@@ -330,6 +342,20 @@ class Navigator:
             np.nanmedian(rho[use]) if np.isfinite(rho[use]).any() else 1.0,
         )
         return motion, rho
+
+    def _plausible(self, solutions: list) -> list:
+        """The decomposition's solutions whose psi_{i+1} optical axis, seen from the current
+        view, lies within the current image's half-diagonal field of view (tilt_in_view): psi_{i+1}
+        and the current view both see the set's points, and path images are taken looking along
+        the route, so their optical axes differ by less than the camera's field of view. A
+        homography of points on several planes (a corridor's walls and floor) can decompose with
+        the true solution put behind by the visibility constraint and a survivor that turns the
+        view by 45 to 135 degrees; on the shipped scenarios the true tilt of the interest image
+        stays under 30 degrees."""
+        if not self.params.tilt_in_view:
+            return solutions
+        cos_limit = 1.0 / np.sqrt(1.0 + self._half_diagonal**2)
+        return [m for m in solutions if m.R[2, 2] >= cos_limit]
 
     # ------------------------------------------------------------------ one iteration
     def step(self, obs: Observation, t: float) -> Command:
