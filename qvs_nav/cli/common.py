@@ -2,7 +2,6 @@
 
 import argparse
 import json
-from dataclasses import fields
 from pathlib import Path
 
 
@@ -24,16 +23,15 @@ def pose_argument(text: str):
 
 
 def param_argument(text: str):
-    """NAME=VALUE of a ControlParams field, the value read as that field's type."""
-    from qvs_nav.core.control.navigator import ControlParams
+    """NAME=VALUE of a control constant (core/control/params.py), the value read as its type."""
+    from qvs_nav.core.control.params import NAMES, TYPES
 
     name, sep, value = text.partition("=")
-    known = {f.name: f.type for f in fields(ControlParams)}
-    if not sep or name not in known:
+    if not sep or name not in TYPES:
         raise argparse.ArgumentTypeError(
-            f"expected NAME=VALUE with NAME one of {', '.join(known)}; got {text!r}"
+            f"expected NAME=VALUE with NAME one of {', '.join(NAMES)}; got {text!r}"
         )
-    kind = known[name]
+    kind = TYPES[name]
     try:
         if kind in ("bool", bool):
             return name, value.lower() in ("1", "true", "yes", "on")

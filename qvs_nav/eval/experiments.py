@@ -54,7 +54,7 @@ def run_experiments(
             result = run(
                 scenario,
                 scene,
-                ControlParams(method=method, **(overrides or {})),
+                ControlParams.of(method, **(overrides or {})),
                 settings,
                 features=features,
                 memory=memory,

@@ -180,7 +180,7 @@ def _check_navigator(env, case) -> None:
             command = navigator.step(obs, 0.05 * k)
         except QvsNavError:
             continue
-        assert within_limits(command.velocity, params.max_velocity), command.velocity
+        assert within_limits(command.velocity, params.limits.max_velocity), command.velocity
         assert not np.any(command.velocity[~dof_mask(kinematics)])
 
 
@@ -201,7 +201,7 @@ def _check_controller(env, case) -> None:
         path = node.navigator.path
         env.callback("controller", topic)(msg)
         sent = [twist_array(t) for t in env.published[before:]]
-        assert all(within_limits(v, node.params.max_velocity) for v in sent), sent
+        assert all(within_limits(v, node.params.limits.max_velocity) for v in sent), sent
         if topic == "tracked_points" and _refused(lambda: observation_from_message(msg, path)):
             assert all(not np.any(v) for v in sent), f"a refused cloud moved the robot: {sent}"
     env.assert_no_reports("controller")

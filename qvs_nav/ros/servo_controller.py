@@ -14,7 +14,6 @@ view, relocalized in the memory, and the goal image), then resumes on the new pl
 """
 
 import sys
-from dataclasses import replace
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -111,7 +110,7 @@ class ServoController(QvsNode):
     def _control_params(self, params: ControlParams) -> ControlParams:
         """The law's constants with this node's gain and saturation."""
         lin, ang = self.p["max_linear_speed"], self.p["max_angular_speed"]
-        return replace(params, gain=self.p["gain"], max_velocity=(lin, lin, lin, ang, ang, ang))
+        return params.with_values(gain=self.p["gain"], max_velocity=(lin, lin, lin, ang, ang, ang))
 
     def on_parameters(self, changed: dict) -> None:
         self.params = self._control_params(self.params)
@@ -179,7 +178,7 @@ class ServoController(QvsNode):
         if velocity.shape != (6,) or not np.all(np.isfinite(velocity)):
             self.stop("stopped", f"no velocity: the law gave {velocity.tolist()}")
             return False
-        velocity = saturate(velocity, self.params.max_velocity)
+        velocity = saturate(velocity, self.params.limits.max_velocity)
         self.cmd_pub.publish(twist_message(velocity))
         self.moving = bool(np.any(velocity != 0))
         return True

@@ -95,7 +95,7 @@ def _final_ibvs(
         path,
         Camera(),
         dof_mask("arm6"),
-        ControlParams(method="ibvs-each", stall_time=1.0, **params),
+        ControlParams.of("ibvs-each", stall_time=1.0, **params),
     )
     seen = path.sets[0].in_next + [observed_offset, 0.0]
     seen[:wrong] += [0.0, 0.1]
@@ -122,7 +122,7 @@ def test_one_frame_whose_tracking_slipped_does_not_decide_the_end_of_the_final_i
     (on that frame's error alone, over plateau_tolerance, it was stalled)."""
     path = one_set_path()
     nav = Navigator(
-        path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0)
+        path, Camera(), dof_mask("arm6"), ControlParams.of("ibvs-each", stall_time=1.0)
     )
     visible = [np.ones(20, bool)]
     states = [
@@ -156,7 +156,7 @@ def test_the_final_ibvs_servoes_on_the_tracked_points_not_the_transferred_ones()
     seen = path.sets[0].in_next.copy()
     for tracked_count in (14, 10):
         nav = Navigator(
-            path, Camera(), dof_mask("arm6"), ControlParams(method="ibvs-each", stall_time=1.0)
+            path, Camera(), dof_mask("arm6"), ControlParams.of("ibvs-each", stall_time=1.0)
         )
         tracked = np.arange(20) < tracked_count
         observed = np.where(tracked[:, None], seen, seen + [0.01, 0.0])
@@ -231,7 +231,7 @@ def _stalled_on_m0(recovery):
     path = ImagePath(
         [MatchedSet(np.arange(20), near, near), MatchedSet(np.arange(20, 40), far, far)]
     )
-    params = ControlParams(stall_time=1.0, orientation="tilt", recovery=recovery)
+    params = ControlParams.of(stall_time=1.0, orientation="tilt", recovery=recovery)
     nav = Navigator(path, Camera(), dof_mask("arm6"), params)
     return (
         nav,
@@ -242,14 +242,14 @@ def _stalled_on_m0(recovery):
 
 def test_stall_is_detected_after_stall_time_and_recovered_by_advancing():
     nav, _, obs = _stalled_on_m0("advance")
-    free_area = nav.free_area
+    free_area = nav.interest_set.free_area
     interest = []
     for k in range(30):
         nav.step(obs, k * 0.05)
         interest.append(nav.interest)
     # the first stall makes M_1 the interest set, I_free unchanged
     assert [s["t"] for s in nav.stalls] == pytest.approx([1.0], abs=0.06)
-    assert interest[18] == 0 and interest[-1] == 1 and nav.free_area == free_area
+    assert interest[18] == 0 and interest[-1] == 1 and nav.interest_set.free_area == free_area
 
 
 def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
@@ -257,7 +257,7 @@ def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     margins, interest = [], []
     for k in range(60):
         command = nav.step(obs, k * 0.05)
-        margins.append(nav.free_area[1])
+        margins.append(nav.interest_set.free_area[1])
         interest.append(nav.interest)
     # a stall every stall_time: the first two shrink I_free, the third (max_tightening = 2 done)
     # makes M_1 the interest set
@@ -266,7 +266,7 @@ def test_stall_is_detected_after_stall_time_and_recovered_by_tightening():
     assert (
         margins[19] < margins[0] and margins[39] < margins[19]
     )  # I_free shrank at each of the first two
-    assert interest[58] == 0 and interest[59] == 1 and nav.tightened == 0
+    assert interest[58] == 0 and interest[59] == 1 and nav.interest_set.tightened == 0
     assert command.state == "qualitative"
     # M_1, made the interest set by the stall, loses its points: lost, not back to M_0 (which
     # would stall and advance again for ever)
@@ -340,7 +340,7 @@ def test_unknown_choices_are_rejected():
         dict(final_recoveries=-1),
     ):
         with pytest.raises(ValueError):
-            ControlParams(**bad)
+            ControlParams.of(**bad)
 
 
 def _ibvs_on_a_plane(
@@ -365,13 +365,11 @@ def _ibvs_on_a_plane(
     project = lambda pose: dehomogenize(truth.to_camera(pose, X))
     goal = project(np.eye(4))
     path = ImagePath([MatchedSet(np.arange(30), goal, goal)])
-    nav = Navigator(
-        path, Camera(), dof_mask(kinematics), ControlParams(method="ibvs-each", **params)
-    )
+    nav = Navigator(path, Camera(), dof_mask(kinematics), ControlParams.of("ibvs-each", **params))
     pose, servoed = pose_from_vector(start), []
     for k in range(steps):
         command = nav.step(Observation([project(pose)], [np.ones(30, bool)]), k * dt)
-        roll = 0.0 if nav._virtual_roll is None else nav._virtual_roll.angle
+        roll = 0.0 if nav.final.virtual_roll is None else nav.final.virtual_roll.angle
         servoed.append(pose @ pose_from_vector([0, 0, 0, 0, 0, roll]))
         if history is not None:
             history.append((command, pose))
@@ -488,8 +486,8 @@ def test_a_recovery_that_takes_the_view_away_from_psi_n_ends_and_the_ibvs_goes_o
     drove the camera off: the recovery ends on the first frame whose median error is over
     final_recovery_growth (2.5 here) times the stall's, 0.025, and the IBVS goes on."""
     path = one_set_path()
-    params = ControlParams(
-        method="ibvs-each",
+    params = ControlParams.of(
+        "ibvs-each",
         stall_time=1.0,
         final_progress=1.0,
         stall_speed=1e9,
@@ -544,7 +542,10 @@ def test_a_robot_that_cannot_roll_ends_done_by_the_rms_when_it_settles_under_the
     command, pose, _ = _ibvs_on_a_plane(
         "camera5", [0.03, -0.02, -0.05, 0.02, -0.02, np.radians(0.7)]
     )
-    assert command.state == "done" and command.objectives["rms"] < ControlParams().goal_tolerance
+    assert (
+        command.state == "done"
+        and command.objectives["rms"] < ControlParams().final.goal_tolerance
+    )
     assert np.linalg.norm(pose[:3, 3]) < 0.01 and roll_deg(pose) == pytest.approx(0.7, abs=0.05)
 
 
@@ -593,14 +594,14 @@ def test_after_a_switch_the_rotation_to_the_next_image_is_that_of_the_new_sets_p
     )
     true_R = P2[:3, :3].T @ C[:3, :3]
     H, _ = estimate_homography(path.sets[1].in_next, project(C, XB), 1e-4)
-    previous_prior = decompose_homography(H, path.sets[1].in_next, project(C, XB), nav._normal)[
-        0
-    ]  # M_0's plane
+    previous_prior = decompose_homography(
+        H, path.sets[1].in_next, project(C, XB), nav.geometry.normal
+    )[0]  # M_0's plane
     assert angle_between_rotations_deg(previous_prior.R.T, true_R) > 10.0
     assert (
         nav.step(Observation([project(C, XA), project(C, XB)], [seen, seen]), 0.05).interest == 1
     )
-    motion, _ = nav.geometry(1, project(C, XB))
+    motion, _ = nav.geometry.motion(1, project(C, XB))
     assert angle_between_rotations_deg(motion.R.T, true_R) < 1e-3
 
 
@@ -631,8 +632,8 @@ def test_the_interest_sets_geometry_uses_its_placed_points_not_only_those_in_vie
         in_view[np.argsort(now[:, 0])[:14]] = True
         nav = Navigator(path, camera, dof_mask("arm6"))
         assert nav.step(Observation([now], [in_view]), 0.0).state == "qualitative"
-        assert nav._normal is not None, "no decomposition of the set's homography"
-        navigator_errors.append(angle(nav._normal))
+        assert nav.geometry.normal is not None, "no decomposition of the set's homography"
+        navigator_errors.append(angle(nav.geometry.normal))
         a1, a2 = path.sets[0].in_next[in_view], now[in_view]
         H, inliers = estimate_homography(a1, a2, 2.0 / camera.fx)
         in_view_errors.append(
@@ -674,14 +675,14 @@ def test_the_decomposition_agreeing_with_the_paths_own_pair_of_views_is_kept():
     )
     assert (
         angle_between_rotations_deg(
-            Navigator(path, camera, dof_mask("arm6")).geometry(0, now)[0].R.T, true_R
+            Navigator(path, camera, dof_mask("arm6")).geometry.motion(0, now)[0].R.T, true_R
         )
         < 1e-3
     )
     rng = np.random.default_rng(1)
     for _ in range(10):
         noisy = now + rng.normal(0.0, 0.5 / camera.fx, now.shape)
-        motion, _ = Navigator(path, camera, dof_mask("arm6")).geometry(0, noisy)
+        motion, _ = Navigator(path, camera, dof_mask("arm6")).geometry.motion(0, noisy)
         assert angle_between_rotations_deg(motion.R.T, true_R) < 5.0
 
 
@@ -709,7 +710,9 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
     spread = {}
     for frames in (10, 0):
         rng = np.random.default_rng(2)
-        nav = Navigator(path, camera, dof_mask("camera5"), ControlParams(goal_depth_frames=frames))
+        nav = Navigator(
+            path, camera, dof_mask("camera5"), ControlParams.of(goal_depth_frames=frames)
+        )
         for k in range(30):
             pose = (
                 pose_from_vector([0.08, 0.04, -0.6 + 0.01 * k, 0.02, 0.04, 0.0])
@@ -717,15 +720,15 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
                 else near
             )
             positions = project(pose) + rng.normal(0.0, 0.5 / camera.fx, (len(X), 2))
-            motion, rho = nav.geometry(0, positions)
+            motion, rho = nav.geometry.motion(0, positions)
             if k < 10:
-                assert np.linalg.norm(motion.t_over_d) > ControlParams().goal_depth_baseline
+                assert np.linalg.norm(motion.t_over_d) > ControlParams().final.goal_depth_baseline
             if k == 10:  # a small ||t/d|| in an image still far from psi_N's carries nothing
                 assert (
-                    np.array_equal(nav._goal_depths(motion, rho, positions, False), rho)
-                    and nav._goal_depth is None
+                    np.array_equal(nav.final.goal_depths(motion, rho, positions, False), rho)
+                    and nav.final.goal_depth is None
                 )
-            rho = nav._goal_depths(motion, rho, positions, k >= 10)
+            rho = nav.final.goal_depths(motion, rho, positions, k >= 10)
             if k >= 10:
                 ratio = rho / true_depth
                 spread.setdefault(frames, []).append(

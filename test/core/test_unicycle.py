@@ -66,7 +66,8 @@ def test_the_polar_law_brings_a_planar_robot_onto_the_goal_views_axis():
 
 def _polar_command(goal, seen, params):
     return saturate(
-        polar_velocity(*goal_bearing(goal, seen, 1e-3), params.polar_gains), params.max_velocity
+        polar_velocity(*goal_bearing(goal, seen, 1e-3), params.final.polar_gains),
+        params.limits.max_velocity,
     )
 
 
@@ -85,7 +86,7 @@ def test_the_robot_is_handed_to_the_ibvs_only_on_frames_in_a_row_that_see_the_go
     seen = project(planar_pose(0.08, -0.3, 0.0))
     error = np.linalg.norm(seen - goal, axis=1)
     nearest = error <= np.sort(error)[34]
-    assert np.median(error) > params.polar_handover > np.median(error[nearest])
+    assert np.median(error) > params.final.polar_handover > np.median(error[nearest])
     everything = np.ones(60, bool)
     frames = (
         [(seen, everything)]
@@ -102,7 +103,7 @@ def test_the_robot_is_handed_to_the_ibvs_only_on_frames_in_a_row_that_see_the_go
     commands = [
         nav.step(Observation([near], [everything]), 0.05 * (len(frames) + k)) for k in range(3)
     ]
-    assert all(c.objectives["median"] < params.polar_handover for c in commands)
+    assert all(c.objectives["median"] < params.final.polar_handover for c in commands)
     assert [np.allclose(c.velocity, polar, atol=1e-3) for c in commands] == [True, True, False]
 
 

@@ -160,7 +160,7 @@ def test_parameters_set_at_run_time_take_effect_or_are_refused_with_the_reason(c
     before = watch.commands[-1].copy()
     result = _set(h, "servo_controller", "gain", 0.25)
     assert result.successful
-    assert controller.navigator.params.gain == 0.25 and controller.params.gain == 0.25
+    assert controller.navigator.params.law.gain == 0.25 and controller.params.law.gain == 0.25
     n = len(watch.commands)
     assert send(good, lambda: len(watch.commands) > n)
     # the same observation, half the gain: half the (unsaturated) velocity

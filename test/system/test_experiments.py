@@ -25,7 +25,7 @@ def result(name, method="qualitative", features="ideal", **params):
         _cache[key] = run(
             scenario,
             load_scene(scene_path(scenario.scene)),
-            ControlParams(method=method, **params),
+            ControlParams.of(method, **params),
             features=features,
         )
     return _cache[key]
