@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from qvs_nav.core.control.navigator import Command, ControlParams, Navigator
+from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.points import placed
@@ -345,17 +346,9 @@ class Episode:
         self.trajectory, self.length = [], 0.0
         self.state, self.failure, self.reason = "running", "", ""
         self.stops = []  # (time, reason) of the frames the navigator gave no velocity for
-        self.switches, self.stalls, self.replans, self.frames_lost, self.min_visible = (
-            [],
-            [],
-            0,
-            0,
-            None,
-        )
-        self._retry_at, self._replan_error = (
-            -np.inf,
-            "",
-        )  # after a failed re-plan: when to try again, why it failed
+        self.switches, self.stalls, self.frames_lost, self.min_visible = [], [], 0, None
+        self.replanning = ReplanPolicy(c.max_replans, c.replan_interval)
+        self._replan_error = ""  # why the last re-plan failed
 
     @property
     def ended(self) -> bool:
@@ -407,24 +400,23 @@ class Episode:
             return Command(np.zeros(6), "stopped", self.navigator.interest, 0)
 
     def _lost(self, frame, command, observation):
-        """Re-plan from the current view (the lost command has stopped the robot), unless a failed
-        re-plan is waiting for its next try or no attempt is left."""
-        if frame.stamp < self._retry_at:
+        """Re-plan from the current view (the lost command has stopped the robot), as the
+        ReplanPolicy says: not while a failed re-plan waits for its next try, and not once no
+        attempt is left (the run ends, failed)."""
+        decision = self.replanning.on_lost(frame.stamp)
+        if decision == Replan.WAIT:
             return
-        failure, reason = _failure("lost", command, observation, self.navigator)
-        if self.replans >= self.conditions.max_replans:
-            self._end(
-                failure,
-                f"{reason}; re-planning failed: {self._replan_error}"
-                if self._replan_error
-                else reason,
-            )
+        if decision == Replan.GIVE_UP:
+            failure, reason = _failure("lost", command, observation, self.navigator)
+            if self._replan_error:
+                reason = f"{reason}; re-planning failed: {self._replan_error}"
+            self._end(failure, reason)
             return
-        self.replans += 1
         self._replan_error = self.route.replan(frame)
         if self._replan_error:
-            self._retry_at = frame.stamp + self.conditions.replan_interval
+            self.replanning.failed(frame.stamp)
             return
+        self.replanning.succeeded()
         self._keep_history()
         self.navigator = Navigator(
             self.route.path, self.route.scene.camera, self.mask, self.params
@@ -468,7 +460,7 @@ class Episode:
             end_state="done" if self.state == "done" else self.failure,
             failure=self.failure,
             reason=self.reason,
-            replans=self.replans,
+            replans=self.replanning.replans,
             frames_lost=self.frames_lost,
             final_speed=float(np.linalg.norm(self.sim.active_twist())),
             trajectory=self.trajectory,

@@ -24,6 +24,7 @@ from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.law import saturate
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
+from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, QvsNode, run_node
 from qvs_nav.ros.convert import (
@@ -98,7 +99,7 @@ class ServoController(QvsNode):
         self.params = self._control_params(ControlParams(method=self.p["method"]))
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.last_points = None, None
-        self.replans, self.replanning, self.retry_at = 0, False, None
+        self.replanning = ReplanPolicy(self.p["max_replans"], self.p["replan_interval"])
         self.planner = self.create_client(GetPlan, "plan_path")
         self.moving, self.state = False, "waiting"
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
@@ -114,6 +115,8 @@ class ServoController(QvsNode):
 
     def on_parameters(self, changed: dict) -> None:
         self.params = self._control_params(self.params)
+        self.replanning.max_replans = self.p["max_replans"]
+        self.replanning.interval = self.p["replan_interval"]
         if self.navigator is not None:
             self.navigator.params = self.params
         if "watchdog_timeout" in changed:
@@ -131,10 +134,10 @@ class ServoController(QvsNode):
             self.status(self.state, f"path/sets dropped: {err}", level=DiagnosticStatus.WARN)
             return
         self.navigator = Navigator(path, self.camera, self.mask, self.params)
-        if not self.replanning:
-            # a new request, not this node's own re-plan: its re-plans are all there
-            self.replans = 0
-        self.replanning, self.retry_at = False, None
+        if self.replanning.pending:
+            self.replanning.succeeded()
+        else:  # a new request, not this node's own re-plan: its re-plans are all there
+            self.replanning.new_request()
         self.get_logger().info(
             f"new path of {path.N} sets (the plan of t={from_time(msg.header.stamp):.3f}), "
             f"method {self.params.method}"
@@ -184,42 +187,42 @@ class ServoController(QvsNode):
         return True
 
     def on_lost(self, command) -> None:
-        """Too few points of the interest set: stop, and ask path_planner for a path from the
-        current view (it relocalizes it in the memory); the tracker and this node take the new
-        plan when it is published. A re-plan that fails is tried again replan_interval later;
-        after max_replans attempts, stay stopped."""
-        if self.replanning:
-            self.stop("replanning", "tracking lost: waiting for the new path")
-            return
-        if self.retry_at is not None and self.get_clock().now() < self.retry_at:
-            self.stop(
-                "replanning",
-                f"tracking lost on M_{command.interest}: the last re-plan failed, "
-                f"the next try after {self.p['replan_interval']} s",
+        """Too few points of the interest set: stop, and, as the ReplanPolicy says, ask
+        path_planner for a path from the current view (it relocalizes it in the memory); the
+        tracker and this node take the new plan when it is published. A re-plan that fails is
+        tried again replan_interval later; after max_replans attempts, stay stopped, lost."""
+        policy = self.replanning
+        decision = policy.on_lost(self._seconds(), self.planner.service_is_ready())
+        where = f"tracking lost on M_{command.interest}"
+        if decision == Replan.WAIT:
+            why = (
+                "waiting for the new path"
+                if policy.pending
+                else (f"the last re-plan failed, the next try after {policy.interval} s")
             )
-            return
-        if self.replans >= self.p["max_replans"] or not self.planner.service_is_ready():
+            self.stop("replanning", f"{where}: {why}")
+        elif decision == Replan.GIVE_UP:
             self.stop(
                 "lost",
-                f"tracking lost on M_{command.interest} ({command.visible} points visible); "
-                f"{self.replans} re-plans done, none left or no planner",
+                f"{where} ({command.visible} points visible); {policy.replans} "
+                "re-plans done, none left or no planner",
             )
-            return
-        self.replans += 1
-        self.replanning = True
-        future = self.planner.call_async(GetPlan.Request())
-        future.add_done_callback(self.guarded(self.on_replanned))
-        self.stop(
-            "replanning",
-            f"tracking lost on M_{command.interest}: re-planning from the current view "
-            f"({self.replans} of {self.p['max_replans']})",
-        )
+        else:
+            future = self.planner.call_async(GetPlan.Request())
+            future.add_done_callback(self.guarded(self.on_replanned))
+            self.stop(
+                "replanning",
+                f"{where}: re-planning from the current view "
+                f"({policy.replans} of {policy.max_replans})",
+            )
 
     def on_replanned(self, future) -> None:
         if future.result() is None or not future.result().plan.poses:
-            self.replanning = False  # a lost frame after retry_at tries again, or gives up
-            self.retry_at = self.get_clock().now() + Duration(seconds=self.p["replan_interval"])
+            self.replanning.failed(self._seconds())
             self.get_logger().error("re-planning from the current view failed (see path_planner)")
+
+    def _seconds(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def on_watchdog(self) -> None:
         if self.last_points is None or not self.moving:
