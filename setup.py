@@ -16,6 +16,29 @@ from setuptools import find_packages, setup
 PACKAGE = "qvs_nav"
 NODES = ["memory_server", "path_planner", "tracker", "servo_controller", "sim_camera_robot"]
 WRAPPER_DIR = Path("build") / "ros2_run_wrappers"
+VERSION = "0.2.0"  # also package.xml's and qvs_nav.__version__
+RUNTIME = [
+    "ros-jazzy-rclpy[fastrtps]",
+    "ros-jazzy-common-interfaces",
+    "numpy",
+    "opencv-python-headless<5",
+    "PyYAML",
+    "scipy",
+    "scikit-image",  # the photographs used as textures ship inside it
+    "faiss-cpu",
+    "tqdm",
+    "rosbags",
+    "setuptools",
+]
+TEST = [
+    "pytest",
+    "pytest-timeout",
+    "hypothesis",
+    "ruff",
+    "matplotlib",
+    "mcap",
+    "mcap-ros2-support",
+]
 
 
 def ros2_run_wrappers():
@@ -46,16 +69,18 @@ if "bdist_wheel" in sys.argv:
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version=VERSION,
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
-    install_requires=["setuptools"],
+    python_requires=">=3.11,<3.13",
+    # what qvs_nav imports at run time; requirements.txt pins the versions tested
+    install_requires=RUNTIME,
+    extras_require={"plots": ["matplotlib"], "test": TEST},
     zip_safe=False,
     maintainer="qvs_nav developers",
     maintainer_email="qvs_nav@users.noreply.github.com",
     description="Image-based navigation from a visual memory with qualitative visual servoing.",
     license="BSD-3-Clause",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{node} = {PACKAGE}.ros.{node}:main" for node in NODES]
         + ["qvs-nav = qvs_nav.cli:main"],

@@ -12,28 +12,20 @@ from qvs_nav.cli import (
     demo,
     experiment,
     fuzz,
+    goal,
     memory,
     render,
     replay,
+    report,
     selfcheck,
     soak,
     teach,
 )
 from qvs_nav.core.errors import QvsNavError
 
-SUBCOMMANDS = (
-    render,
-    bench,
-    replay,
-    experiment,
-    teach,
-    memory,
-    campaign,
-    soak,
-    demo,
-    selfcheck,
-    fuzz,
-)
+# in the order of the pipeline: teach, the memory, a goal, the runs, then the tools
+SUBCOMMANDS = (teach, memory, goal, experiment, campaign, demo, replay, soak, render, bench,
+               selfcheck, fuzz, report)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

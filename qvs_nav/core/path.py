@@ -48,9 +48,7 @@ def subsample_spread(
     pixels are the matches' positions in psi_i. Their bounding box is cut into cells x cells
     cells, and each round takes, from every cell, its match nearest the cell's centre not yet
     taken (the last round: those nearest their centres). ORB finds points where the texture is
-    strongest, and a random choice kept their clusters: on tracked exp4, 40 % of M_1's points
-    lay in a 20 px band, V_s kept the few others in view by turning the camera 97 deg about its
-    axis, and the qualitative path was 2.84 m (2.06 m with spread sets). Deterministic, and
+    strongest, and a random choice keeps their clusters (docs/deviations.md). Deterministic, and
     unchanged when psi_i is turned by 180 deg about its optical axis (the cells map onto cells).
     """
     if len(i1) <= max_count:

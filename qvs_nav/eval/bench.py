@@ -151,9 +151,8 @@ def measure_run(
 
     period: start the iterations that many seconds apart, idle in between (`sleep`), as a
     camera's frames come, instead of back to back; the time of an iteration is still its own
-    work. On a machine whose cores slow down while idle (a shared virtual machine; README,
-    *The live loop*), paced iterations take longer than back-to-back ones. `clock` reads the
-    time in seconds."""
+    work. On a machine whose cores slow down while idle (a shared virtual machine), paced
+    iterations take longer than back-to-back ones. `clock` reads the time in seconds."""
     from qvs_nav.core.control.navigator import ControlParams
     from qvs_nav.eval.runner import Episode
     from qvs_nav.eval.scenarios import load_scenarios

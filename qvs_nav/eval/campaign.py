@@ -24,10 +24,8 @@ from qvs_nav.sim.robot import dof_mask
 
 FAILURES = ("lost tracking", "left the view", "stall", "timeout", "done away")
 # A run the controller ends `done` is judged by the simulator's truth: over 10 cm or 10 deg from
-# psi_N it failed, "done away" (its end test met in a wrong place). The successes of the
-# no-fault campaigns end within 8.5 cm (exp3's planar robot, its lateral offset) and 5 deg (a
-# 5-DOF camera keeps the roll its route gave it: up to 4.95 deg over exp1's 100 runs); exp1's
-# run 71 once ended done 1.54 m and 85 deg away.
+# psi_N it failed, "done away" (its end test met in a wrong place). A planar robot ends with a
+# lateral offset of a few cm, a 5-DOF camera with the roll its route gave it (a few degrees).
 GOAL_RADIUS_M, GOAL_ANGLE_DEG = 0.1, 10.0
 
 # The issue's combined faults: noise sigma 3, 20 % dropped frames, 30 % of the image occluded

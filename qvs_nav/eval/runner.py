@@ -6,7 +6,7 @@ point counts as visible when it projects inside the image, in front of the camer
 occluded. `tracked` features come from rendered pixels: detection and matching on the path
 images, KLT tracking and transfer in the loop (tracked.py).
 
-The robot and its camera are the simulator's (core/sim), so a run can meet the camera's faults,
+The robot and its camera are the simulator's (qvs_nav/sim), so a run can meet the camera's faults,
 delayed frames and commands (`Conditions`); when tracking is lost the run re-plans from the
 current view, as the servo_controller node does, up to `max_replans` times; after a re-plan
 that fails the robot stays stopped and the next try comes `replan_interval` later.
@@ -260,9 +260,8 @@ class Route:
     def _relocalize(self, frame: Frame):
         """The index in self.poses of the path image psi_1..psi_N the current view shares the
         most with (the furthest of equals), if at least MIN_MATCHES: qualitative localization,
-        as the memory's (planning.localize). Not the furthest image that shares MIN_MATCHES: on
-        exp1 that is psi_19 from 1.4 m away, and the one wide-baseline set M_0 to it lost its
-        off-plane points on the way (stalled 3 cm short) or the camera drifted off the object."""
+        as the memory's (planning.localize). Not the furthest image that shares MIN_MATCHES,
+        which can be the goal image from afar: one wide-baseline set for the whole approach."""
         camera = self.scene.camera
         if self.features == "ideal":
             X = self.X

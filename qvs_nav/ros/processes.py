@@ -123,8 +123,7 @@ class Observer:
         self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.node.create_client(GetPlan, "plan_path")
-        # the nodes' executor (nodes/common.py): the live bench's probe, an Observer, takes each
-        # status 0.3 ms sooner than through the SingleThreadedExecutor (README, *The live loop*)
+        # the nodes' own executor (ros/common.py): the live bench times its statuses through it
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
 

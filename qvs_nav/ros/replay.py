@@ -9,9 +9,8 @@ the frame they answer (schedule); with `check`, each replayed Twist must equal t
 one within `tolerance` on every component, and the first frame where they do not is reported.
 The nodes are deterministic on one machine (same code, same inputs: the same commands to the
 last bit), not across machines: floating-point kernels (SIMD paths, the C library's) round
-differently, and the tracker's and controller's state carry it on from frame to frame;
-bags/exp4_nav, recorded on an earlier machine of this project, replays on an AMD EPYC with
-differences of 1.6e-6 at 2.2 s, growing to 6.7e-4 by the last frame at 4.7 s (measured).
+differently, and the tracker's and controller's state carry it on from frame to frame
+(docs/bags.md).
 """
 
 import time

@@ -692,7 +692,7 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
     20 frames 2 cm from it. There the carried depths hold their scale (rho_j / Z_j, 1/d, the
     same to 1 % in every frame) and each point's depth is within 2 % of the truth relative to
     the others (0.7 %: triangulated from the path's exact pair psi_0, psi_1; eq. 5's median
-    over the far frames, the previous release's, was within 35 %); eq. 5's of the same
+    over the far frames alone was within 35 %); eq. 5's of the same
     frames move their scale by more than 20 % and put a point off by more than 3 times. Not while
     the image is far from psi_N's (the median point error over goal_depth_error)."""
     X = np.vstack(

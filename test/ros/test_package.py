@@ -121,3 +121,60 @@ def test_unknown_scene_is_a_clear_error_not_a_traceback(tmp_path):
     assert result.returncode == 2
     assert "unknown scene 'nowhere'" in result.stderr and "planar" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _imported_modules() -> dict:
+    """{top-level module: [files]} that qvs_nav imports, standard library and itself left out."""
+    import ast
+
+    root = Path(__file__).resolve().parents[2] / "qvs_nav"
+    found = {}
+    for file in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(file.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module]
+                if isinstance(node, ast.ImportFrom) and node.level == 0
+                else []
+            )
+            for name in names:
+                top = name.split(".")[0]
+                if top not in sys.stdlib_module_names and top != "qvs_nav":
+                    found.setdefault(top, []).append(file.relative_to(root).as_posix())
+    return found
+
+
+def test_setup_and_package_xml_declare_every_dependency_qvs_nav_imports():
+    """pip install . alone gives a working package: each third-party module imported is in
+    setup.py's install_requires, but for the fuzzing and plotting extras; package.xml lists
+    each ROS package imported."""
+    import ast
+
+    repo = Path(__file__).resolve().parents[2]
+    lists = {
+        node.targets[0].id: ast.literal_eval(node.value)
+        for node in ast.parse((repo / "setup.py").read_text()).body
+        if isinstance(node, ast.Assign)
+        and isinstance(node.targets[0], ast.Name)
+        and node.targets[0].id in ("RUNTIME", "TEST")
+    }
+    runtime = {r.split("[")[0].split("<")[0] for r in lists["RUNTIME"]}
+    test = set(lists["TEST"])
+    distributions = {
+        "cv2": "opencv-python-headless",
+        "yaml": "PyYAML",
+        "faiss": "faiss-cpu",
+        "skimage": "scikit-image",
+    }
+    extras = {"hypothesis": "eval/fuzz", "matplotlib": "eval/plots"}
+    xml = ET.parse(repo / "package.xml").getroot()
+    depends = {d.text for d in xml.iter("exec_depend")}
+    for module, files in _imported_modules().items():
+        if module == "rclpy" or module.endswith("_msgs") or module.endswith("_interfaces"):
+            assert module in depends, f"package.xml: no exec_depend on {module} ({files[0]})"
+        elif module in extras:
+            assert all(f.startswith(extras[module]) for f in files), (module, files)
+            assert module in test, module
+        else:
+            assert distributions.get(module, module) in runtime, f"setup.py: {module}"

@@ -76,12 +76,11 @@ def consistent_points(term: Term, floor: float) -> np.ndarray:
     spread; `floor` keeps every point when the residuals are all alike, as with exact
     projections near the goal). Not in the paper, whose IBVS (eq. 6) takes every point.
 
-    A wrong point keeps an error no motion removes, and eq. 6's least squares settles where it
-    balances the others: on tracked exp1 under faults, one point of M_18 on the object's outline
-    (no fixed 3-D point: its pixel sees the background) sat 118 px from its desired position
-    while the 59 others were 5 to 7 px from theirs, and held the camera 5 cm from psi_19. The
-    residual, not the error itself, is screened: a roll the robot cannot remove puts up to 60 px
-    of error on the points at the image's border, and hides among them a point 20 px off.
+    A wrong point (one on an object's outline, say, whose pixel sees the background) keeps an
+    error no motion removes, and eq. 6's least squares settles where it balances the others
+    (docs/deviations.md). The residual, not the error itself, is screened: a roll the robot
+    cannot remove puts up to 60 px of error on the points at the image's border, and hides
+    among them a point 20 px off.
     """
     residual = term.error - term.L @ pseudo_solve(term.L, term.error)
     r = np.linalg.norm(residual.reshape(-1, 2), axis=1)

@@ -1,12 +1,11 @@
 """The final approach of a robot that cannot move sideways (planar kinematics: v_z and w_y).
 
-IBVS on psi_N (eq. 6) does not remove a lateral offset with these two inputs: it turns the
-camera onto the goal view's points and stops beside psi_N (tracked exp3 from perturbed
-starts: 4 runs of 10 stalled 10 to 49 cm from psi_7, their final IBVS begun 3.3 m away with
-the heading up to 20 deg off). The paper leaves the non-holonomic constraints to future work
-(its conclusion). qvs_nav steers such a robot towards psi_N with the polar-coordinates law of
-Aicardi et al. (1995), on the bearing of psi_N that the essential matrix of the current view
-and psi_N gives, until the points are near their positions in psi_N; the IBVS ends the task.
+IBVS on psi_N (eq. 6) does not remove a lateral offset with these two inputs: it turns the camera
+onto the goal view's points and stops beside psi_N (docs/deviations.md). The paper leaves the
+non-holonomic constraints to future work (its conclusion). qvs_nav steers such a robot towards
+psi_N with the polar-coordinates law of Aicardi et al. (1995), on the bearing of psi_N that the
+essential matrix of the current view and psi_N gives, until the points are near their positions in
+psi_N; the IBVS ends the task.
 """
 
 import numpy as np

@@ -21,7 +21,7 @@ def _usac(threshold: float) -> cv2.UsacParams:
     """OpenCV's USAC with its documented defaults (uniform sampling, MSAC score, inner local
     optimization, covariance polishing), seeded, so a fit is reproducible: 0.2-0.4 ms on 60
     matches where the `USAC_DEFAULT` flag (LO-RANSAC, iterated local optimization) takes 2.6 ms,
-    for the same accuracy (README, *Where qvs_nav departs*)."""
+    for the same accuracy (docs/deviations.md)."""
     params = cv2.UsacParams()
     params.threshold, params.confidence = threshold, RANSAC_CONFIDENCE
     params.maxIterations = RANSAC_MAX_ITERATIONS
@@ -98,8 +98,7 @@ def decompose_homography(
     visibility constraint: the plane's points in front of both cameras, n^T m1 > 0 and
     (R n)^T m2 > 0 for the matched points m1, m2 (n, 2) in normalized coordinates, all but
     `behind_share` of them (n^T m1 = d / Z tends to 0 towards the vanishing line of a plane
-    seen at a grazing angle, a corridor's wall, where a normal a degree off puts the far points
-    behind: the true solution was rejected and the only survivor turned the view by 110 deg).
+    seen at a grazing angle, where a normal a degree off puts the far points behind).
 
     Two solutions generally survive from two views of a plane. Matches of points off the plane,
     `off_plane` = (m1, m2), tell them apart by their epipolar distances when these differ
@@ -109,11 +108,9 @@ def decompose_homography(
     ordered by the angle between n and `normal_prior` (default the optical axis: a plane facing
     the camera).
     With `normal_prior` None, the optical axis too, unless the other solution tilts the optical
-    axis by less than half as much: a side wall of the corridor seen from 0.5 m behind faces
-    the camera's side, and the solution with the normal nearest the axis turned the view by 80
-    to 117 deg against 0.5 to 1 deg; around the object the two were 29 and 24 deg, the first one
-    true. A pure rotation has the one solution (R, 0, normal_prior). Raises DecompositionError
-    when no solution is valid.
+    axis by less than half as much (a side wall faces the camera's side, not its axis). A pure
+    rotation has the one solution (R, 0, normal_prior). Raises DecompositionError when no
+    solution is valid. The evidence for each rule is in docs/deviations.md.
     """
     m1h, m2h = homogeneous(np.asarray(m1, float)), homogeneous(np.asarray(m2, float))
     Hn = euclidean_homography(Hn, m1h[:, :2])
@@ -173,9 +170,7 @@ def by_normals(motions: list, normals, ratio: float = 0.5, separation_deg: float
     solution's is not. `normals` are the candidates another view pair of the same view 1 gave
     (the two solutions of its own decomposition): the solution whose normal makes an angle with
     the nearest of them under `ratio` times every other solution's, theirs over
-    `separation_deg`, comes first; otherwise the order given is kept. Around the object of the
-    memory's exp1 path, the solution of the least tilt turned the camera 34 deg from the true
-    rotation, and its normal was 16 deg from the ones psi_i and psi_{i+1} gave, the true one's 1.
+    `separation_deg`, comes first; otherwise the order given is kept.
     """
     if len(motions) < 2 or len(normals) == 0:
         return motions
@@ -198,9 +193,7 @@ def by_parallax(
     with such extra information). The solution whose median epipolar distance over the
     off-plane matches is under `ratio` times every other's, theirs over `noise` (the
     homography's threshold, normalized), comes first; otherwise (fewer than `min_points`
-    matches, too little parallax, no clear winner) the order given is kept. In a corridor the
-    dominant plane of a set is a side wall, and the normal prior (the optical axis) picked a
-    37 deg rotation of a camera that had only moved forward.
+    matches, too little parallax, no clear winner) the order given is kept.
     """
     if (
         len(motions) < 2

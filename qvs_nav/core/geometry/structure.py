@@ -79,11 +79,9 @@ def triangulated_depths(first: np.ndarray, second: np.ndarray, threshold: float)
     (essential_motion, cv2.triangulatePoints); NaN for the essential matrix's outliers and
     points it puts behind either camera.
 
-    The essential matrix by least median of squares: for matches verified when the memory was
-    built, with few outliers. RANSAC (at 2 px, confidence 0.999) returned a motion 3 to 90 deg
-    off the true one for 5 of 17 campaign runs' sets of tracked exp1's last pair of views
-    (their points, 60 a set, drawn anew each run), explaining 41 to 59 of the 60; LMedS was
-    within 0.05 deg for all 17."""
+    The essential matrix by least median of squares, not RANSAC: for matches verified when the
+    memory was built, with few outliers, where RANSAC's motion was far off for some sets
+    (docs/deviations.md, depths near psi_N)."""
     R, t, inliers = essential_motion(first, second, threshold, cv2.LMEDS)
     P1, P2 = np.hstack([np.eye(3), np.zeros((3, 1))]), np.hstack([R, t[:, None]])
     X = cv2.triangulatePoints(

@@ -196,10 +196,7 @@ def plan(
     set's first image (path.subsample_spread), and at most max_per_parallax_set of a non-planar
     memory, a seeded random choice (None: all). A non-planar set is transferred by plane +
     parallax (eqs. 1-4) fitted to its own tracked points, on its reference plane and off it,
-    which 60 random matches over the corridor's walls, floor and ceiling leave too few of: the
-    corridor memory's path was lost on M_4 with 60, on 2 of 5 seeds; with 120 all 5 reach the
-    goal. (Spread sets of the object's memory lost tracked exp1 on M_6 offline, where the
-    random ones reach the goal.)
+    which 60 random matches over several planes leave too few of (docs/deviations.md).
     """
     n = len(memory)
     s, g = _End(memory, "start", n, start, k), _End(memory, "goal", n + 1, goal, k)

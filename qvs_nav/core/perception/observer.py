@@ -1,19 +1,17 @@
 """The navigation's perception (steps 1-3 of Fig. 3): camera frames to Observations.
 
-In each frame the path's points in view are tracked (KLT with template refinement), and the
-points of each M_i that are not tracked are transferred into the current view from the tracked
-ones (eqs. 1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are
-registered against the path image warped into the view, then tracked; one whose registration
-fails is tried again register_retry frames later, not in every frame (tracked exp1: 149
-registrations a frame, 88 % failing, about 1 % of them found the next frame). A tracked point that
-its
-set's transfer places more than reject_px away is a tracking error: it is dropped and takes its
-transferred position, unless over a quarter of the set's tracked points are and the transfer
-was fitted to them: then the transfer is doubted, not the points. Every search_every frames
-the sets ahead that transfer cannot place yet are searched for by their descriptors
-(recognition.py). Recognized points that their set's transfer model could not check are tracked
-on probation: they take part in fitting the set's transfer, but the Observation shows them only
-once that transfer places them within reject_px (or drops them when it contradicts them).
+In each frame the path's points in view are tracked (KLT with template refinement), and the points
+of each M_i that are not tracked are transferred into the current view from the tracked ones (eqs.
+1-4, or eq. 21 when M_i is planar). Transferred points that enter the image are registered against
+the path image warped into the view, then tracked; one whose registration fails is tried again
+register_retry frames later, not in every frame (most that fail fail again the next frame). A
+tracked point that its set's transfer places more than reject_px away is a tracking error: it is
+dropped and takes its transferred position, unless over a quarter of the set's tracked points are
+and the transfer was fitted to them: then the transfer is doubted, not the points. Every
+search_every frames the sets ahead that transfer cannot place yet are searched for by their
+descriptors (recognition.py). Recognized points that their set's transfer model could not check are
+tracked on probation: they take part in fitting the set's transfer, but the Observation shows them
+only once that transfer places them within reject_px (or drops them when it contradicts them).
 """
 
 import numpy as np
@@ -136,23 +134,16 @@ class TrackedObserver:
         c3 from the parallax of those off it. A set whose tracked points show no parallax (all on
         the plane, or the view too close to psi_index) gives no epipole: only its points on the
         plane transfer, by 3H1 alone (beta'_j = 0), and c3 is None: the recognizer is to find
-        the others (_recognize). With fewer than MIN_PLANE_POINTS tracked on
-        the plane, eq. 4 is fitted to all of them at once (resect_view): in tracked exp1 from a
-        perturbed start (campaign run 67), M_i lost its transfer for want of 6 tracked points
-        on its plane, the run re-planned and stalled 31 cm from psi_N; with the resection it
-        ends 6 mm away. Only the points the resection determines are transferred: those that
-        move by at most reject_px between its fits to subsets of its inliers (resection_spread;
-        placing all of them switched exp3's runs 34 and 37 to the final IBVS 3 m from psi_N on
-        points 17 px off, and both stalled).
+        the others (_recognize). With fewer than MIN_PLANE_POINTS tracked on the plane, eq. 4 is
+        fitted to all of them at once (resect_view), and only the points the resection
+        determines are transferred: those that move by at most reject_px between its fits to
+        subsets of its inliers (resection_spread; docs/deviations.md).
 
         The plane and epipole are fitted to a few of the tracked points (those on the plane,
         those off it that the epipole supports), and a transfer they give that over doubt_share
         of the set's tracked points contradict (_contradicts) is not used: eq. 4 is fitted to
         all of them instead (the resection), and the set is not transferred when that is
-        contradicted too. Through the nodes, the corridor's M_3 in frames 30-39 of one run had
-        7 tracked points on its plane; the plane and epipole fitted to them placed 28 of its 34
-        tracked points over 6 px away (median 40 px), and its 84 other points, shown in view
-        there, drew the robot 0.9 m back. Raises QvsNavError when nothing fits."""
+        contradicted too (docs/deviations.md). Raises QvsNavError when nothing fits."""
         try:
             H31 = plane_in_view(model, m1, m3, idx, self.threshold)
         except QvsNavError:
@@ -227,14 +218,11 @@ class TrackedObserver:
         as tracking errors; none when they are over doubt_share of the set's tracked points and
         the transfer may be `doubt`ed.
 
-        Points do not drift together; a transfer does: in tracked exp1's final IBVS under
-        faults, 24 of M_18's 60 points (its transfer fitted to its own tracked points) were dropped
-        together every few frames, re-registered the next, and the IBVS error jumped with them.
-        A planar set's transfer chained from a neighbour's homography (`doubt` False: too few of
-        its points tracked to fit its own) is not doubted, although it may be the wrong one
-        (tracked exp4-rotated: 7 of M_5's 8 tracked points, each within 1.5 px of its exact
-        projection, 8 to 10 px from it): its 8 tracked points kept among 52 chained ones, a set no
-        homography fits, made the qualitative law's path 4.42 m instead of 3.25.
+        Points do not drift together; a transfer does: when many tracked points disagree with
+        their set's transfer, the transfer is the one in doubt. A planar set's transfer chained
+        from a neighbour's homography (`doubt` False: too few of its points tracked to fit its
+        own) is not doubted, although it may be the wrong one: its tracked points kept among
+        chained ones would make a set no homography fits.
         """
         wrong = known & (distance > self.reject)  # NaN: False
         return (
@@ -268,10 +256,7 @@ class TrackedObserver:
         with a position), the sets in view of whose points in the image fewer than
         located_share are tracked (the others only transferred), and the non-planar sets in
         view whose transfer had no epipole (`plane_only`): their points off the plane have no
-        position, and transfer cannot give them one until some of them are tracked. (Tracked
-        exp1's last set: 37 of its 60 points tracked, 36 of them on its plane; the law crept on
-        them until a stall started the final IBVS at iteration 236, against 20 with the search,
-        and the run took 588 iterations and 2.21 m, against 341 and 1.89 m.)"""
+        position, and transfer cannot give them one until some of them are tracked."""
         located = [placed(p).mean() >= self.located_share for p in positions]
         furthest = max((i for i, ok in enumerate(located) if ok), default=-1)
         wanted = set(range(furthest + 1, min(furthest + 1 + self.search_ahead, self.path.N)))

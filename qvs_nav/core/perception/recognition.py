@@ -86,8 +86,8 @@ class SetRecognizer:
         along its epipolar line. The model is fitted as the observer fits it
         (observation._parallax_geometry): the plane's homography and the epipole
         (view_geometry; its plane takes the minimal 4 matches here, not the transfer's
-        MIN_PLANE_POINTS, so that fewer sets go without a check: with 6, tracked exp3 re-planned
-        in 11 of its 100 campaign runs, in 1 with 4); the plane alone when no epipole fits, which
+        MIN_PLANE_POINTS, so that fewer sets go without a check); the plane alone when no
+        epipole fits, which
         checks the points on it and keeps none off it; eq. 4 fitted to all of them
         (resect_view) when the plane cannot be fitted. None when nothing fits: the observer
         then tracks the matches on probation (observation.py)."""

@@ -149,13 +149,9 @@ class AffineRefiner:
 
     model 'affine' (6 parameters) or 'similarity' (4: scale, rotation, translation), which
     cannot squeeze a partly occluded patch onto its visible part. A point stops iterating when
-    its translation step is under `step_tolerance` pixels. 0.03 gives points as close to their
+    its translation step is under `step_tolerance` pixels: 0.03 gives points as close to their
     exact projections as 0.01 (median 0.028-0.032 px over the motions of test_tracking.py) in
-    55 % of the refinement time. It was first tried before a non-planar set's plane and
-    epipole were checked against the set's tracked points (observation._parallax_geometry):
-    then, through the nodes, it turned the corridor demo's run into a 6.26 m path instead of
-    3.49, a few hundredths of a pixel tipping one set's transfer (README, *Where qvs_nav
-    departs*, Tracking).
+    55 % of the refinement time.
     """
 
     def __init__(

@@ -178,15 +178,8 @@ def plane_in_view(
     It alone transfers the points on the plane (beta'_j = 0 in eq. 4).
 
     Fitted to at least min_plane of them, and that many must be its inliers: the minimal 4 fit
-    exactly, however wrong, and say nothing of the homography's error. On tracked exp3
-    from a perturbed start, the last set's transfer fitted to 4 tracked points on its plane
-    2.9 m from it put its other points up to 46 000 px (median of the transferred: 18 px) from
-    their projections, frame after frame; the qualitative law, keeping them in the image,
-    stalled, and the final IBVS began 2.7 m from psi_N and stalled there. With 6, exp3's
-    campaign reached the goal in 100 runs of 100 and exp1's in 99 (run 67 lost its interest set,
-    which with 4 or 5 it does not); with 5, exp3's in 98 (runs 72 and 78 stalled 4-5 cm away).
-    A set with fewer tracked points on its plane is transferred by resect_view (then exp1's and
-    exp3's campaigns both reached the goal in 100 runs of 100)."""
+    exactly, however wrong, and say nothing of the homography's error (docs/deviations.md). A
+    set with fewer tracked points on its plane is transferred by resect_view."""
     plane = model.on_plane[indices] & ~model.outliers[indices]
     if plane.sum() < min_plane:
         raise NotEnoughPointsError(
@@ -357,10 +350,7 @@ def resection_spread(
     """How far each of the set's points m1_set moves when the resection (resect_view) is fitted
     to `fits` random subsets of `share` of its inliers: the largest distance from its transfer by
     (H31, c3), in normalized units. A resection fitted to a few points in one part of the image
-    extrapolates badly away from them, and this says where: on tracked exp3 from a perturbed
-    start (campaign run 34), the last set's points transferred 3 m from psi_N from 10-11
-    tracked ones were 17 px (median) from their projections, 35 px (p90), and the final IBVS
-    on them stalled."""
+    extrapolates badly away from them, and this says where."""
     rng = rng if rng is not None else np.random.default_rng(0)
     X = _projective_points(m1_tracked, model.beta[indices])
     x3 = np.asarray(m3_tracked, float)
