@@ -14,7 +14,8 @@ from qvs_nav.core.control.navigator import ControlParams
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_to_vector
 from qvs_nav.eval import campaign
-from qvs_nav.eval.runner import Conditions, RunSettings, run
+from qvs_nav.eval.route import RunSettings
+from qvs_nav.eval.runner import Conditions, run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
 from qvs_nav.sim.scene import load_scene

@@ -7,7 +7,8 @@ from qvs_nav.core.control.navigator import ControlParams
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.eval import plots
-from qvs_nav.eval.runner import RunSettings, run
+from qvs_nav.eval.route import RunSettings
+from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
 from qvs_nav.sim.scene import load_scene

@@ -2,6 +2,7 @@
 nodes subscribe to or serve, well-formed and not, and mutations of the files it loads."""
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from hypothesis import strategies as st
@@ -11,6 +12,15 @@ from sensor_msgs.msg import Image, PointCloud2, PointField
 from qvs_nav.core.perception.observation import Observation
 from qvs_nav.ros.convert import POINT_FIELDS, SET_FIELDS, cloud_message, observation_message
 
+
+@dataclass
+class Property:
+    name: str
+    cases: object  # env -> SearchStrategy
+    check: object  # (env, case) -> None, AssertionError on a violation
+
+
+EXP4 = ([-0.6, -0.4, -0.8, 0, 0, 0], [-0.2, -0.4, -0.8, 0, 0, 0], [0.2, -0.4, -0.8, 0, 0, 0])
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 # values a broken tracker or a hostile publisher could send as a normalized position
 ODD_FLOATS = st.sampled_from(

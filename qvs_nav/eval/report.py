@@ -1,4 +1,5 @@
-"""`qvs-nav report`: docs/results.md made from what the commands measure, never typed.
+"""`qvs-nav report`: docs/results.md made from what the commands measure, never typed. It
+holds the measuring and the writing of every section, which change together.
 
 It runs (or, with `reuse`, reads the JSON of an earlier run of) the paper's experiments in both
 feature modes, the campaigns from perturbed starts, and the benchmark; writes the tables and the

@@ -739,3 +739,30 @@ def test_near_the_goal_its_points_depths_are_carried_from_farther_frames_not_eq5
         :, 1
     ].max() < np.log(1.02)
     assert np.ptp(eq5[:, 0]) > 0.2 * np.median(eq5[:, 0]) and eq5[:, 1].max() > np.log(3.0)
+
+
+def test_a_decomposition_whose_interest_image_looks_outside_the_view_is_not_taken():
+    """tilt_in_view: of two solutions, psi_{i+1}'s optical axis 10 and 50 deg off the current
+    one, only the first is kept (the default camera's half-diagonal field of view is 38.6 deg);
+    with none inside, none; with tilt_in_view off, both."""
+    from qvs_nav.core.control.view_geometry import InterestGeometry, half_diagonal
+    from qvs_nav.core.geometry.homography import PlanarMotion
+    from qvs_nav.core.geometry.rotation import rotation_from_thetau
+
+    camera = Camera()
+    # the corner pixel (0, 0) is (319.5, 239.5) px from the centre
+    assert half_diagonal(camera) == pytest.approx(np.hypot(319.5, 239.5) / 500.0, rel=1e-12)
+    path = one_set_path()
+    motions = [
+        PlanarMotion(
+            rotation_from_thetau([0.0, np.radians(deg), 0.0]),
+            np.zeros(3),
+            np.array([0.0, 0.0, 1.0]),
+        )
+        for deg in (10.0, 50.0)
+    ]
+    kept = InterestGeometry(path, camera, ControlParams().law)._in_view(motions)
+    assert [m is motions[0] for m in kept] == [True]
+    assert InterestGeometry(path, camera, ControlParams().law)._in_view(motions[1:]) == []
+    off = ControlParams.of(tilt_in_view=False).law
+    assert InterestGeometry(path, camera, off)._in_view(motions) == motions

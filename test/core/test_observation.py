@@ -10,7 +10,7 @@ from qvs_nav.core.perception.observer import TrackedObserver, _median_sign
 from qvs_nav.core.perception.recognition import SetRecognizer
 from qvs_nav.core.perception.tracking import track_klt
 from qvs_nav.core.perception.transfer import view_geometry
-from qvs_nav.eval.runner import Route, RunSettings
+from qvs_nav.eval.route import Route, RunSettings
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir
 from qvs_nav.sim import truth

@@ -20,7 +20,7 @@ from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.perception.observation import Observation
-from qvs_nav.eval.runner import RunSettings, ideal_observation, ideal_path
+from qvs_nav.eval.route import RunSettings, ideal_observation, ideal_path
 from qvs_nav.ros import common
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import (

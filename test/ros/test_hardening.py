@@ -21,7 +21,7 @@ from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.perception.observation import Observation
-from qvs_nav.eval.runner import RunSettings, ideal_observation, ideal_path
+from qvs_nav.eval.route import RunSettings, ideal_observation, ideal_path
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, PATH_IMAGES_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import (
     image_message,

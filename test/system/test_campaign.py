@@ -10,7 +10,8 @@ from qvs_nav.core.geometry.rotation import thetau_from_rotation
 from qvs_nav.eval import campaign
 from qvs_nav.eval.campaign import StartSpread, parse_conditions, perturbed_start
 from qvs_nav.eval.campaign_runner import run_campaign
-from qvs_nav.eval.runner import Conditions, Episode, Route, RunSettings, run
+from qvs_nav.eval.route import Route, RunSettings
+from qvs_nav.eval.runner import Conditions, Episode, run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir
 from qvs_nav.sim.faults import Faults

@@ -9,7 +9,8 @@ from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.eval.experiments import write_plots
-from qvs_nav.eval.runner import RunSettings, run
+from qvs_nav.eval.route import RunSettings
+from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
 from qvs_nav.sim.scene import load_scene

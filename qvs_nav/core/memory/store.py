@@ -1,4 +1,6 @@
-"""The visual memory on disk: a documented, versioned directory, written atomically.
+"""The visual memory on disk: a documented, versioned directory, written atomically. The
+writer and the validating reader of the format are kept in one module so that they cannot
+drift apart (docs/memory_format.md).
 
     mem/
       memory.json              manifest (format, version, camera, image table, counts, data folder)

@@ -1,4 +1,6 @@
-"""The navigation's perception (steps 1-3 of Fig. 3): camera frames to Observations.
+"""The navigation's perception (steps 1-3 of Fig. 3): camera frames to Observations. One
+module for TrackedObserver, whose per-frame steps share its state (what is tracked, each
+set's transfer, the points on probation).
 
 In each frame the path's points in view are tracked (KLT with template refinement), and the points
 of each M_i that are not tracked are transferred into the current view from the tracked ones (eqs.

@@ -1,6 +1,10 @@
 """Point tracking (step 1 of the control loop, Fig. 3): pyramidal KLT plus affine-photometric
 refinement.
 
+One module for the tracker's three parts (LK prediction, the batched refinement, the point
+table) and their vectorized helpers: they share the patch layout, and the refinement's hot
+loop is best read beside the helpers it calls.
+
 Each frame, every tracked point is first followed from the previous frame by pyramidal
 Lucas-Kanade with a forward-backward check (OpenCV's lk_track): it must come back within
 `fb_threshold` pixels of where it started. The prediction is then refined against the point's

@@ -1,6 +1,10 @@
 """Point transfer between views: homography plus parallax (eqs. 1-4) and homography chaining (eq.
 21).
 
+One module for the whole transfer of the paper's section 2.2, since its steps share one
+model (reference plane, epipole, parallax) and one notation; the resection that stands in
+for eq. 4 with few points on the plane is part of that transfer.
+
 All coordinates here are normalized image coordinates (x = K^-1 p) in homogeneous form, so that
 the homography of the reference plane pi is 2Hn1 ~ R + t n^T / d and the epipole c2 ~ t.
 
