@@ -30,7 +30,7 @@ def test_no_file_narrates_past_releases():
     for name in files:
         path = REPO / name
         if (
-            name == "CHANGELOG.md"
+            name in ("CHANGELOG.md", "test/ros/test_docs.py")
             or not path.is_file()
             or path.suffix not in (".py", ".md", ".yaml", ".cfg", ".toml", ".txt", ".xml", "")
         ):
