@@ -8,6 +8,7 @@ import sys
 
 from qvs_nav.cli import (
     bench,
+    benchmark,
     campaign,
     demo,
     experiment,
@@ -17,6 +18,7 @@ from qvs_nav.cli import (
     render,
     replay,
     report,
+    scene,
     selfcheck,
     soak,
     teach,
@@ -24,8 +26,8 @@ from qvs_nav.cli import (
 from qvs_nav.core.errors import QvsNavError
 
 # in the order of the pipeline: teach, the memory, a goal, the runs, then the tools
-SUBCOMMANDS = (teach, memory, goal, experiment, campaign, demo, replay, soak, render, bench,
-               selfcheck, fuzz, report)  # fmt: skip
+SUBCOMMANDS = (scene, teach, memory, goal, experiment, campaign, demo, replay, soak, render,
+               bench, benchmark, selfcheck, fuzz, report)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-from qvs_nav.cli.common import write_json
+from qvs_nav.cli.common import scenarios_arguments, write_json
 from qvs_nav.core.control.navigator import METHODS
 
 
@@ -13,10 +13,10 @@ def add_parser(sub) -> None:
     )
     campaign.add_argument(
         "--scenario",
-        dest="scenarios",
+        dest="names",
         nargs="+",
         default=["exp4"],
-        help="exp1 exp2 exp3 exp4 exp4-rotated: one campaign each (and each method)",
+        help="one campaign each (and each method): shipped scenarios, or those of --scenarios",
     )
     campaign.add_argument(
         "--method", dest="methods", nargs="+", default=["qualitative"], choices=METHODS
@@ -77,6 +77,7 @@ def add_parser(sub) -> None:
         help="summary and per-run rows (several campaigns: {campaigns: [...]})",
     )
     campaign.add_argument("--quiet", action="store_true", help="no progress bar")
+    scenarios_arguments(campaign)
     campaign.set_defaults(run=run)
 
 
@@ -100,6 +101,7 @@ def run(args) -> int:
                 args.out,
                 progress=not args.quiet,
                 on_row=partial.writer(name, method),
+                scenarios_file=args.scenarios,
             )
     else:
 
@@ -115,9 +117,10 @@ def run(args) -> int:
                 jobs=args.jobs,
                 progress=not args.quiet,
                 on_row=partial.writer(name, method),
+                scenarios_file=args.scenarios,
             )
 
-    campaigns = [one(name, method) for name in args.scenarios for method in args.methods]
+    campaigns = [one(name, method) for name in args.names for method in args.methods]
     for c in campaigns:
         c["faults"] = args.faults
     print_table(campaigns)

@@ -95,3 +95,21 @@ def print_memory(out: Path) -> int:
 
     print(info_text(info(out)))
     return 0
+
+
+def scenarios_arguments(parser) -> None:
+    """--scenarios FILE: a user's scenarios (the schema of config/experiments.yaml, scene paths
+    relative to the file), in addition to the shipped ones."""
+    parser.add_argument(
+        "--scenarios",
+        type=Path,
+        metavar="FILE",
+        help="a scenarios file of yours (docs/simulator.md), in addition to the "
+        f"shipped scenarios ({shipped_names()})",
+    )
+
+
+def shipped_names() -> str:
+    from qvs_nav.eval.scenarios import names_help
+
+    return names_help()

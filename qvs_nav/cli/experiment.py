@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from qvs_nav.cli.common import param_argument, write_json
+from qvs_nav.cli.common import param_argument, scenarios_arguments, write_json
 from qvs_nav.core.control.navigator import METHODS
 
 
@@ -11,7 +11,10 @@ def add_parser(sub) -> None:
         "experiment", help="run the paper's experiments in closed loop (section 3)"
     )
     experiment.add_argument(
-        "scenarios", nargs="+", help="exp1 exp2 exp3 exp4 exp4-rotated (config/experiments.yaml)"
+        "names",
+        nargs="+",
+        metavar="SCENARIO",
+        help="shipped scenarios, or those of --scenarios FILE",
     )
     experiment.add_argument(
         "--method", dest="methods", nargs="+", default=["qualitative"], choices=METHODS
@@ -46,6 +49,7 @@ def add_parser(sub) -> None:
         type=Path,
         help="run on the path this memory plans from the scenario's start view to its goal view",
     )
+    scenarios_arguments(experiment)
     experiment.set_defaults(run=run)
 
 
@@ -53,16 +57,17 @@ def run(args) -> int:
     from qvs_nav.eval.experiments import run_experiments, write_plots
 
     runs = run_experiments(
-        args.scenarios,
+        args.names,
         args.methods,
         args.features,
         progress=not args.quiet,
         overrides=dict(args.param),
         memory=args.memory,
+        scenarios_file=args.scenarios,
     )
     if args.json:
         payload = runs[0].__dict__ if len(runs) == 1 else {"runs": [r.__dict__ for r in runs]}
         write_json(args.json, payload)
-    for path in write_plots(runs, args.plot) if args.plot else []:
+    for path in write_plots(runs, args.plot, args.scenarios) if args.plot else []:
         print(f"wrote {path}")
     return 0 if all(r.success for r in runs) else 1

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from qvs_nav.cli.common import write_json
+from qvs_nav.cli.common import scenarios_arguments, write_json
 
 
 def add_parser(sub) -> None:
@@ -21,14 +21,28 @@ def add_parser(sub) -> None:
         help="where the memory and the logs are kept",
     )
     soak.add_argument("--json", type=Path, help="the figures and every leg as JSON")
+    soak.add_argument(
+        "--scenario",
+        default="exp4",
+        help="back and forth between this "
+        "scenario's start and goal views (shipped, or of --scenarios FILE)",
+    )
+    scenarios_arguments(soak)
     soak.set_defaults(run=run)
 
 
 def run(args) -> int:
     from qvs_nav.eval import soak
     from qvs_nav.eval.campaign import parse_conditions
+    from qvs_nav.eval.scenarios import pick
 
-    figures = soak.run(args.cache, args.minutes, parse_conditions(args.faults), args.seed)
+    figures = soak.run(
+        args.cache,
+        args.minutes,
+        parse_conditions(args.faults),
+        args.seed,
+        scenario=pick(args.scenario, args.scenarios),
+    )
     figures["faults"] = args.faults
     if args.json:
         write_json(args.json, figures)

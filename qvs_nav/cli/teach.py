@@ -1,8 +1,14 @@
-"""`qvs-nav teach`: the simulated robot driven along a teach trajectory, its memory built."""
+"""`qvs-nav teach`: the simulated robot driven along a teach trajectory (a scene's, or a
+scenario's route), its memory built."""
 
 from pathlib import Path
 
-from qvs_nav.cli.common import build_params, memory_build_arguments, print_memory
+from qvs_nav.cli.common import (
+    build_params,
+    memory_build_arguments,
+    print_memory,
+    scenarios_arguments,
+)
 
 
 def add_parser(sub) -> None:
@@ -11,6 +17,12 @@ def add_parser(sub) -> None:
     )
     teach.add_argument("--scene", default="planar", help="scene name (config/scenes) or YAML path")
     teach.add_argument("--trajectory", help="trajectory of the scene (default its first)")
+    teach.add_argument(
+        "--scenario",
+        help="teach along this scenario's route instead (shipped, or "
+        "of --scenarios FILE; a scenario without a route: its scene's trajectory)",
+    )
+    scenarios_arguments(teach)
     teach.add_argument(
         "--bag", type=Path, help="also record the teach run into this new bag (a video of it)"
     )
@@ -22,8 +34,19 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from qvs_nav.eval.teach import record_teach_bag, teach
+    from qvs_nav.core.errors import QvsNavError
+    from qvs_nav.eval.scenarios import pick
+    from qvs_nav.eval.teach import record_teach_bag, teach, teach_scenario
 
+    if args.scenario:
+        if args.bag:
+            raise QvsNavError(
+                "--bag records a scene's teach trajectory: give --scene, not --scenario"
+            )
+        teach_scenario(
+            pick(args.scenario, args.scenarios), args.out, build_params(args), not args.quiet
+        )
+        return print_memory(args.out)
     teach(args.scene, args.trajectory, args.out, build_params(args), not args.quiet)
     if args.bag:
         count = record_teach_bag(

@@ -22,7 +22,7 @@ from qvs_nav.eval.scenarios import Scenario
 from qvs_nav.sim.faults import Faults
 from qvs_nav.sim.robot import dof_mask
 
-FAILURES = ("lost tracking", "left the view", "stall", "timeout", "done away")
+FAILURES = ("lost tracking", "left the view", "stall", "timeout", "done away", "collided")
 # A run the controller ends `done` is judged by the simulator's truth: over 10 cm or 10 deg from
 # psi_N it failed, "done away" (its end test met in a wrong place). A planar robot ends with a
 # lateral offset of a few cm, a 5-DOF camera with the roll its route gave it (a few degrees).

@@ -11,19 +11,13 @@ import numpy as np
 from tqdm import tqdm
 
 from qvs_nav.core.control.navigator import ControlParams
-from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_to_vector
 from qvs_nav.eval import campaign
 from qvs_nav.eval.route import RunSettings
 from qvs_nav.eval.runner import Conditions, run
-from qvs_nav.eval.scenarios import load_scenarios
-from qvs_nav.resources import config_dir, scene_path
+from qvs_nav.eval.scenarios import pick
+from qvs_nav.resources import scene_path
 from qvs_nav.sim.scene import load_scene
-
-
-@cache
-def _scenarios() -> dict:
-    return load_scenarios(config_dir() / "experiments.yaml")
 
 
 @cache
@@ -33,14 +27,14 @@ def _scene(name: str):
 
 def one_run(job: tuple) -> dict:
     """Run `index` of a campaign (in a worker process): its start, its seeds, its row."""
-    name, method, features, conditions, spread, seed, index, settings = job
+    scenario0, method, features, conditions, spread, seed, index, settings = job
     import cv2
 
     cv2.setNumThreads(1)  # the campaign's parallelism is the workers'
     cv2.setRNGSeed(
         seed * 100003 + index
     )  # OpenCV's RANSAC: the same draws whichever worker runs it
-    scenario = campaign.run_scenario(_scenarios()[name], spread, seed, index)
+    scenario = campaign.run_scenario(scenario0, spread, seed, index)
     result = run(
         scenario,
         _scene(scenario.scene),
@@ -64,13 +58,16 @@ def run_campaign(
     jobs: int = 1,
     progress: bool = True,
     on_row=None,
+    scenarios_file=None,
 ) -> dict:
     """{scenario, method, features, faults..., runs, success_rate, failures, ..., rows}; `on_row`
-    is called with each run's row as the run ends (in the order they end)."""
-    if name not in _scenarios():
-        raise QvsNavError(f"unknown scenario {name!r}; known: {', '.join(_scenarios())}")
+    is called with each run's row as the run ends (in the order they end). The scenario is a
+    shipped one or one of `scenarios_file`."""
+    scenario0 = pick(name, scenarios_file)
     settings = settings or RunSettings()
-    work = [(name, method, features, conditions, spread, seed, i, settings) for i in range(runs)]
+    work = [
+        (scenario0, method, features, conditions, spread, seed, i, settings) for i in range(runs)
+    ]
     rows = []
     bar = tqdm(total=runs, desc=f"{name} {method}", disable=not progress, leave=False)
     if jobs > 1:
@@ -137,6 +134,7 @@ def run_ros_campaign(
     timeout: float = 300.0,
     progress: bool = True,
     on_row=None,
+    scenarios_file=None,
 ) -> dict:
     """The campaign through the nodes: a memory taught once, then per run the five processes with
     the run's start pose and faults, the plan, the navigation (demo.navigate) and its row. A run
@@ -145,12 +143,12 @@ def run_ros_campaign(
     from qvs_nav.core.memory.build import BuildParams
     from qvs_nav.core.memory.store import is_current
     from qvs_nav.eval.demo import navigate
-    from qvs_nav.eval.teach import teach
+    from qvs_nav.eval.teach import teach_scenario
 
-    scenario0 = _scenarios()[name]
+    scenario0 = pick(name, scenarios_file)
     memory = out / "memory"
     if not is_current(memory):
-        teach(scenario0.scene, None, memory, BuildParams(), progress)
+        teach_scenario(scenario0, memory, BuildParams(), progress)
     rows = []
     bar = tqdm(total=runs, desc=f"{name} {method} (ros)", disable=not progress, leave=False)
     for index in range(runs):

@@ -16,21 +16,20 @@ from tqdm import tqdm
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.rotation import angle_between_rotations_deg
 from qvs_nav.core.memory.build import BuildParams
-from qvs_nav.eval.scenarios import load_scenarios
-from qvs_nav.eval.teach import teach
-from qvs_nav.resources import config_dir, scene_path
+from qvs_nav.eval.teach import teach_scenario
+from qvs_nav.resources import scene_path
 from qvs_nav.ros.bags import BagRecorder, navigation_topics
 from qvs_nav.ros.convert import image_message
 from qvs_nav.ros.processes import Observer, check_alive, request_plan, start_nodes, stop_nodes
 from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
 
-SCENARIO_OF_SCENE = {"planar": "exp4", "object": "exp1", "corridor": "exp3"}
+SCENARIO_OF_SCENE = {"planar": "exp4", "object": "exp1", "corridor": "exp3"}  # demo --scene
 ENDED = ("done", "stalled", "lost", "stopped")
 
 
 def run_demo(
-    scene_name: str = "planar",
+    scenario,
     method: str = "qualitative",
     out: Path = Path("out/demo"),
     timeout: float = 600.0,
@@ -40,8 +39,7 @@ def run_demo(
 ) -> dict:
     """Teach, start the five nodes, plan, navigate, and record the run into out/bag (the first
     `record_frames` camera frames and what came with them, or all of it with 0); the outcome."""
-    scenario = load_scenarios(config_dir() / "experiments.yaml")[SCENARIO_OF_SCENE[scene_name]]
-    teach(scenario.scene, None, out / "memory", BuildParams(), progress)
+    teach_scenario(scenario, out / "memory", BuildParams(), progress)
     if (out / "bag").exists():
         shutil.rmtree(out / "bag")  # the previous demo's recording
     # no frame is meant to go without a command: a long lockstep timeout keeps the run (and its
@@ -57,7 +55,7 @@ def run_demo(
         record,
         record_frames,
         overrides={"sim_camera_robot": {"lockstep_timeout": 2.0}},
-        made_by=f"qvs-nav demo --scene {scene_name} --method {method}",
+        made_by=f"qvs-nav demo --scenario {scenario.name} --method {method}",
     )
 
 

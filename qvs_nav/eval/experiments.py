@@ -9,8 +9,8 @@ from qvs_nav.core.memory.store import load_memory
 from qvs_nav.eval import plots
 from qvs_nav.eval.route import RunSettings
 from qvs_nav.eval.runner import run
-from qvs_nav.eval.scenarios import load_scenarios
-from qvs_nav.resources import config_dir, scene_path
+from qvs_nav.eval.scenarios import available
+from qvs_nav.resources import scene_path
 from qvs_nav.sim.scene import load_scene
 
 TABLE_COLUMNS = (
@@ -27,14 +27,22 @@ TABLE_COLUMNS = (
 
 
 def run_experiments(
-    names, methods, features="ideal", progress=True, settings=None, overrides=None, memory=None
+    names,
+    methods,
+    features="ideal",
+    progress=True,
+    settings=None,
+    overrides=None,
+    memory=None,
+    scenarios_file=None,
 ) -> list:
     """Run every scenario with every method; print a table.
 
     overrides: ControlParams fields to change from their defaults, for every run; memory: a
-    memory directory whose planned path replaces the scenario's.
+    memory directory whose planned path replaces the scenario's; scenarios_file: a user's
+    scenarios, in addition to the shipped ones.
     """
-    scenarios = load_scenarios(config_dir() / "experiments.yaml")
+    scenarios = available(scenarios_file)
     unknown = [n for n in names if n not in scenarios]
     if unknown:
         raise QvsNavError(f"unknown scenario(s) {unknown}; known: {', '.join(scenarios)}")
@@ -71,10 +79,10 @@ def run_experiments(
     return results
 
 
-def write_plots(results, path) -> list:
+def write_plots(results, path, scenarios_file=None) -> list:
     """Plot one run (trajectory and pose components) or compare several on one trajectory plot;
     runs in different scenes get one comparison per scene, path_<scene>.png. Returns the paths."""
-    scenarios = load_scenarios(config_dir() / "experiments.yaml")
+    scenarios = available(scenarios_file)
     by_scene = {}
     for r in results:
         by_scene.setdefault(scenarios[r.scenario].scene, []).append(r)

@@ -25,9 +25,9 @@ from tqdm import tqdm
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.memory.build import BuildParams
 from qvs_nav.core.memory.store import is_current
-from qvs_nav.eval.scenarios import load_scenarios
-from qvs_nav.eval.teach import teach
-from qvs_nav.resources import config_dir, scene_path
+from qvs_nav.eval.scenarios import pick
+from qvs_nav.eval.teach import teach_scenario
+from qvs_nav.resources import scene_path
 from qvs_nav.ros.common import LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import from_time, image_message
 from qvs_nav.ros.processes import NODES, Observer, request_plan, start_nodes, stop_nodes
@@ -123,12 +123,15 @@ def _latencies(probe: Probe, legs: list) -> tuple:
     return np.array(latencies), dropped, np.array(parts).reshape(-1, 2)
 
 
-def exp4_ends(cache: Path) -> tuple:
-    """(exp4 scenario, its memory taught once into cache/live_memory, [goal view, start view])."""
-    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp4"]
-    memory = Path(cache) / "live_memory"
+def scenario_ends(cache: Path, scenario=None) -> tuple:
+    """(the scenario, exp4 by default; its memory taught once into the cache; [goal view, start
+    view])."""
+    scenario = scenario or pick("exp4")
+    memory = Path(cache) / (
+        "live_memory" if scenario.name == "exp4" else f"memory_{scenario.name}"
+    )
     if not is_current(memory):
-        teach(scenario.scene, None, memory, BuildParams(), progress=True)
+        teach_scenario(scenario, memory, BuildParams(), progress=True)
     renderer = Renderer(load_scene(scene_path(scenario.scene)))
     return scenario, memory, [renderer.render(scenario.path[-1]), renderer.render(scenario.start)]
 
@@ -138,7 +141,7 @@ def run(
 ) -> dict:
     """The live loop for `seconds`; per_set: matches kept per set M_i by the planner (60, its
     default, gives the exp4 plan 420 points; 43 gives 301)."""
-    scenario, memory, ends = exp4_ends(cache)
+    scenario, memory, ends = scenario_ends(cache)
     processes = start_nodes(
         scenario,
         memory,

@@ -7,11 +7,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-_PLANE_AXES = {
-    "planar": (0, 1, "x (m)", "y (m)"),
-    "corridor": (0, 2, "x (m)", "z (m)"),
-    "object": (2, 1, "z (m)", "y (m)"),
-}
+
+def projection(points: np.ndarray) -> tuple:
+    """(horizontal, vertical) axes of the view from above or beside that shows the motion: the
+    two scene axes along which the camera centres `points` (n, 3) spread the most; y, which
+    points down in the scene as in the images, is drawn vertical when it is one of them."""
+    spread = np.ptp(np.asarray(points, float).reshape(-1, 3), axis=0)
+    i, j = sorted(np.argsort(-spread, kind="stable")[:2])
+    return (j, i) if i == 1 else (i, j)
 
 
 def _path_points(result):
@@ -21,8 +24,9 @@ def _path_points(result):
 def trajectory_axes(ax, results, scene, labels=None):
     """2-D trajectories of the camera centre over the scene's planes, path images marked
     psi_0..psi_N."""
-    scene_name = scene.name
-    i, j, xl, yl = _PLANE_AXES.get(scene_name, (0, 1, "x (m)", "y (m)"))
+    path = _path_points(results[0])
+    centres = [path[:, :3]] + [np.array(r.trajectory)[:, 1:4] for r in results]
+    i, j = projection(np.vstack(centres))
     for plane in scene.planes:
         corners = plane.corners[:, [i, j]]
         ax.fill(corners[:, 0], corners[:, 1], color="0.85", alpha=0.6, lw=0.5, ec="0.6", zorder=0)
@@ -30,14 +34,13 @@ def trajectory_axes(ax, results, scene, labels=None):
         traj = np.array(result.trajectory)
         label = labels[k] if labels else f"{result.method} ({result.path_length:.2f} m)"
         ax.plot(traj[:, 1 + i], traj[:, 1 + j], lw=1.8, label=label)
-    path = _path_points(results[0])
     ax.plot(path[:, i], path[:, j], "k+", ms=10, mew=1.5)
     for n, p in enumerate(path):
         ax.annotate(
             f"$\\psi_{{{n}}}$", (p[i], p[j]), textcoords="offset points", xytext=(5, 5), fontsize=9
         )
-    ax.set_xlabel(xl)
-    ax.set_ylabel(yl)
+    ax.set_xlabel(f"{'xyz'[i]} (m)")
+    ax.set_ylabel(f"{'xyz'[j]} (m)")
     ax.set_aspect("equal", adjustable="datalim")
     if j == 1:
         ax.invert_yaxis()  # the scene's y points down, as in the images

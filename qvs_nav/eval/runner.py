@@ -21,6 +21,7 @@ from qvs_nav.core.memory.visual_memory import VisualMemory
 from qvs_nav.core.perception.observation import Observation
 from qvs_nav.eval.route import Route, RunSettings
 from qvs_nav.eval.scenarios import Scenario
+from qvs_nav.sim.collision import collision
 from qvs_nav.sim.faults import Faults, draw_delay
 from qvs_nav.sim.robot import dof_mask
 from qvs_nav.sim.scene import Scene
@@ -68,7 +69,9 @@ class RunResult:
     scenario: str
     features: str
     end_state: str
-    failure: str = ""  # "" on success, else lost tracking | left the view | stall | timeout
+    failure: str = (
+        ""  # "" on success, else lost tracking | left the view | stall | timeout | collided
+    )
     reason: str = ""  # what the controller reported when the run ended
     replans: int = 0
     frames_lost: int = 0  # dropped or malformed frames, which gave no command
@@ -177,6 +180,9 @@ class Episode:
             self._end(*_failure("running", command, None, self.navigator))
             return command
         self._move()
+        touched = collision(self.route.scene, self.frame.pose, self.scenario.body)
+        if touched:
+            self._end("collided", f"the robot's body touched {touched}")
         return command
 
     def _step(self, observation: Observation, t: float) -> Command:

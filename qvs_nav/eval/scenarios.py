@@ -1,5 +1,11 @@
-"""Scenarios: a scene, a robot, the start pose psi_0 and the taught poses psi_1..psi_N
-(config/experiments.yaml)."""
+"""Scenarios: a scene, a robot, where it starts and the taught poses psi_1..psi_N of its path
+(config/experiments.yaml, or a user's file in the same schema: docs/simulator.md).
+
+A scenario's path is a list of poses (`path`), another scenario's (`path_of`), or a route
+sampled at a spacing (`route: {waypoints, spacing}`, or `route: teach` for the scene's own
+teach trajectory). A scene named by a file path is found relative to the scenarios file.
+`body` is the robot's body for collision checks (sim/collision.py).
+"""
 
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,25 +15,91 @@ import yaml
 
 from qvs_nav.core.errors import SceneFileError
 from qvs_nav.core.geometry.rotation import rotation_from_thetau
+from qvs_nav.resources import config_dir
+from qvs_nav.sim.collision import Body
 from qvs_nav.sim.robot import KINEMATICS
-from qvs_nav.sim.trajectory import pose_from_spec
+from qvs_nav.sim.trajectory import parse_trajectory, pose_from_spec
+
+SHIPPED = "experiments.yaml"
 
 
 @dataclass
 class Scenario:
     name: str
     description: str
-    scene: str
+    scene: str  # a shipped scene's name, or the path of a scene file
     kinematics: str
-    start: np.ndarray  # 4x4 pose of psi_0
+    start: np.ndarray  # 4x4 pose of psi_0, where the robot starts
     path: list  # 4x4 poses of psi_1..psi_N
-    verification: str = (
-        "fundamental"  # how matches between path images are verified (tracked features)
+    verification: str = "fundamental"  # how the path images' matches are verified
+    body: Body = None  # for collision checks; None: not checked
+    source: str = ""  # the file it was read from
+    routed: bool = False  # the path is a route sampled at a spacing: the memory is taught on it
+
+
+def shipped() -> Path:
+    return config_dir() / SHIPPED
+
+
+def available(extra=None) -> dict:
+    """The shipped scenarios, and those of the file `extra` (a user's) when given: its names
+    replace shipped ones of the same name."""
+    out = load_scenarios(shipped())
+    if extra is not None:
+        out.update(load_scenarios(extra))
+    return out
+
+
+def names_help(extra=None) -> str:
+    """The scenario names a command's help lists."""
+    try:
+        return " ".join(available(extra))
+    except SceneFileError as err:
+        return f"(unreadable: {err})"
+
+
+def pick(name: str, extra=None) -> "Scenario":
+    """The scenario `name`, shipped or of `extra`; QvsNavError (KeyError) naming those there."""
+    scenarios = available(extra)
+    if name not in scenarios:
+        raise SceneFileError(
+            extra or shipped(), name, f"no such scenario; known: {', '.join(scenarios)}"
+        )
+    return scenarios[name]
+
+
+def from_scene(scene: str, kinematics: str) -> Scenario:
+    """A scenario of a scene's own teach trajectory: from its first pose to its last."""
+    from qvs_nav.resources import scene_path
+    from qvs_nav.sim.scene import load_scene
+
+    loaded = load_scene(scene_path(scene))
+    if "teach" not in loaded.trajectories:
+        raise SceneFileError(
+            loaded.source or scene,
+            "trajectories.teach",
+            "missing: the scene has no route to navigate",
+        )
+    if kinematics not in KINEMATICS:
+        raise SceneFileError(loaded.source or scene, "kinematics", f"unknown {kinematics!r}")
+    route = loaded.trajectories["teach"]
+    poses = route.poses()
+    return Scenario(
+        loaded.name,
+        f"the teach route of {loaded.name}",
+        str(scene),
+        kinematics,
+        poses[0],
+        poses,
+        route.verification,
+        None,
+        str(scene),
+        True,
     )
 
 
 def load_scenarios(path) -> dict:
-    """All scenarios of an experiments file, `path_of` and `rotate` resolved."""
+    """All scenarios of an experiments file, `path_of`, `route` and `rotate` resolved."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
@@ -35,52 +107,83 @@ def load_scenarios(path) -> dict:
         raise SceneFileError(path, "<file>", f"cannot read: {err}") from None
     if not isinstance(data, dict):
         raise SceneFileError(path, "<root>", "an experiments file is a mapping of scenario names")
-    out = {}
-    for name, entry in data.items():
-        if not isinstance(entry, dict):
-            raise SceneFileError(path, str(name), "a scenario is a mapping of its fields")
-        source = entry.get("path_of")
-        base = data.get(source) if isinstance(source, str) else {} if source is None else None
-        if not isinstance(base, dict):
-            raise SceneFileError(path, f"{name}.path_of", f"no scenario {source!r}")
-        merged = {**base, **{k: v for k, v in entry.items() if k != "path_of"}}
-        if "path_of" in entry and "rotate" not in entry:
-            merged.pop("rotate", None)
-        for key in ("scene", "kinematics", "start", "path"):
-            if key not in merged:
-                raise SceneFileError(path, f"{name}.{key}", "missing field")
-        if not isinstance(merged["scene"], str):
-            raise SceneFileError(path, f"{name}.scene", "expected a scene name or file")
-        if not isinstance(merged["path"], list) or not merged["path"]:
-            raise SceneFileError(path, f"{name}.path", "expected a list of poses")
-        if not isinstance(merged["kinematics"], str) or merged["kinematics"] not in KINEMATICS:
-            raise SceneFileError(
-                path, f"{name}.kinematics", f"unknown kinematics {merged['kinematics']!r}"
-            )
-        poses = [
-            pose_from_spec(path, f"{name}.path[{i}]", p) for i, p in enumerate(merged["path"])
-        ]
-        for index, degrees in _rotations(path, name, merged.get("rotate"), len(poses)):
-            turned = poses[index - 1].copy()
-            turned[:3, :3] = turned[:3, :3] @ rotation_from_thetau([0.0, 0.0, np.radians(degrees)])
-            poses[index - 1] = turned
-        verification = merged.get("verification", "fundamental")
-        if not isinstance(verification, str) or verification not in ("fundamental", "homography"):
-            raise SceneFileError(
-                path,
-                f"{name}.verification",
-                f"expected fundamental or homography, got {verification!r}",
-            )
-        out[name] = Scenario(
-            name,
-            str(merged.get("description", "")),
-            merged["scene"],
-            merged["kinematics"],
-            pose_from_spec(path, f"{name}.start", merged["start"]),
-            poses,
-            verification,
+    return {str(name): _scenario(path, data, str(name), entry) for name, entry in data.items()}
+
+
+def _scenario(path: Path, data: dict, name: str, entry) -> Scenario:
+    if not isinstance(entry, dict):
+        raise SceneFileError(path, name, "a scenario is a mapping of its fields")
+    source = entry.get("path_of")
+    base = data.get(source) if isinstance(source, str) else {} if source is None else None
+    if not isinstance(base, dict):
+        raise SceneFileError(path, f"{name}.path_of", f"no scenario {source!r}")
+    merged = {**base, **{k: v for k, v in entry.items() if k != "path_of"}}
+    if "path_of" in entry and "rotate" not in entry:
+        merged.pop("rotate", None)
+    for key in ("scene", "kinematics", "start"):
+        if key not in merged:
+            raise SceneFileError(path, f"{name}.{key}", "missing field")
+    if not isinstance(merged["scene"], str):
+        raise SceneFileError(path, f"{name}.scene", "expected a scene name or file")
+    if not isinstance(merged["kinematics"], str) or merged["kinematics"] not in KINEMATICS:
+        raise SceneFileError(
+            path, f"{name}.kinematics", f"unknown kinematics {merged['kinematics']!r}"
         )
-    return out
+    scene = _scene_of(path, merged["scene"])
+    poses = _path(path, name, merged, scene)
+    for index, degrees in _rotations(path, name, merged.get("rotate"), len(poses)):
+        turned = poses[index - 1].copy()
+        turned[:3, :3] = turned[:3, :3] @ rotation_from_thetau([0.0, 0.0, np.radians(degrees)])
+        poses[index - 1] = turned
+    verification = merged.get("verification", "fundamental")
+    if not isinstance(verification, str) or verification not in ("fundamental", "homography"):
+        raise SceneFileError(
+            path,
+            f"{name}.verification",
+            f"expected fundamental or homography, got {verification!r}",
+        )
+    return Scenario(
+        name,
+        str(merged.get("description", "")),
+        scene,
+        merged["kinematics"],
+        pose_from_spec(path, f"{name}.start", merged["start"]),
+        poses,
+        verification,
+        Body.from_spec(path, f"{name}.body", merged.get("body")),
+        str(path),
+        "route" in merged,
+    )
+
+
+def _scene_of(path: Path, scene: str) -> str:
+    """A scene name as it is, a scene file relative to the scenarios file made absolute."""
+    relative = path.parent / scene
+    return (
+        str(relative.resolve())
+        if scene.endswith((".yaml", ".yml")) and relative.is_file()
+        else scene
+    )
+
+
+def _path(path: Path, name: str, merged: dict, scene: str) -> list:
+    """psi_1..psi_N: the listed poses, or the route sampled at its spacing."""
+    if "route" in merged and "path" in merged:
+        raise SceneFileError(path, name, "give a path or a route, not both")
+    if "route" in merged:
+        route = merged["route"]
+        if route == "teach":
+            from qvs_nav.resources import scene_path
+            from qvs_nav.sim.scene import load_scene
+
+            trajectories = load_scene(scene_path(scene)).trajectories
+            if "teach" not in trajectories:
+                raise SceneFileError(path, f"{name}.route", "the scene has no teach trajectory")
+            return trajectories["teach"].poses()
+        return parse_trajectory(path, f"{name}.route", route, field=f"{name}.route").poses()
+    if not isinstance(merged.get("path"), list) or not merged["path"]:
+        raise SceneFileError(path, f"{name}.path", "expected a list of poses, or a route")
+    return [pose_from_spec(path, f"{name}.path[{i}]", p) for i, p in enumerate(merged["path"])]
 
 
 def _rotations(path, name: str, rotate, count: int) -> list:

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.eval.campaign_runner import sim_parameters
-from qvs_nav.eval.live_bench import FAILED, STOPPED_FOR, Probe, exp4_ends, group_pids
+from qvs_nav.eval.live_bench import FAILED, STOPPED_FOR, Probe, group_pids, scenario_ends
 from qvs_nav.eval.runner import Conditions
 from qvs_nav.ros.common import COMMAND_QOS
 from qvs_nav.ros.convert import image_message, pose_message
@@ -58,8 +58,9 @@ def run(
     frame_rate: float = 30.0,
     sample_s: float = 10.0,
     echo=print,
+    scenario=None,
 ) -> dict:
-    scenario, memory, ends = exp4_ends(cache)
+    scenario, memory, ends = scenario_ends(cache, scenario)
     log_dir = Path(cache) / "soak_logs"
     processes = start_nodes(
         scenario,

@@ -43,8 +43,22 @@ def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, prog
     `params.verification` None takes the trajectory's."""
     scene, route = _route(scene_name, trajectory)
     params = replace(params, verification=params.verification or route.verification)
+    return teach_poses(scene, route.poses(), out, params, progress)
+
+
+def teach_scenario(scenario, out: Path, params: BuildParams, progress: bool = True):
+    """The memory of a scenario: taught along its route when it has one, else along its scene's
+    first teach trajectory."""
+    if not scenario.routed:
+        return teach(scenario.scene, None, out, params, progress)
+    params = replace(params, verification=params.verification or scenario.verification)
+    scene = load_scene(scene_path(scenario.scene))
+    return teach_poses(scene, scenario.path, out, params, progress)
+
+
+def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bool = True):
+    """A memory of the scene's views at `poses`, built into `out`."""
     renderer = Renderer(scene)
-    poses = route.poses()
     frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
     return build_memory_dir(
         out,

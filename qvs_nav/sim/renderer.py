@@ -21,6 +21,7 @@ from qvs_nav.sim.textures import mip_pyramid
 
 NEAR = 0.02
 EDGE_ON_M = 1e-9  # a camera this near a plane's plane sees it edge-on: the plane is not drawn
+DEPTH_TOLERANCE = 0.01  # a surface nearer by this share of its depth hides what is behind it
 _SUBPIXEL_BITS = 4
 _SUBPIXEL = float(1 << _SUBPIXEL_BITS)
 
@@ -56,6 +57,21 @@ def _composite(roi: np.ndarray, warped: np.ndarray, alpha: np.ndarray) -> None:
     )
 
 
+def _in_front(layer, alpha: np.ndarray, drawn: np.ndarray) -> np.ndarray:
+    """The layer's coverage without the pixels it fully covers where a surface drawn before is
+    nearer by more than DEPTH_TOLERANCE (a depth test: layers come far to near by their mean
+    depth, which a large floor under a box gets wrong); `drawn` (1/Z, 0 where nothing is) takes
+    the layer's inverse depth where it now covers the pixel by half or more."""
+    front = layer.inverse_depths()
+    # the test covers the layer's inside only: its anti-aliased rim blends over what is there
+    hidden = (drawn > front * (1.0 + DEPTH_TOLERANCE)) & (alpha == 255)
+    if hidden.any():
+        alpha = np.where(hidden, 0, alpha).astype(alpha.dtype)
+    covered = alpha >= 128
+    drawn[covered] = front[covered]
+    return alpha
+
+
 @dataclass
 class _Layer:
     """One plane or point to draw: its texture (the mip level's) warped by H (texture level 0 ->
@@ -69,6 +85,15 @@ class _Layer:
     clipped: bool
     rows: slice
     columns: slice
+    inverse_depth: tuple = (0.0, 0.0, 0.0)  # (a, b, c): 1/Z = a u + b v + c at pixel (u, v)
+
+    def inverse_depths(self) -> np.ndarray:
+        """1/Z of the layer's surface at each pixel of its box (float32): a plane's is affine in
+        the pixel coordinates, a point sprite's constant."""
+        a, b, c = self.inverse_depth
+        u = np.arange(self.columns.start, self.columns.stop, dtype=np.float32)
+        v = np.arange(self.rows.start, self.rows.stop, dtype=np.float32)
+        return np.float32(b) * v[:, None] + (np.float32(a) * u + np.float32(c))[None, :]
 
 
 class Renderer:
@@ -119,14 +144,13 @@ class Renderer:
         cam = self.camera
         shape = cam.shape + ((3,) if self.color else ())
         image = np.full(shape, self.scene.background, np.uint8)
+        drawn = np.zeros(cam.shape, np.float32)  # 1/Z of the surface drawn at each pixel (0: none)
         layers = sorted(self._layers(invert(pose)), key=lambda layer: -layer.depth)
         for layer in layers:
             warped = self._warp(layer)
-            _composite(
-                image[layer.rows, layer.columns],
-                warped,
-                self._coverage(layer, cv2.extractChannel(warped, 3)),
-            )
+            alpha = self._coverage(layer, cv2.extractChannel(warped, 3))
+            alpha = _in_front(layer, alpha, drawn[layer.rows, layer.columns])
+            _composite(image[layer.rows, layer.columns], warped, alpha)
         if self.blur_sigma > 0:
             cv2.GaussianBlur(image, (0, 0), self.blur_sigma, dst=image)
         if gain != 1.0 or noise_sigma > 0.0:
@@ -171,6 +195,9 @@ class Renderer:
             return None
         H = self._K @ np.column_stack([R @ axis_u, R @ axis_v, R @ origin + t])
         level = self._mip_level(H, image_polygon, len(self._pyramids[index]))
+        # the plane n . X = n . o in the camera frame: 1/Z = n^T K^-1 (u, v, 1) / (n . o)
+        normal, point = R @ self._planes[index][4], R @ origin + t
+        inverse_depth = tuple((normal @ self.camera.K_inv / float(normal @ point)).tolist())
         return _Layer(
             float(polygon[:, 2].mean()),
             self._pyramids[index][level],
@@ -179,6 +206,7 @@ class Renderer:
             image_polygon,
             clipped,
             *box,
+            inverse_depth,
         )
 
     def _point_layer(self, Xc):
@@ -198,7 +226,9 @@ class Renderer:
                 [0, 0, 1],
             ]
         )
-        return _Layer(float(Xc[2]), self._checker, H, 0, square, False, *box)
+        return _Layer(
+            float(Xc[2]), self._checker, H, 0, square, False, *box, (0.0, 0.0, 1.0 / float(Xc[2]))
+        )
 
     def _box(self, polygon: np.ndarray):
         """(rows, columns) slices of the image the polygon (pixels) covers, None when it misses the

@@ -67,9 +67,9 @@ def _positive(path, field: str, value) -> float:
     return float(value)
 
 
-def parse_trajectory(path, name: str, entry) -> TeachTrajectory:
-    """Validate one entry of a scene's `trajectories`."""
-    field = f"trajectories.{name}"
+def parse_trajectory(path, name: str, entry, field: str = None) -> TeachTrajectory:
+    """Validate one entry of a scene's `trajectories` (or a scenario's `route`, `field`)."""
+    field = field or f"trajectories.{name}"
     if (
         not isinstance(entry, dict)
         or not isinstance(entry.get("waypoints"), list)

@@ -247,6 +247,7 @@ def test_reduced_campaign_exp4_on_rendered_pixels_with_and_without_the_combined_
             "stall": 0,
             "timeout": 0,
             "done away": 0,
+            "collided": 0,
         }
         if faults == "combined":
             assert all(

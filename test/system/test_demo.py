@@ -11,12 +11,13 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from qvs_nav.eval.demo import iterations, run_demo
+from qvs_nav.eval.scenarios import pick
 from qvs_nav.eval.soak import latency_thirds
 from qvs_nav.ros.replay import replay
 
 
 def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
-    outcome = run_demo("planar", "qualitative", tmp_path / "demo", timeout=300, progress=False)
+    outcome = run_demo(pick("exp4"), "qualitative", tmp_path / "demo", timeout=300, progress=False)
     assert outcome["success"], outcome["status"]
     assert outcome["final_translation_error"] < 0.01 and outcome["final_rotation_error_deg"] < 1.0
     assert outcome["path"][0] == "view/start" and outcome["path"][-1] == "view/goal"
