@@ -73,6 +73,12 @@ def memory_build_arguments(parser) -> None:
     parser.add_argument(
         "--candidates", type=int, default=6, help="retrieval candidates verified per image"
     )
+    parser.add_argument(
+        "--sequence",
+        type=int,
+        default=2,
+        help="images after each, in the order recorded, verified against it too",
+    )
     parser.add_argument("--vocabulary-size", type=int, default=2048, help="visual words (at most)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -85,6 +91,7 @@ def build_params(args):
         verification=args.verification,
         min_matches=args.min_matches,
         candidates=args.candidates,
+        sequence=args.sequence,
         vocabulary_size=args.vocabulary_size,
     )
 

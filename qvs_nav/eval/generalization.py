@@ -7,6 +7,7 @@ GOAL_RADIUS_M or GOAL_ANGLE_DEG from the goal failed ("done away": a false done)
 Seeds from 1000 up are for measuring only: tune on lower ones.
 """
 
+import hashlib
 import multiprocessing
 import sys
 import traceback
@@ -21,7 +22,7 @@ from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.memory.build import BuildParams
 from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.eval import campaign
-from qvs_nav.eval.generate import KINDS, generate
+from qvs_nav.eval.generate import KINDS, generate, nearest_on_route
 from qvs_nav.eval.route import RunSettings
 from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
@@ -35,14 +36,17 @@ MEASURING_SEEDS = 1000  # seeds from here on are never tuned on
 
 
 def prepare(kind: str, seed: int, work: Path, progress: bool = False) -> tuple:
-    """(scenarios file, scenario name, memory directory) of a generated scene, taught once."""
+    """(scenarios file, scenario name, memory directory, route length) of a generated scene,
+    taught again only when the scene or its scenarios changed."""
     folder = Path(work) / f"{kind}-{seed}"
     generated = generate(kind, seed)
-    _, scenarios_file = generated.write(folder)
+    scene_file, scenarios_file = generated.write(folder)
     name = next(iter(generated.scenarios))
-    memory = folder / "memory"
-    if not is_current(memory):
+    memory, taught = folder / "memory", folder / "memory.source"
+    source = hashlib.sha256(scene_file.read_bytes() + scenarios_file.read_bytes()).hexdigest()
+    if not (is_current(memory) and taught.is_file() and taught.read_text() == source):
         teach_scenario(load_scenarios(scenarios_file)[name], memory, BuildParams(), progress)
+        taught.write_text(source)
     return scenarios_file, name, memory, generated.route_length
 
 
@@ -54,17 +58,6 @@ def _memory(root: str):
 @cache
 def _scene(path: str):
     return load_scene(scene_path(path))
-
-
-def distance_to_route(points: np.ndarray, route: np.ndarray) -> np.ndarray:
-    """Distance (n,) of each point (n, 3) to the polyline through the route's positions (m, 3)."""
-    best = np.full(len(points), np.inf)
-    for a, b in zip(route[:-1], route[1:]):
-        e = b - a
-        length2 = float(e @ e)
-        s = np.zeros(len(points)) if length2 == 0 else np.clip((points - a) @ e / length2, 0, 1)
-        best = np.minimum(best, np.linalg.norm(points - a - s[:, None] * e, axis=1))
-    return best
 
 
 def one_run(job: tuple) -> dict:
@@ -122,7 +115,7 @@ def one_run(job: tuple) -> dict:
     row.update(campaign.run_row(index, result, scenario.start))
     row.update(
         path_ratio=result.path_length / route_length if route_length else float("nan"),
-        max_off_route=float(distance_to_route(trajectory, route).max()),
+        max_off_route=float(nearest_on_route(trajectory, route)[1].max()),
     )
     return judged(row)
 

@@ -17,13 +17,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
+from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.sim.textures import PHOTOGRAPHS, PROCEDURAL
+from qvs_nav.sim.trajectory import TeachTrajectory
 
 KINDS = ("planar", "corridor", "room", "cluttered")
 FLOOR_Y = 0.3  # the floor's y; the mobile kinds' camera rides at y = 0
 CAMERA = {"fx": 500.0, "fy": 500.0, "cx": 319.5, "cy": 239.5, "width": 640, "height": 480}
 BASE = {"radius": 0.15, "below": 0.27, "above": 0.05}  # a mobile base under its camera
 ARM = {"sphere": 0.08}
+RADIUS = {"planar": 0.5, "arm6": 0.15}  # m cut from each corner of a route (a driven turn)
 LOW_TEXTURE = ("gradient",)
 
 
@@ -111,19 +114,20 @@ def _pose(x, z, heading_deg, y=0.0) -> list:
 
 
 def _route_length(poses: list) -> float:
-    p = np.array(poses)[:, :3]
+    """The length of the path through the positions of 4x4 poses."""
+    p = np.array([pose[:3, 3] for pose in poses])
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
 
 
 def _scenario(
-    scene_file, kinematics, waypoints, spacing, start, body, verification, description
+    scene_file, kinematics, waypoints, spacing, radius, start, body, verification, description
 ) -> dict:
     return {
         "description": description,
         "scene": scene_file,
         "kinematics": kinematics,
         "verification": verification,
-        "route": {"waypoints": waypoints, "spacing": spacing},
+        "route": {"waypoints": waypoints, "spacing": spacing, "radius": radius},
         "start": start,
         "body": body,
     }
@@ -227,12 +231,15 @@ def corridor(seed: int, rng) -> Generated:
         ]
         shape = f"bent {'right' if s > 0 else 'left'}"
     planes = []
+    route = np.array([[p[0], p[2]] for p in waypoints])
     for k, (a, b) in enumerate(walls):
-        for j, (p, q) in enumerate(_pieces(np.array(a), np.array(b), 2.5)):
+        a, b = _read_from(np.array(a), np.array(b), route)
+        for j, (p, q) in enumerate(_pieces(a, b, 2.5)):
             planes.append(_wall(f"wall{k}_{j}", p, q, top, pool.next()))
     for k, (x0, x1, z0, z1) in enumerate(floors):
         for j, (z_a, z_b) in enumerate(_spans(z0, z1, 2.5)):
             planes.append(_floor_rect(f"floor{k}_{j}", x0, x1, z_a, z_b, _floor_texture(rng)))
+    _repeat_one(planes, lambda name: name.startswith("wall"), rng)
     start = _offset_start(waypoints[0], rng, 0.1)
     return _assemble(
         "corridor",
@@ -253,11 +260,11 @@ def room(seed: int, rng) -> Generated:
     w, depth = float(rng.uniform(4.0, 6.0)), float(rng.uniform(4.5, 6.0))
     top = FLOOR_Y - 2.0
     pool = TexturePool(rng)
-    corners = {
-        "back": ([-w / 2, -1.0], [w / 2, -1.0]),
-        "front": ([w / 2, depth - 1.0], [-w / 2, depth - 1.0]),
-        "left": ([-w / 2, depth - 1.0], [-w / 2, -1.0]),
-        "right": ([w / 2, -1.0], [w / 2, depth - 1.0]),
+    corners = {  # each from its left end to its right end, as seen from inside
+        "back": ([w / 2, -1.0], [-w / 2, -1.0]),
+        "front": ([-w / 2, depth - 1.0], [w / 2, depth - 1.0]),
+        "left": ([-w / 2, -1.0], [-w / 2, depth - 1.0]),
+        "right": ([w / 2, depth - 1.0], [w / 2, -1.0]),
     }
     turn = int(rng.choice([-90, 90]))
     plain = "back"
@@ -268,18 +275,25 @@ def room(seed: int, rng) -> Generated:
             continue
         a, b = np.array(a), np.array(b)
         along = (b - a) / np.linalg.norm(b - a)
-        inward = np.array([-along[1], along[0]])
-        for k, s in enumerate(np.arange(0.8, np.linalg.norm(b - a) - 0.5, 1.3)):
-            centre = a + along * s + inward * 0.01
+        inward = np.array([along[1], -along[0]])
+        s, k = float(rng.uniform(0.15, 0.4)), 0
+        while True:  # posters of several sizes, gaps of 0.1 to 0.4 m
+            width, height = float(rng.uniform(0.6, 1.2)), float(rng.uniform(0.6, 1.1))
+            if s + width > np.linalg.norm(b - a) - 0.15:
+                break
+            centre = a + along * (s + 0.5 * width) + inward * 0.01
             planes.append(
                 _plane(
                     f"{name}_poster{k}",
                     _rect(
-                        [centre[0], FLOOR_Y - 0.6, centre[1]], [along[0], 0, along[1]], [0, 1.0, 0]
+                        [centre[0], FLOOR_Y - float(rng.uniform(0.5, 0.8)), centre[1]],
+                        [width * along[0], 0, width * along[1]],
+                        [0, height, 0],
                     ),
                     pool.next(),
                 )
             )
+            s, k = s + width + float(rng.uniform(0.1, 0.4)), k + 1
     planes.append(_floor_rect("floor", -w / 2, w / 2, -1.0, depth - 1.0, _floor_texture(rng)))
     x0 = float(rng.uniform(-0.3, 0.3))
     forward = float(rng.uniform(1.5, 2.2))
@@ -292,6 +306,7 @@ def room(seed: int, rng) -> Generated:
         _pose(x0, forward, heading),
         _pose(end_x, forward, heading),
     ]
+    _repeat_one(planes, lambda name: "_poster" in name, rng)
     start = _offset_start(waypoints[0], rng, 0.1)
     return _assemble(
         "room",
@@ -330,7 +345,7 @@ def cluttered(seed: int, rng) -> Generated:
             centre = point + side * normal * (
                 0.5 + 0.5 * float(np.hypot(*size)) + float(rng.uniform(0.05, 0.8))
             )
-            if _distance_to_route(centre, route) < 0.5 + 0.5 * float(np.hypot(*size)):
+            if nearest_on_route(centre, route)[1][0] < 0.5 + 0.5 * float(np.hypot(*size)):
                 continue
             planes += _box(f"box{boxes}", centre, size, float(rng.uniform(1.2, 1.6)), pool)
             boxes += 1
@@ -344,6 +359,7 @@ def cluttered(seed: int, rng) -> Generated:
         _pose(corner[0], corner[1], turn),
         _pose(end[0], end[1], turn),
     ]
+    _repeat_one(planes, lambda name: name.startswith("box") and "_top" not in name, rng)
     start = _offset_start(waypoints[0], rng, 0.08)
     return _assemble(
         "cluttered",
@@ -395,6 +411,15 @@ def _wall(name, a, b, top, texture) -> dict:
         ],
         texture,
     )
+
+
+def _read_from(a: np.ndarray, b: np.ndarray, route: np.ndarray) -> tuple:
+    """The wall's ends (x, z) ordered left to right as seen from the nearest point of the route
+    (so that its texture is not mirrored)."""
+    middle = 0.5 * (a + b)
+    d = middle - nearest_on_route(middle, route)[0][0]
+    right = np.array([d[1], -d[0]])  # the viewer's right, looking along d with y down
+    return (a, b) if (b - a) @ right >= 0 else (b, a)
 
 
 def _floor_rect(name, x0, x1, z0, z1, texture) -> dict:
@@ -462,6 +487,18 @@ def _box(name, centre, size, height, pool) -> list:
     return faces
 
 
+def _repeat_one(planes: list, candidate, rng, apart: float = 1.5) -> None:
+    """One plane's texture given to another at least `apart` metres away (the same poster at
+    two places: perceptual aliasing), both among the planes whose names `candidate` accepts."""
+    chosen = [p for p in planes if candidate(p["name"])]
+    centre = {id(p): np.mean(p["corners"], axis=0) for p in chosen}
+    for k in rng.permutation(len(chosen)):
+        far = [q for q in chosen if np.linalg.norm(centre[id(q)] - centre[id(chosen[k])]) >= apart]
+        if far:
+            far[int(rng.integers(len(far)))]["texture"] = dict(chosen[k]["texture"])
+            return
+
+
 def _along(route: np.ndarray, s: float) -> tuple:
     """The point at arc length s along the polyline (beyond its end: on its last segment's
     line) and the unit normal to the left of its direction there."""
@@ -476,13 +513,20 @@ def _along(route: np.ndarray, s: float) -> tuple:
     raise ValueError("a route of one point")
 
 
-def _distance_to_route(point, route) -> float:
-    best = np.inf
+def nearest_on_route(points: np.ndarray, route: np.ndarray) -> tuple:
+    """The nearest point (n, d) of the polyline through `route` (m, d) to each of `points`
+    (n, d), and the distance (n,) to it."""
+    points = np.atleast_2d(np.asarray(points, float))
+    best, nearest = np.full(len(points), np.inf), np.zeros_like(points)
     for a, b in zip(route[:-1], route[1:]):
         e = b - a
-        s = np.clip((point - a) @ e / (e @ e), 0, 1)
-        best = min(best, float(np.linalg.norm(point - a - s * e)))
-    return best
+        length2 = float(e @ e)
+        s = np.zeros(len(points)) if length2 == 0 else np.clip((points - a) @ e / length2, 0, 1)
+        foot = a + s[:, None] * e
+        distance = np.linalg.norm(points - foot, axis=1)
+        closer = distance < best
+        best, nearest[closer] = np.where(closer, distance, best), foot[closer]
+    return nearest, best
 
 
 def _dedupe(poses: list) -> list:
@@ -507,6 +551,8 @@ def _offset_start(pose: list, rng, lateral: float) -> list:
 def _assemble(
     kind, seed, planes, waypoints, spacing, start, kinematics, body, verification, description
 ) -> Generated:
+    """The scene and scenarios mappings; the route's corners rounded by RADIUS[kinematics]."""
+    radius = RADIUS[kinematics]
     name = f"{kind}-{seed}"
     scene = {
         "name": name,
@@ -515,12 +561,26 @@ def _assemble(
         "camera": dict(CAMERA),
         "planes": planes,
         "trajectories": {
-            "teach": {"spacing": spacing, "verification": verification, "waypoints": waypoints}
+            "teach": {
+                "spacing": spacing,
+                "radius": radius,
+                "verification": verification,
+                "waypoints": waypoints,
+            }
         },
     }
     scenarios = {
         name: _scenario(
-            "scene.yaml", kinematics, waypoints, spacing, start, body, verification, description
+            "scene.yaml",
+            kinematics,
+            waypoints,
+            spacing,
+            radius,
+            start,
+            body,
+            verification,
+            description,
         )
     }
-    return Generated(scene, scenarios, kind, seed, _route_length(waypoints))
+    taught = TeachTrajectory("route", [pose_from_vector(w) for w in waypoints], radius=radius)
+    return Generated(scene, scenarios, kind, seed, _route_length(taught.poses()))

@@ -58,13 +58,14 @@ def _composite(roi: np.ndarray, warped: np.ndarray, alpha: np.ndarray) -> None:
 
 
 def _in_front(layer, alpha: np.ndarray, drawn: np.ndarray) -> np.ndarray:
-    """The layer's coverage without the pixels it fully covers where a surface drawn before is
-    nearer by more than DEPTH_TOLERANCE (a depth test: layers come far to near by their mean
+    """The layer's coverage without the pixels where a surface drawn before is nearer by more
+    than DEPTH_TOLERANCE (a depth test: layers come far to near by their mean
     depth, which a large floor under a box gets wrong); `drawn` (1/Z, 0 where nothing is) takes
     the layer's inverse depth where it now covers the pixel by half or more."""
     front = layer.inverse_depths()
-    # the test covers the layer's inside only: its anti-aliased rim blends over what is there
-    hidden = (drawn > front * (1.0 + DEPTH_TOLERANCE)) & (alpha == 255)
+    # the rim too: a hidden plane's anti-aliased edge must not show through as a thin line; a
+    # rim over the face it meets (a box's side over its front) is within the tolerance there
+    hidden = (drawn > front * (1.0 + DEPTH_TOLERANCE)) & (alpha > 0)
     if hidden.any():
         alpha = np.where(hidden, 0, alpha).astype(alpha.dtype)
     covered = alpha >= 128

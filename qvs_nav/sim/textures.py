@@ -93,7 +93,8 @@ def _blobs(rng, size: int) -> np.ndarray:
 
 
 def _noise(rng, size: int) -> np.ndarray:
-    return cv2.GaussianBlur(rng.random((size, size)).astype(np.float32), (0, 0), 1.5)
+    """Grain a 200th of the texture across, whatever its size."""
+    return cv2.GaussianBlur(rng.random((size, size)).astype(np.float32), (0, 0), size / 200.0)
 
 
 def _stripes(rng, size: int) -> np.ndarray:
@@ -117,7 +118,8 @@ def _bricks(rng, size: int) -> np.ndarray:
 def _gradient(rng, size: int) -> np.ndarray:
     angle = rng.uniform(0, np.pi)
     y, x = np.mgrid[0:size, 0:size].astype(np.float32) / size
-    return np.cos(angle) * x + np.sin(angle) * y + 0.02 * _noise(rng, size)
+    grain = cv2.GaussianBlur(rng.random((size, size)).astype(np.float32), (0, 0), 1.5)
+    return np.cos(angle) * x + np.sin(angle) * y + 0.02 * grain
 
 
 _PATTERNS = {

@@ -5,7 +5,10 @@ A scene file names its trajectories under `trajectories`; each has `waypoints` (
 `spacing` between recorded images in metres (a rotation of 1 rad counts as `rotation_scale`
 metres) and the `verification` model of the scene (homography for a planar scene, else
 fundamental). The robot moves between waypoints on straight lines with the rotation
-interpolated along its geodesic, and an image is recorded every `spacing`.
+interpolated along its geodesic, and an image is recorded every `spacing`. With `radius`, each
+corner is cut by an arc (a quadratic Bezier curve from `radius` before the waypoint to `radius`
+after it, less where a segment is short) along which the rotation turns: the smooth path a
+driven base or an arm follows, instead of stopping and turning on the spot.
 """
 
 from dataclasses import dataclass
@@ -24,11 +27,14 @@ class TeachTrajectory:
     spacing: float = 0.1  # metres (or rotation_scale metres per radian) between images
     rotation_scale: float = 1.0
     verification: str = "fundamental"
+    radius: float = 0.0  # metres cut from each corner by its arc (0: sharp corners)
 
     def poses(self) -> list:
-        """The poses at which images are recorded: the first waypoint, then one every `spacing`."""
-        out = [self.waypoints[0]]
-        for a, b in zip(self.waypoints[:-1], self.waypoints[1:]):
+        """The poses at which images are recorded: the first waypoint, then one every `spacing`
+        along the path (the corners rounded when `radius` > 0)."""
+        waypoints = rounded(self.waypoints, self.radius) if self.radius > 0 else self.waypoints
+        out = [waypoints[0]]
+        for a, b in zip(waypoints[:-1], waypoints[1:]):
             motion = thetau_from_rotation(a[:3, :3].T @ b[:3, :3])
             length = np.linalg.norm(b[:3, 3] - a[:3, 3]) + self.rotation_scale * np.linalg.norm(
                 motion
@@ -36,6 +42,38 @@ class TeachTrajectory:
             steps = max(1, int(np.ceil(length / self.spacing - 1e-9)))
             out += [between(a, b, s) for s in np.arange(1, steps + 1) / steps]
         return out
+
+
+ARC_STEPS = 8  # poses along each corner's arc, before sampling at the spacing
+
+
+def rounded(waypoints: list, radius: float) -> list:
+    """The waypoints with each corner replaced by ARC_STEPS poses along an arc (see the module).
+    Waypoints at one position (a turn on the spot) become one corner whose rotation is spread
+    along its arc; the first and last poses stay."""
+    merged = [[waypoints[0], waypoints[0]]]  # [arriving pose, leaving pose] at each position
+    for pose in waypoints[1:]:
+        if np.linalg.norm(pose[:3, 3] - merged[-1][1][:3, 3]) < 1e-9:
+            merged[-1][1] = pose
+        else:
+            merged.append([pose, pose])
+    out = _ends(merged[0])
+    for k in range(1, len(merged) - 1):
+        (before, _), (arrive, leave), (after, _) = merged[k - 1 : k + 2]
+        p = arrive[:3, 3]
+        d_in, d_out = p - out[-1][:3, 3], after[:3, 3] - p
+        cut = min(radius, 0.5 * np.linalg.norm(d_in), 0.5 * np.linalg.norm(d_out))
+        a = between(out[-1], arrive, 1.0 - cut / np.linalg.norm(d_in))
+        b = between(leave, after, cut / np.linalg.norm(d_out))
+        for s in np.arange(ARC_STEPS + 1) / ARC_STEPS:
+            position = (1 - s) ** 2 * a[:3, 3] + 2 * s * (1 - s) * p + s**2 * b[:3, 3]
+            out.append(make_pose(between(a, b, s)[:3, :3], position))
+    return out + _ends(merged[-1]) if len(merged) > 1 else out
+
+
+def _ends(poses: list) -> list:
+    """An end's [arriving, leaving] poses, once if they are one."""
+    return poses[:1] if poses[1] is poses[0] else list(poses)
 
 
 def between(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
@@ -76,7 +114,7 @@ def parse_trajectory(path, name: str, entry, field: str = None) -> TeachTrajecto
         or not entry["waypoints"]
     ):
         raise SceneFileError(path, f"{field}.waypoints", "expected a non-empty list of poses")
-    unknown = set(entry) - {"waypoints", "spacing", "rotation_scale", "verification"}
+    unknown = set(entry) - {"waypoints", "spacing", "rotation_scale", "verification", "radius"}
     if unknown:
         raise SceneFileError(path, field, f"unknown keys {sorted(unknown)}")
     waypoints = [
@@ -96,4 +134,5 @@ def parse_trajectory(path, name: str, entry, field: str = None) -> TeachTrajecto
         _positive(path, f"{field}.spacing", entry.get("spacing", 0.1)),
         _positive(path, f"{field}.rotation_scale", entry.get("rotation_scale", 1.0)),
         verification,
+        _positive(path, f"{field}.radius", entry["radius"]) if "radius" in entry else 0.0,
     )

@@ -766,3 +766,45 @@ def test_a_decomposition_whose_interest_image_looks_outside_the_view_is_not_take
     assert InterestGeometry(path, camera, ControlParams().law)._in_view(motions[1:]) == []
     off = ControlParams.of(tilt_in_view=False).law
     assert InterestGeometry(path, camera, off)._in_view(motions) == motions
+
+
+@pytest.mark.parametrize(
+    "offset,rolls,at_goal",
+    [
+        ([0.0, 0.0, 0.0, 0.0, 0.0, 0.0], True, True),
+        ([0.002, 0.0, 0.001, 0.0, np.radians(0.3), 0.0], True, True),
+        # 0.2 m sideways, turned back by 8 deg towards the wall's middle: little image error
+        ([0.2, 0.0, 0.0, 0.0, np.radians(-8.0), 0.0], True, False),
+        ([0.2, 0.0, 0.0, 0.0, np.radians(-8.0), 0.0], False, False),
+        ([0.0, 0.0, -0.3, 0.0, 0.0, 0.0], True, False),  # 0.3 m back from the goal: ||t/d|| 0.1
+        # 12 deg of roll: away from the goal for a camera that can roll, not for one that cannot
+        ([0.0, 0.0, 0.0, 0.0, 0.0, np.radians(12.0)], True, False),
+        ([0.0, 0.0, 0.0, 0.0, 0.0, np.radians(12.0)], False, True),
+    ],
+)
+def test_the_end_test_takes_only_the_goal_the_geometry_agrees_with(offset, rolls, at_goal):
+    """The decomposition of the exact homography of a frontal wall 3 m away, between the goal
+    and a camera `offset` from it (metres, radians), tells the goal from a sideways shift that
+    looks like a turn; a camera that cannot roll is judged on its optical axis only."""
+    from types import SimpleNamespace
+
+    from qvs_nav.core.control.final_approach import geometry_at_goal
+    from qvs_nav.core.control.params import FinalParams
+
+    camera = Camera(500.0, 500.0, 319.5, 239.5, 640, 480)
+    wall = SimpleNamespace(
+        corners=np.array([[-3.0, -2, 3], [3, -2, 3], [3, 2, 3], [-3, 2, 3]]),
+        normal=np.array([0.0, 0, -1]),
+        origin=np.array([-3.0, -2, 3]),
+    )
+    goal = np.eye(4)
+    here = goal @ pose_from_vector(offset)
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(-2, 2, 200), rng.uniform(-1.5, 1.5, 200), np.full(200, 3.0)])
+    m_here = camera.to_normalized(truth.project(camera, here, X)[0])
+    m_goal = camera.to_normalized(truth.project(camera, goal, X)[0])
+    H = truth.plane_homography(camera, wall, here, goal)
+    Hn = camera.K_inv @ H @ camera.K
+    motion = decompose_homography(Hn / np.cbrt(np.linalg.det(Hn)), m_here, m_goal)[0]
+    assert geometry_at_goal(motion, FinalParams(), rolls) is at_goal
+    assert geometry_at_goal(None, FinalParams())  # geometry unknown: the image error decides

@@ -209,13 +209,17 @@ def test_graph_edges_join_views_whose_verified_matches_are_true_correspondences(
             ), name
 
 
-def test_candidate_pairs_come_from_retrieval_not_all_pairs(taught):
+def test_candidate_pairs_come_from_retrieval_and_the_teach_order_not_all_pairs(taught):
     memory, _ = taught["object"]
-    pairs = build_module.candidate_pairs(
-        memory.index, [memory.image_words(i) for i in range(len(memory))], 3
-    )
-    assert len(pairs) <= 3 * len(memory) < len(memory) * (len(memory) - 1) // 2
+    words = [memory.image_words(i) for i in range(len(memory))]
+    pairs = build_module.candidate_pairs(memory.index, words, 3, sequence=2)
+    n = len(memory)
+    assert len(pairs) <= (3 + 2) * n < n * (n - 1) // 2
     assert all(a < b for a, b in pairs)
+    # every image with the two recorded after it, whatever retrieval ranks
+    assert {(a, a + 1) for a in range(n - 1)} | {(a, a + 2) for a in range(n - 2)} <= set(pairs)
+    by_retrieval = build_module.candidate_pairs(memory.index, words, 3, sequence=0)
+    assert set(by_retrieval) < set(pairs)
 
 
 def test_every_taught_memory_plans_between_any_two_of_its_views(taught):

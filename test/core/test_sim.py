@@ -303,3 +303,65 @@ def test_integration_follows_the_twist_to_first_order():
 def test_unknown_kinematics_is_rejected():
     with pytest.raises(ValueError, match="unknown kinematics 'tank'"):
         dof_mask("tank")
+
+
+def flat_planes(scene):
+    """The scene with each plane one flat colour of its own (plane k: blue k + 1 and green
+    (k + 1) // 256; a flat texture warps to exactly its colour), so that a pixel names the
+    plane it shows."""
+    planes = [
+        dataclasses.replace(
+            plane, texture=np.full((512, 512, 3), [(k + 1) % 256, (k + 1) // 256, 200], np.uint8)
+        )
+        for k, plane in enumerate(scene.planes)
+    ]
+    return dataclasses.replace(scene, planes=planes, points=np.zeros((0, 3)), background=0)
+
+
+def plane_codes(image):
+    """The plane index each pixel of a flat_planes render shows (-1: the background)."""
+    return image[..., 0].astype(int) + 256 * image[..., 1].astype(int) - 1
+
+
+def test_the_renderer_draws_the_nearest_plane_as_the_ray_casting_does(monkeypatch, tmp_path):
+    """On a cluttered generated scene (boxes standing on a large floor, several depths), every
+    pixel away from a plane's edge shows the plane that truth.raycast finds nearest. Drawing by
+    the planes' mean depth alone gets a share of them wrong (checked below), which is why the
+    renderer has a depth test."""
+    from qvs_nav.eval.generate import generate
+    from qvs_nav.eval.scenarios import load_scenarios
+    from qvs_nav.sim import renderer as renderer_module
+
+    generated = generate("cluttered", 5)
+    scene_file, scenarios_file = generated.write(tmp_path)
+    scene = flat_planes(load_scene(str(scene_file)))
+    scenario = next(iter(load_scenarios(scenarios_file).values()))
+    camera = scene.camera
+    u, v = np.meshgrid(np.arange(camera.width), np.arange(camera.height))
+    pixels = np.column_stack([u.ravel(), v.ravel()]).astype(float)
+
+    def nearest(pose):
+        """The plane truth.raycast finds at each pixel, and the pixels away from edges: their
+        13x13 neighbourhood sees one plane. Edges are anti-aliased over a texel of the mip level
+        drawn, up to 6 px across on a face seen at a grazing angle (along its other axis: the
+        level is chosen for the mean of the two)."""
+        _, index = truth.raycast(scene, camera, pose, pixels)
+        labels = (index.reshape(camera.shape) + 1).astype(np.float32)
+        kernel = np.ones((13, 13), np.uint8)
+        return labels - 1, cv2.dilate(labels, kernel) == cv2.erode(labels, kernel)
+
+    poses = scenario.path[:: max(1, len(scenario.path) // 3)]
+    truths = [nearest(pose) for pose in poses]
+    renderer = Renderer(scene, color=True, blur_sigma=0.0)
+    for pose, (index, inside) in zip(poses, truths):
+        assert inside.sum() > 0.5 * camera.width * camera.height
+        wrong = inside & (plane_codes(renderer.render(pose)) != index)
+        assert not wrong.any(), np.argwhere(wrong)[:5]
+
+    monkeypatch.setattr(renderer_module, "_in_front", lambda layer, alpha, drawn: alpha)
+    by_order = Renderer(scene, color=True, blur_sigma=0.0)
+    by_order = sum(
+        int((inside & (plane_codes(by_order.render(pose)) != index)).sum())
+        for pose, (index, inside) in zip(poses, truths)
+    )
+    assert by_order > 1000, by_order

@@ -14,6 +14,7 @@ from qvs_nav.core.control.unicycle import goal_bearing, polar_velocity
 from qvs_nav.core.control.virtual_roll import VirtualRoll
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.points import placed
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
 from qvs_nav.core.geometry.structure import depth_in_view1, depth_in_view2, triangulated_depths
 from qvs_nav.core.path import ImagePath
 
@@ -26,6 +27,25 @@ def median_depths(samples: np.ndarray) -> np.ndarray:
         warnings.simplefilter("ignore", RuntimeWarning)  # a point without a depth in any sample
         scale = np.nanmedian(samples, axis=1)
         return np.nanmedian(samples / scale[:, None], axis=0) * np.nanmedian(scale)
+
+
+def geometry_at_goal(motion, final, rolls: bool = True) -> bool:
+    """Whether the decomposition of the view-to-psi_N geometry (None: not known) puts the
+    camera at psi_N: a rotation under final.goal_rotation_deg and ||t/d|| under
+    final.goal_t_over_d. For a camera that cannot roll (`rolls` False) the rotation is the
+    angle between the two optical axes: a roll it cannot undo is not a distance to the goal.
+    Their estimates at a true goal are up to 1.6 deg and 0.016 (the shipped scenarios, on
+    rendered pixels); a shift of 0.2 m before a wall 3 m away that looks like a turn of 8 deg
+    is not taken for the goal."""
+    if motion is None:
+        return True
+    if rolls:
+        angle = float(np.degrees(np.linalg.norm(thetau_from_rotation(motion.R))))
+    else:
+        angle = float(np.degrees(np.arccos(np.clip(motion.R[2, 2], -1.0, 1.0))))
+    return angle < final.goal_rotation_deg and (
+        float(np.linalg.norm(motion.t_over_d)) < final.goal_t_over_d
+    )
 
 
 class FinalApproach:
@@ -165,10 +185,13 @@ class FinalApproach:
         zero), (RECOVERY, the recovery's twist) when a stall starts a recovery, or None to go
         on. Done when the goal's set is in view and the RMS error is under goal_tolerance, or
         the error converged under plateau_tolerance (_watch_plateau); stalled when it converged
-        over it, or without the goal's set in view."""
-        reached = sees_the_goal and errors["rms"] < self.params.final.goal_tolerance
+        over it, or without the goal's set in view. Never done where the geometry between the
+        view and psi_N says the camera is away from it (at_goal): a small image error can hide
+        a sideways shift that looks like a turn (geometry_at_goal)."""
+        at_goal = geometry_at_goal(motion, self.params.final, bool(self.dof_mask[5]))
+        reached = sees_the_goal and at_goal and errors["rms"] < self.params.final.goal_tolerance
         ended = State.DONE if reached else self._watch_plateau(errors["median"], velocity, t)
-        if ended == State.DONE and not sees_the_goal:
+        if ended == State.DONE and not (sees_the_goal and at_goal):
             ended = State.STALLED
         if ended == State.STALLED and self._start_recovery(motion, errors["median"], t, index):
             return State.RECOVERY, self.recover(motion, errors["median"], t)

@@ -29,13 +29,18 @@ class BuildParams:
     )
     min_matches: int = 30  # verified matches an edge needs
     candidates: int = 6  # retrieval candidates verified per image
+    sequence: int = 2  # images after each, in the order recorded, verified too
     vocabulary_size: int = 2048
     threshold_px: float = 2.0  # RANSAC inlier threshold of the verification
 
 
-def candidate_pairs(index: RetrievalIndex, image_words: list, k: int) -> list:
-    """Unique pairs (a, b), a < b, of each image with its k best-scoring other images."""
-    pairs = set()
+def candidate_pairs(index: RetrievalIndex, image_words: list, k: int, sequence: int = 2) -> list:
+    """Unique pairs (a, b), a < b, of each image with its k best-scoring other images, and with
+    the `sequence` images recorded after it: a teach run's order says which views follow each
+    other, whether or not their bag-of-words scores rank them among the k best (on a floor of
+    fine grain or a repeated pattern they often do not)."""
+    pairs = {(a, b) for a in range(len(image_words)) for b in range(a + 1, a + 1 + sequence)}
+    pairs = {(a, b) for a, b in pairs if b < len(image_words)}
     for a, words in enumerate(image_words):
         for b in index.query(words, k + 1).ids:
             if b != a:
@@ -65,7 +70,9 @@ def build_memory(
     index = RetrievalIndex.build(image_words, len(vocabulary))
     links = []
     for a, b in progress(
-        candidate_pairs(index, image_words, params.candidates), desc="graph", unit="pair"
+        candidate_pairs(index, image_words, params.candidates, params.sequence),
+        desc="graph",
+        unit="pair",
     ):
         edge = link(found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
         if edge is not None:

@@ -22,6 +22,8 @@ from qvs_nav.core.memory.visual_memory import VisualMemory
 from qvs_nav.core.path import ImagePath, matched_path, subsample, subsample_spread
 from qvs_nav.core.perception import features
 
+EVIDENCE_SHARE = 0.5  # of the best candidate's verified matches, to be ranked by score
+
 
 @dataclass
 class Localization:
@@ -74,7 +76,8 @@ def localize(
     homography's decomposition, score 1 / (1 + |t/d|): a camera turned by 10 degrees sees the
     view of a memory image one or two steps away as well as that of its own, but its
     translation tells them apart. Otherwise the score is the share of the view's features that
-    are verified matches. Unverified candidates follow, by retrieval score, with score 0.
+    are verified matches. Either way the candidates with at least EVIDENCE_SHARE of the most
+    verified matches come first. Unverified candidates follow, by retrieval score, with score 0.
     `node` is the view's node id in the links (the graph insertion of plan()).
     """
     found = features.detect(image)
@@ -83,6 +86,7 @@ def localize(
         link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)
         for m in ranked.ids
     ]
+    verified = np.array([0 if edge is None else len(edge.in_a) for edge in links])
     if memory.verification == "homography":
         score = np.array(
             [
@@ -91,10 +95,12 @@ def localize(
             ]
         )
     else:
-        score = np.array(
-            [0.0 if edge is None else len(edge.in_a) / max(len(found), 1) for edge in links]
-        )
-    order = np.lexsort((-ranked.scores, -score))[:k]
+        score = verified / max(len(found), 1)
+    # evidence first: an image sharing less than EVIDENCE_SHARE of the best-verified
+    # candidate's matches is ranked after those that share more, whatever its score (a look-
+    # alike place can give a few dozen verified matches and an identity-like homography)
+    supported = verified >= EVIDENCE_SHARE * verified.max()
+    order = np.lexsort((-ranked.scores, -score, ~supported))[:k]
     return Localization(
         found, ranked.ids[order], score[order], ranked.scores[order], [links[i] for i in order]
     )
