@@ -25,6 +25,7 @@ RUNTIME = [
     "PyYAML",
     "scipy",
     "scikit-image",  # the photographs used as textures ship inside it
+    "pillow",  # reads the PNG ones
     "faiss-cpu",
     "tqdm",
     "rosbags",

@@ -9,12 +9,9 @@ _SOURCE_CONFIG = Path(__file__).resolve().parent.parent / "config"
 
 
 def config_dir() -> Path:
-    """The config directory: $QVS_NAV_CONFIG, the source tree's, or
-    <prefix>/share/qvs_nav/config."""
-    candidates = []
-    if os.environ.get("QVS_NAV_CONFIG"):
-        candidates.append(Path(os.environ["QVS_NAV_CONFIG"]))
-    candidates.append(_SOURCE_CONFIG)
+    """The config directory of the shipped scenes and scenarios: the source tree's, or
+    <prefix>/share/qvs_nav/config (a user's own come in by path and --scenarios)."""
+    candidates = [_SOURCE_CONFIG]
     prefixes = [sys.prefix] + os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
     candidates += [Path(p) / "share" / "qvs_nav" / "config" for p in prefixes if p]
     for candidate in candidates:

@@ -120,7 +120,12 @@ def sim_parameters(conditions: Conditions, seed: int) -> dict:
     return values
 
 
-ROS_FAILURES = {"lost": "lost tracking", "stopped": "lost tracking", "stalled": "stall"}
+ROS_FAILURES = {
+    "lost": "lost tracking",
+    "stopped": "lost tracking",
+    "stalled": "stall",
+    "collided": "collided",
+}
 
 
 def run_ros_campaign(

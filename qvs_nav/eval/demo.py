@@ -25,7 +25,7 @@ from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
 
 SCENARIO_OF_SCENE = {"planar": "exp4", "object": "exp1", "corridor": "exp3"}  # demo --scene
-ENDED = ("done", "stalled", "lost", "stopped")
+ENDED = ("done", "stalled", "lost", "stopped", "collided")
 
 
 def run_demo(

@@ -67,6 +67,7 @@ def start_nodes(
             "lockstep": True,
             "lockstep_timeout": 0.3,
             "start_pose": pose_to_vector(scenario.start).tolist(),
+            "body": scenario.body.parameter() if scenario.body else [0.0, 0.0, 0.0],
         },
         "memory_server": {"memory": str(memory.resolve())},
         "path_planner": {},
@@ -121,6 +122,10 @@ class Observer:
             Twist, "cmd_vel", lambda m: setattr(self, "last_twist", twist_array(m)), COMMAND_QOS
         )
         self.node.create_subscription(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
+        self.collided = None  # the simulator's report of a collision
+        self.node.create_subscription(
+            DiagnosticArray, "sim_status", lambda m: setattr(self, "collided", m), LATCHED_QOS
+        )
         self.goal_pub = self.node.create_publisher(Image, "goal_image", LATCHED_QOS)
         self.planner = self.node.create_client(GetPlan, "plan_path")
         # the nodes' own executor (ros/common.py): the live bench times its statuses through it
@@ -139,6 +144,9 @@ class Observer:
         return condition()
 
     def state(self) -> str:
+        """The controller's last state, or "collided" once the simulator said so."""
+        if self.collided is not None:
+            return "collided"
         return self.status[-1].values[0].value if self.status else "starting"
 
 

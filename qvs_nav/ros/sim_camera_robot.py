@@ -6,7 +6,10 @@ sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /cl
 with the simulated time k / frame_rate; camera faults (sim/faults.py) when configured: a
 dropped frame publishes only /clock and the true pose, a malformed one goes out broken; a
 command may be delayed (`command_latency`: mean and jitter, seconds of simulated time, uniform):
-it then takes effect that long after it came, within a frame period if it falls there. A
+it then takes effect that long after it came, within a frame period if it falls there. With a
+`body`, the robot is checked against every plane of the scene at each frame: on contact it is
+halted, `sim_status` (diagnostic_msgs/DiagnosticArray, latched) says `collided` with the plane,
+and commands are dropped until set_pose moves it. A
 command beyond the robot's speed limits (max_linear_speed, max_angular_speed) is scaled down
 to them and logged; a non-finite one is dropped; if a frame cannot be made, the robot halts
 (its command is dropped) and the node goes on. Real
@@ -19,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -27,7 +31,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.resources import scene_path
-from qvs_nav.ros.common import COMMAND_QOS, SENSOR_QOS, QvsNode, run_node
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, QvsNode, run_node
 from qvs_nav.ros.convert import (
     MessageError,
     camera_info_message,
@@ -38,6 +42,7 @@ from qvs_nav.ros.convert import (
     twist_array,
 )
 from qvs_nav.ros.params import Param, vector_problem
+from qvs_nav.sim.collision import Body, collision
 from qvs_nav.sim.faults import Faults, draw_delay
 from qvs_nav.sim.robot import KINEMATICS
 from qvs_nav.sim.scene import load_scene
@@ -57,6 +62,14 @@ PARAMETERS = {
         "initial camera pose [tx, ty, tz, rx, ry, rz], scene frame, theta-u in radians",
         check=vector_problem(6, -1e6, 1e6),
         constraint="6 numbers",
+    ),
+    "body": Param(
+        [0.0, 0.0, 0.0],
+        "the robot's body for the collision check, metres: [radius, below, above], spheres of "
+        "radius along the camera's vertical from below under it to above over it (0, 0: a "
+        "sphere around the camera); radius 0: no check",
+        check=vector_problem(3, 0.0, 100.0),
+        constraint="3 numbers in [0, 100]",
     ),
     "frame_rate": Param(20.0, "frames per second of simulated time", range=(1.0, 1000.0)),
     "lockstep": Param(False, "render the next frame when the command for the current one arrives"),
@@ -174,6 +187,11 @@ class SimCameraRobot(QvsNode):
         self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", SENSOR_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "ground_truth/pose", COMMAND_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", COMMAND_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, "sim_status", LATCHED_QOS)
+        radius, below, above = p["body"]
+        self.body = Body.base(radius, below, above) if radius > 0 else None
+        self.scene = scene
+        self.collided = None  # the plane the body touched, until set_pose
         self.subscribe(Twist, "cmd_vel", self.on_command, COMMAND_QOS)
         self.subscribe(PoseStamped, "set_pose", self.on_set_pose, COMMAND_QOS)
         self.commanded = False
@@ -212,6 +230,12 @@ class SimCameraRobot(QvsNode):
         self.get_logger().error(f"robot halted after {where} failed")
 
     def on_command(self, msg: Twist) -> None:
+        if self.collided:
+            self.get_logger().warning(
+                f"cmd_vel dropped: the robot collided with {self.collided}; set_pose moves it",
+                throttle_duration_sec=1.0,
+            )
+            return
         try:
             twist = twist_array(msg)
             if not any(self.latency):
@@ -243,6 +267,7 @@ class SimCameraRobot(QvsNode):
         except MessageError as err:
             self.get_logger().warning(f"set_pose dropped: {err}")
             return
+        self.collided = None
         self.get_logger().info(
             f"robot moved to {msg.pose.position.x:.3f} {msg.pose.position.y:.3f} "
             f"{msg.pose.position.z:.3f}"
@@ -267,6 +292,25 @@ class SimCameraRobot(QvsNode):
         self.pose_pub.publish(pose_message(frame.pose, frame.stamp, self.p["scene_frame"]))
         self.commanded = False
         self.last_frame_wall = time.monotonic()
+        self._check_collision(frame)
+
+    def _check_collision(self, frame) -> None:
+        """Halt the robot and say so on sim_status the first frame its body touches a plane."""
+        touched = None if self.collided else collision(self.scene, frame.pose, self.body)
+        if not touched:
+            return
+        self.collided = touched
+        self.sim.halt()
+        self.get_logger().error(f"collided with {touched} at t = {frame.stamp:.2f} s: halted")
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR,
+            name="sim_camera_robot",
+            message=f"collided with {touched}",
+            values=[KeyValue(key="state", value="collided"), KeyValue(key="plane", value=touched)],
+        )
+        report = DiagnosticArray(status=[status])
+        report.header.stamp = to_time(frame.stamp)
+        self.status_pub.publish(report)
 
 
 def _break(msg: Image, how: str) -> Image:

@@ -31,9 +31,17 @@ class Body:
         (towards the floor, the camera's +y) and `above` metres over it: spheres along that
         segment, a radius apart, the lowest touching its bottom end."""
         top, bottom = -float(above) + radius, float(below) - radius
-        count = max(1, int(np.ceil((bottom - top) / radius)) + 1)
-        ys = np.linspace(top, bottom, count) if bottom > top else np.array([0.5 * (top + bottom)])
+        if bottom - top < 1e-9:  # one sphere covers the whole height
+            return cls(np.array([[0.0, 0.5 * (top + bottom), 0.0]]), float(radius))
+        count = int(np.ceil((bottom - top) / radius)) + 1
+        ys = np.linspace(top, bottom, count)
         return cls(np.column_stack([np.zeros(len(ys)), ys, np.zeros(len(ys))]), float(radius))
+
+    def parameter(self) -> list:
+        """[radius, below, above] of Body.base that makes this body (the simulator node's
+        `body` parameter)."""
+        ys = self.centres[:, 1]
+        return [self.radius, float(ys.max()) + self.radius, self.radius - float(ys.min())]
 
     @classmethod
     def from_spec(cls, path, field: str, spec) -> "Body":

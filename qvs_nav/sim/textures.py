@@ -59,10 +59,24 @@ def photograph(name: str) -> np.ndarray:
         raise KeyError(f"unknown photograph {name!r}; known: {', '.join(PHOTOGRAPHS)}")
     package, file = PHOTOGRAPHS[name]
     path = resources.files(package) / file
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    image = _read_png(path) if file.endswith(".png") else cv2.imread(str(path), cv2.IMREAD_COLOR)
     if image is None:
         raise KeyError(f"photograph {name!r}: cannot read {path} (is {package} installed?)")
     return image
+
+
+def _read_png(path) -> np.ndarray:
+    """A PNG as cv2.imread(IMREAD_COLOR) reads it (BGR, alpha dropped, grey repeated), but
+    through Pillow: libpng, under OpenCV, prints a warning for a colour profile of one of the
+    photographs at every load. None when it cannot be read."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as picture:
+            rgb = np.asarray(picture.convert("RGB"))
+    except OSError:
+        return None
+    return np.ascontiguousarray(rgb[..., ::-1])
 
 
 def procedural(kind: str, seed: int = 0, size: int = 512) -> np.ndarray:

@@ -52,6 +52,16 @@ def test_a_base_reaches_below_its_camera_to_the_floor():
     assert collision(scene, level, Body.base(0.15, below=0.32)) == "floor"
 
 
+@pytest.mark.parametrize(
+    "body", [Body.sphere(0.2), Body.base(0.15, below=0.6, above=0.1), Body.base(0.3, below=0.2)]
+)
+def test_a_body_comes_back_from_its_node_parameter(body):
+    """The simulator node builds its body from [radius, below, above]: the same spheres."""
+    again = Body.base(*body.parameter())
+    assert again.radius == body.radius
+    np.testing.assert_allclose(again.centres, body.centres, atol=1e-12)
+
+
 def _write_box_scene(folder=None):
     import tempfile
     from pathlib import Path

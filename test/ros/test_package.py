@@ -166,6 +166,7 @@ def test_setup_and_package_xml_declare_every_dependency_qvs_nav_imports():
         "yaml": "PyYAML",
         "faiss": "faiss-cpu",
         "skimage": "scikit-image",
+        "PIL": "pillow",
     }
     extras = {"hypothesis": "eval/fuzz", "matplotlib": "eval/plots"}
     xml = ET.parse(repo / "package.xml").getroot()

@@ -4,6 +4,7 @@ kinematics and images, bad commands."""
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.executors import SingleThreadedExecutor
 from ros_harness import parameters
@@ -11,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 
 from qvs_nav.core.geometry.pose import pose_from_vector
-from qvs_nav.ros.common import COMMAND_QOS, SENSOR_QOS
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import MessageError, from_time, image_array, pose_array, twist_message
 from qvs_nav.ros.sim_camera_robot import SimCameraRobot
 from qvs_nav.sim.renderer import Renderer
@@ -135,6 +136,26 @@ def test_a_non_finite_command_is_dropped_and_the_robot_stays(context):
     assert len(driver.frames) >= 4  # the node lives on (frames keep coming after lockstep_timeout)
     for pose in driver.poses.values():
         np.testing.assert_allclose(pose, pose_from_vector(START), atol=1e-9)
+    sim.destroy_node()
+
+
+def test_a_body_that_touches_a_plane_halts_the_robot_and_says_collided(context):
+    """Driven at 0.5 m/s (2.5 cm a frame) into the astronaut poster 0.8 m ahead with a sphere of
+    0.1 m: the robot halts at the first frame that brings the sphere within 0.1 m of it (0.075
+    to 0.1 m away), sim_status says collided with that plane, and later commands move nothing."""
+    driver = Driver(context, lambda k: twist_message([0.0, 0.0, 0.5, 0.0, 0.0, 0.0]))
+    reports = []
+    driver.node.create_subscription(DiagnosticArray, "sim_status", reports.append, LATCHED_QOS)
+    sim = _sim(context, body=[0.1, 0.0, 0.0])
+    _spin(context, [sim, driver.node], lambda: reports and driver.complete(40), timeout=60.0)
+    (status,) = reports[0].status
+    assert status.level == DiagnosticStatus.ERROR and status.message == "collided with astronaut"
+    assert {v.key: v.value for v in status.values} == {"state": "collided", "plane": "astronaut"}
+    z = np.array([driver.poses[s][2, 3] for s in sorted(driver.poses)])
+    halted = int(np.argmax(z >= -0.1))
+    assert -0.1 <= z[halted] < -0.075 and np.all(z[:halted] < -0.1)
+    np.testing.assert_array_equal(z[halted:], z[halted])
+    assert len(z) - halted >= 5  # frames go on (after lockstep_timeout), the robot stays
     sim.destroy_node()
 
 
