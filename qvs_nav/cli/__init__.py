@@ -10,6 +10,7 @@ from qvs_nav.cli import (
     bench,
     benchmark,
     campaign,
+    common,
     demo,
     experiment,
     fuzz,
@@ -30,7 +31,9 @@ SUBCOMMANDS = (scene, teach, memory, goal, experiment, campaign, demo, replay, s
                bench, benchmark, selfcheck, fuzz, report)  # fmt: skip
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser; the help texts list the scenarios of argv's --scenarios FILE too."""
+    common.HELP_SCENARIOS = common.scenarios_in(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog="qvs-nav",
         description="Image-based navigation from a visual memory "
@@ -49,7 +52,7 @@ def _exit_on_sigterm(signum, frame):
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         return args.run(args)

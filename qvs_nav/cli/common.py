@@ -112,11 +112,26 @@ def scenarios_arguments(parser) -> None:
         type=Path,
         metavar="FILE",
         help="a scenarios file of yours (docs/simulator.md), in addition to the "
-        f"shipped scenarios ({shipped_names()})",
+        f"shipped scenarios; known here: {scenario_names()}",
     )
 
 
-def shipped_names() -> str:
+HELP_SCENARIOS = None  # the --scenarios FILE of the command line, for the help texts
+
+
+def scenario_names() -> str:
+    """The names a help text lists: the shipped scenarios and those of the --scenarios FILE
+    of the command line being parsed."""
     from qvs_nav.eval.scenarios import names_help
 
-    return names_help()
+    return names_help(HELP_SCENARIOS)
+
+
+def scenarios_in(argv: list):
+    """The FILE of `--scenarios FILE` (or `--scenarios=FILE`) in argv, or None."""
+    for i, arg in enumerate(argv):
+        if arg == "--scenarios" and i + 1 < len(argv):
+            return Path(argv[i + 1])
+        if arg.startswith("--scenarios="):
+            return Path(arg.split("=", 1)[1])
+    return None

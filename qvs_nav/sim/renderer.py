@@ -1,4 +1,5 @@
-"""Render a scene: each visible plane warped into the camera by one homography, far to near.
+"""Render a scene: each visible plane warped into the camera by one homography, far to near,
+with a depth test (a plane's inverse depth is affine in the pixel coordinates).
 
 A plane's texture pixel (s, t) is the scene point X = c0 + s a_u + t a_v, so its image is
 p ~ K [R^T a_u, R^T a_v, R^T (c0 - c)] (s, t, 1): a homography whatever the pose. Only the part

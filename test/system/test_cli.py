@@ -142,6 +142,22 @@ def test_experiment_rejects_unknown_parameters_and_scenarios(capsys):
     assert "unknown scenario" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command", ["experiment", "campaign", "teach", "demo", "soak"])
+def test_the_help_lists_the_scenarios_of_the_file_given(command, tmp_path, capsys):
+    mine = tmp_path / "mine.yaml"
+    pose = [0.0, 0.0, -0.8, 0.0, 0.0, 0.0]
+    mine.write_text(
+        json.dumps(
+            {"my-walk": {"scene": "planar", "kinematics": "arm6", "start": pose, "path": [pose]}}
+        )  # fmt: skip
+    )
+    for argv, listed in (([], False), (["--scenarios", str(mine)], True)):
+        with pytest.raises(SystemExit):
+            main([command, *argv, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert "exp4-rotated" in out and ("my-walk" in out) is listed
+
+
 # -- the visual memory commands -----------------------------------------------------------------
 
 
