@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-PARTS = ("experiments_tracked", "experiments_ideal", "campaigns", "bench")
+PARTS = ("experiments_tracked", "experiments_ideal", "campaigns", "generalization", "bench")
 
 
 def add_parser(sub) -> None:

@@ -2,7 +2,8 @@
 holds the measuring and the writing of every section, which change together.
 
 It runs (or, with `reuse`, reads the JSON of an earlier run of) the paper's experiments in both
-feature modes, the campaigns from perturbed starts, and the benchmark; writes the tables and the
+feature modes, the campaigns from perturbed starts, the generated-scene benchmark on measuring
+seeds, and the speed benchmark; writes the tables and the
 plots (docs/img/) with the commit, date and machine they were measured on; and refreshes the
 headline table of README.md between its markers. Every figure the project quotes comes from
 here.
@@ -100,15 +101,23 @@ def measure_campaigns(runs: int, seed: int, jobs: int) -> list:
     return out
 
 
+GENERATED = {"scenes": 12, "runs": 2, "seed": 1000}  # the report's generated-scene benchmark
+
+
 def measure(work: Path, runs: int, seed: int, jobs: int, reuse: bool, parts, echo=print) -> dict:
-    """{experiments_tracked, experiments_ideal, campaigns, bench}: each measured now and saved
-    in `work`, or read from there (reuse) when it was measured before."""
+    """{experiments_tracked, experiments_ideal, campaigns, generalization, bench}: each
+    measured now and saved in `work`, or read from there (reuse) when it was measured before
+    (generalization: `qvs-nav benchmark generalization --json` of measuring seeds, too)."""
     from qvs_nav.eval import bench
+    from qvs_nav.eval.generalization import run_benchmark
 
     makers = {
         "experiments_tracked": lambda: measure_experiments("tracked"),
         "experiments_ideal": lambda: measure_experiments("ideal"),
         "campaigns": lambda: measure_campaigns(runs, seed, jobs),
+        "generalization": lambda: run_benchmark(
+            **GENERATED, jobs=jobs, work=work / "generated", progress=False
+        ),
         "bench": lambda: bench.run(repeat=50, echo=lambda *_: None),
     }
     work.mkdir(parents=True, exist_ok=True)
@@ -214,6 +223,12 @@ def campaign_table(campaigns: list) -> list:
     return _table(header, [[c["faults"], *table_row(c)] for c in campaigns])
 
 
+def generalization_table(result: dict) -> list:
+    from qvs_nav.eval.generalization import table
+
+    return table(result)
+
+
 def bench_table(bench: dict) -> list:
     from qvs_nav.eval.bench import TARGETS_MS
 
@@ -295,6 +310,21 @@ def write(data: dict, out: Path) -> list:
             *campaign_table(data["campaigns"]),
             "",
         ]
+    if data.get("generalization"):
+        g = data["generalization"]
+        seeds = "measuring seeds: no parameter was tuned on them" if g["measuring"] else "tuning"
+        lines += [
+            "## Generated scenes",
+            "",
+            f"{g['scenes']} scenes generated from seed {g['seed']} ({seeds}), "
+            f"the kinds in turn, each taught and navigated through its memory from {g['runs']} "
+            f"starts off the route, faults: {g['faults']} (`qvs-nav benchmark generalization`). "
+            "A false done ends `done` farther than 2 cm or 1 deg from the goal; path / route "
+            "is the median over the successes.",
+            "",
+            *generalization_table(g),
+            "",
+        ]
     if data.get("bench"):
         lines += [
             "## Benchmarks",
@@ -337,6 +367,16 @@ def headline(data: dict) -> list:
             [
                 f"{c['scenario']}, {c['runs']} perturbed starts, faults {c['faults']}",
                 f"{100 * c['success_rate']:.0f} % reach the goal",
+            ]
+        )
+    g = data.get("generalization")
+    if g:
+        s = g["summary"]
+        rows.append(
+            [
+                f"{g['scenes']} generated scenes x {g['runs']} starts, seeds {g['seed']}.. "
+                f"({'measuring' if g['measuring'] else 'tuning'})",
+                f"{100 * s['success_rate']:.0f} % reach the goal, {s['false_done']} false done",
             ]
         )
     bench = data.get("bench") or {}

@@ -1,0 +1,39 @@
+"""docs/results.md's generated-scene section and README's headline row, from benchmark rows."""
+
+from qvs_nav.eval import report
+from qvs_nav.eval.generalization import summarize
+
+
+def _row(kind, success, failure="", false_done=False, ratio=0.8):
+    return {
+        "kind": kind,
+        "method": "qualitative",
+        "success": success,
+        "failure": failure,
+        "false_done": false_done,
+        "path_ratio": ratio,
+        "max_off_route": 0.1,
+    }
+
+
+def test_the_generated_scene_section_counts_what_the_benchmark_measured(tmp_path):
+    rows = [
+        _row("room", True),
+        _row("room", False, "lost tracking"),
+        _row("planar", False, "done away", false_done=True),
+        _row("planar", True, ratio=0.6),
+    ]
+    result = {"scenes": 2, "runs": 2, "seed": 1000, "faults": "none", "measuring": True,
+              "summary": summarize(rows), "methods": {"qualitative": summarize(rows)}}  # fmt: skip
+    data = {"machine": report.machine(), "generalization": result}
+    lines = report.write(data, tmp_path / "results.md")
+    assert "## Generated scenes" in lines
+    assert any("measuring seeds: no parameter was tuned on them" in line for line in lines)
+    # qualitative | all | 4 runs | 50 % | ... | 1 false done | median path/route 0.70
+    (everything,) = [line for line in lines if line.startswith("| qualitative | all |")]
+    cells = [c.strip() for c in everything.strip("|").split("|")]
+    assert cells[2:4] == ["4", "50 %"] and cells[-3:-1] == ["1", "0.70"]
+    (room,) = [line for line in lines if line.startswith("| qualitative | room |")]
+    assert "| 2 | 50 % | 1 |" in room  # its one failure: lost tracking, the first mode
+    (headline,) = [r for r in report.headline(data) if "generated scenes" in r]
+    assert "50 % reach the goal, 1 false done" in headline
