@@ -7,6 +7,7 @@ sim_camera_robot:
     scene: planar
     kinematics: arm6
     start_pose: [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
+    body: [0.0, 0.0, 0.0]
     frame_rate: 20.0
     lockstep: false
     lockstep_timeout: 0.5
