@@ -138,7 +138,10 @@ def _failed(failure: str, reason: str) -> dict:
 
 
 def judged(row: dict) -> dict:
-    """A `done` beyond GOAL_RADIUS_M or GOAL_ANGLE_DEG of the goal is a false done."""
+    """A `done` beyond GOAL_RADIUS_M or GOAL_ANGLE_DEG of the goal is a false done, as is one
+    the campaign's coarser judgement already failed ("done away")."""
+    if row["failure"] == "done away":
+        return {**row, "false_done": True}
     error, angle = row["final_translation_error"], row["final_rotation_error_deg"]
     if row["success"] and (error > GOAL_RADIUS_M or angle > GOAL_ANGLE_DEG):
         return {

@@ -185,3 +185,25 @@ def test_a_generated_scene_is_the_same_for_a_seed_and_starts_off_its_route(kind,
     assert all(collision(scene, p, scenario.body) is None for p in scenario.path)
     textures = [yaml.safe_dump(p["texture"]) for p in first.scene["planes"]]
     assert len(textures) > len(set(textures))  # a poster repeated (perceptual aliasing)
+
+
+def test_every_done_away_from_the_goal_is_a_false_done_however_far():
+    """The benchmark counts a false done for a `done` 3 cm away (over its 2 cm) and for one the
+    campaign's coarser judgement already failed 1.4 m away; a failure that is not a done, or a
+    done 1 cm away, is none."""
+    from qvs_nav.eval.generalization import judged
+
+    def row(success, failure, error, angle):
+        return {"success": success, "failure": failure, "reason": "", "final_translation_error":
+                error, "final_rotation_error_deg": angle}  # fmt: skip
+
+    rows = [
+        row(True, "", 0.01, 0.5),
+        row(True, "", 0.03, 0.2),
+        row(False, "done away", 1.4, 2.2),
+        row(False, "stall", 0.2, 3.0),
+    ]
+    out = [judged(r) for r in rows]
+    assert [r["false_done"] for r in out] == [False, True, True, False]
+    assert [r["success"] for r in out] == [True, False, False, False]
+    assert out[1]["failure"] == "done away"
