@@ -25,15 +25,17 @@ def _scene(name: str):
     return load_scene(scene_path(name))
 
 
-def one_run(job: tuple) -> dict:
-    """Run `index` of a campaign (in a worker process): its start, its seeds, its row."""
-    scenario0, method, features, conditions, spread, seed, index, settings = job
+def perturbed_run(
+    scenario0, method, features, conditions, spread, seed: int, index: int, settings, memory=None
+) -> tuple:
+    """(scenario, RunResult) of run `index` from perturbed starts of scenario0, in a worker
+    process: its start and its faults drawn from (seed, index), OpenCV on one thread (the
+    parallelism is the workers') and its RANSAC seeded from them too, so that a run draws the
+    same whichever worker runs it; `memory`: the loaded memory the path is planned through."""
     import cv2
 
-    cv2.setNumThreads(1)  # the campaign's parallelism is the workers'
-    cv2.setRNGSeed(
-        seed * 100003 + index
-    )  # OpenCV's RANSAC: the same draws whichever worker runs it
+    cv2.setNumThreads(1)
+    cv2.setRNGSeed(seed * 100003 + index)
     scenario = campaign.run_scenario(scenario0, spread, seed, index)
     result = run(
         scenario,
@@ -41,7 +43,17 @@ def one_run(job: tuple) -> dict:
         ControlParams(method=method),
         settings,
         features=features,
+        memory=memory,
         conditions=campaign.run_conditions(conditions, seed, index),
+    )
+    return scenario, result
+
+
+def one_run(job: tuple) -> dict:
+    """Run `index` of a campaign (in a worker process): its start, its seeds, its row."""
+    scenario0, method, features, conditions, spread, seed, index, settings = job
+    scenario, result = perturbed_run(
+        scenario0, method, features, conditions, spread, seed, index, settings
     )
     return campaign.run_row(index, result, scenario.start)
 

@@ -17,18 +17,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from qvs_nav.core.control.navigator import ControlParams
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.memory.build import BuildParams
 from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.eval import campaign
+from qvs_nav.eval.campaign_runner import perturbed_run
 from qvs_nav.eval.generate import KINDS, generate, nearest_on_route
 from qvs_nav.eval.route import RunSettings
-from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.eval.teach import teach_scenario
-from qvs_nav.resources import scene_path
-from qvs_nav.sim.scene import load_scene
 
 GOAL_RADIUS_M, GOAL_ANGLE_DEG = 0.02, 1.0
 FAILURES = (*campaign.FAILURES, "no path", "exception")
@@ -55,11 +52,6 @@ def _memory(root: str):
     return load_memory(root)
 
 
-@cache
-def _scene(path: str):
-    return load_scene(scene_path(path))
-
-
 def one_run(job: tuple) -> dict:
     """One run of the benchmark (in a worker process): its row, whatever happens."""
     (
@@ -76,10 +68,6 @@ def one_run(job: tuple) -> dict:
         route_length,
         settings,
     ) = job
-    import cv2
-
-    cv2.setNumThreads(1)
-    cv2.setRNGSeed(seed * 100003 + index)
     row = {
         "kind": kind,
         "scene": f"{kind}-{scene_seed}",
@@ -89,16 +77,10 @@ def one_run(job: tuple) -> dict:
     }
     try:
         scenario0 = load_scenarios(scenarios_file)[name]
-        scenario = campaign.run_scenario(scenario0, spread, seed, index)
-        result = run(
-            scenario,
-            _scene(scenario.scene),
-            ControlParams(method=method),
-            settings,
-            features="tracked",
+        scenario, result = perturbed_run(
+            scenario0, method, "tracked", conditions, spread, seed, index, settings,
             memory=_memory(str(memory_root)),
-            conditions=campaign.run_conditions(conditions, seed, index),
-        )
+        )  # fmt: skip
     except QvsNavError as err:
         return {**row, **_failed("no path", str(err))}
     except Exception as err:  # a bug: counted, named, and the benchmark goes on
