@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from qvs_nav import __version__
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.memory.build import BuildParams
 from qvs_nav.core.memory.store import is_current, load_memory
@@ -34,13 +35,18 @@ MEASURING_SEEDS = 1000  # seeds from here on are never tuned on
 
 def prepare(kind: str, seed: int, work: Path, progress: bool = False) -> tuple:
     """(scenarios file, scenario name, memory directory, route length) of a generated scene,
-    taught again only when the scene or its scenarios changed."""
+    taught again only when the scene, its scenarios, the build parameters or qvs_nav's version
+    changed."""
     folder = Path(work) / f"{kind}-{seed}"
     generated = generate(kind, seed)
     scene_file, scenarios_file = generated.write(folder)
     name = next(iter(generated.scenarios))
     memory, taught = folder / "memory", folder / "memory.source"
-    source = hashlib.sha256(scene_file.read_bytes() + scenarios_file.read_bytes()).hexdigest()
+    source = hashlib.sha256(
+        scene_file.read_bytes()
+        + scenarios_file.read_bytes()
+        + f"{BuildParams()!r} {__version__}".encode()
+    ).hexdigest()
     if not (is_current(memory) and taught.is_file() and taught.read_text() == source):
         teach_scenario(load_scenarios(scenarios_file)[name], memory, BuildParams(), progress)
         taught.write_text(source)

@@ -7,8 +7,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from qvs_nav.core.errors import QvsNavError
-from qvs_nav.core.geometry.pose import pose_to_vector
+from qvs_nav.core.geometry.pose import between, pose_to_vector
 from qvs_nav.core.memory.build import BuildParams, build_memory_dir
+from qvs_nav.core.memory.keyframes import linked_poses
 from qvs_nav.resources import scene_path
 from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
@@ -57,8 +58,10 @@ def teach_scenario(scenario, out: Path, params: BuildParams, progress: bool = Tr
 
 
 def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bool = True):
-    """A memory of the scene's views at `poses`, built into `out`."""
+    """A memory of the scene's views at `poses`, with views added where consecutive ones share
+    no edge (linked_poses), built into `out`."""
     renderer = Renderer(scene)
+    poses = linked_poses(poses, renderer.render, params)
     frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
     return build_memory_dir(
         out,
@@ -86,7 +89,6 @@ def record_teach_bag(
 
     from qvs_nav.ros.bags import BagWriter, navigation_topics
     from qvs_nav.ros.convert import camera_info_message, image_message, pose_message, to_time
-    from qvs_nav.sim.trajectory import between
 
     scene, route = _route(scene_name, trajectory)
     taught = route.poses()

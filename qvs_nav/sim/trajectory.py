@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvs_nav.core.errors import SceneFileError
-from qvs_nav.core.geometry.pose import look_at, make_pose, pose_from_vector
-from qvs_nav.core.geometry.rotation import rotation_from_thetau, thetau_from_rotation
+from qvs_nav.core.geometry.pose import between, look_at, make_pose, pose_from_vector
+from qvs_nav.core.geometry.rotation import thetau_from_rotation
 
 
 @dataclass
@@ -74,12 +74,6 @@ def rounded(waypoints: list, radius: float) -> list:
 def _ends(poses: list) -> list:
     """An end's [arriving, leaving] poses, once if they are one."""
     return poses[:1] if poses[1] is poses[0] else list(poses)
-
-
-def between(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    """The pose a share s in [0, 1] of the way from a to b: straight line, geodesic rotation."""
-    R = a[:3, :3] @ rotation_from_thetau(s * thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
-    return make_pose(R, (1 - s) * a[:3, 3] + s * b[:3, 3])
 
 
 def pose_from_spec(path, field: str, spec) -> np.ndarray:

@@ -1,9 +1,13 @@
-"""Frames kept from a recorded teach run: by time, by camera travel, by image motion."""
+"""Frames kept from a recorded teach run: by time, by camera travel, by image motion; views
+added where consecutive ones share no edge."""
 
 import numpy as np
 
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.memory import keyframes
+from qvs_nav.core.memory.build import BuildParams
+from qvs_nav.core.memory.graph import link
+from qvs_nav.core.perception import features
 
 
 def test_by_time_keeps_one_frame_per_period():
@@ -27,3 +31,24 @@ def test_by_appearance_keeps_a_frame_when_the_image_moved_far_enough(renderers):
         for k in range(17)
     ]
     assert keyframes.by_appearance(images, 20.0) == [0, 4, 8, 12, 16]
+
+
+def test_linked_poses_adds_the_views_a_broken_link_needs(renderers):
+    """Two views 1.05 m apart over the planar scene (footprints 1.02 m wide at 0.8 m) share no
+    part of the scene; views added midway until every consecutive pair shares an edge, none
+    where a pair already does, and none with halvings 0."""
+    render = renderers["planar"].render
+    params = BuildParams(verification="homography")
+    near = [pose_from_vector([x, -0.4, -0.8, 0, 0, 0]) for x in (-0.6, -0.4)]
+    far = [pose_from_vector([x, -0.4, -0.8, 0, 0, 0]) for x in (-0.6, 0.45)]
+    joined = lambda a, b: link(  # noqa: E731
+        features.detect(render(a)), features.detect(render(b)), 0, 1, "homography", 30
+    )
+    assert joined(*near) is not None and joined(*far) is None
+    assert keyframes.linked_poses(near, render, params) == near
+    assert keyframes.linked_poses(far, render, params, halvings=0) == far
+    poses = keyframes.linked_poses(far, render, params)
+    assert 3 <= len(poses) <= 5 and poses[0] is far[0] and poses[-1] is far[-1]
+    xs = [p[0, 3] for p in poses]
+    assert xs == sorted(xs)  # the added views lie on the way, in order
+    assert all(joined(a, b) is not None for a, b in zip(poses[:-1], poses[1:]))

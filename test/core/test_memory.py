@@ -3,6 +3,7 @@ simulator's ground truth."""
 
 import json
 import shutil
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from qvs_nav.core.geometry.rotation import (
     thetau_from_rotation,
 )
 from qvs_nav.core.memory import build as build_module
+from qvs_nav.core.memory import planning
 from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
 from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.retrieval import RetrievalIndex
@@ -23,6 +25,8 @@ from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.core.memory.vocabulary import Vocabulary
 from qvs_nav.core.perception import features
 from qvs_nav.sim import truth
+from qvs_nav.sim.renderer import Renderer
+from qvs_nav.sim.scene import parse_scene
 
 SCENES = ("planar", "object", "corridor")
 
@@ -220,6 +224,81 @@ def test_candidate_pairs_come_from_retrieval_and_the_teach_order_not_all_pairs(t
     assert {(a, a + 1) for a in range(n - 1)} | {(a, a + 2) for a in range(n - 2)} <= set(pairs)
     by_retrieval = build_module.candidate_pairs(memory.index, words, 3, sequence=0)
     assert set(by_retrieval) < set(pairs)
+
+
+def _repeated_poster_route():
+    """Six posters in a row on z = 0, the first repeated as the last, 2 m on; the camera 0.8 m
+    over them (a footprint 1.02 m wide) taught along the row every 0.1 m."""
+    photos = ["astronaut", "coffee", "chelsea", "rocket", "motorcycle_left", "astronaut"]
+    posters = [
+        {
+            "name": f"poster{i}",
+            "corners": [[0.4 * i, -0.2, 0], [0.4 * i + 0.4, -0.2, 0], [0.4 * i + 0.4, 0.2, 0],
+                        [0.4 * i, 0.2, 0]],
+            "texture": {"photo": photo},
+        }
+        for i, photo in enumerate(photos)
+    ]  # fmt: skip
+    scene = parse_scene({"name": "repeated", "planes": posters})
+    return scene, [make_pose(np.eye(3), [x, 0.0, -0.8]) for x in np.arange(0.2, 2.21, 0.1)]
+
+
+def test_a_repeated_poster_gives_no_edge_between_views_that_cannot_overlap():
+    """Views 2 m apart both see the whole astronaut: their verified homography is near the
+    identity, while the chain of consecutive edges says that they are 2 m apart
+    (graph.against_the_sequence). With the check off the look-alike edges are there."""
+    scene, poses = _repeated_poster_route()
+    footprint = scene.camera.width / scene.camera.fx * 0.8
+    apart = (
+        lambda memory: [  # noqa: E731
+            (e.a, e.b)
+            for e in memory.graph.links
+            if np.linalg.norm(poses[e.a][:3, 3] - poses[e.b][:3, 3]) > footprint
+        ]
+    )
+    params = BuildParams(verification="homography")
+    renderer = Renderer(scene)
+    unchecked = build_memory(
+        _frames(renderer, poses), scene.camera, replace(params, chain_tolerance=1e9)
+    )
+    checked = build_memory(_frames(renderer, poses), scene.camera, params)
+    assert apart(unchecked), "the scene must give look-alike edges for the check to drop"
+    assert apart(checked) == []
+    # the edges within the footprint are all kept: the route is not cut
+    assert {(e.a, e.b) for e in checked.graph.links} == {
+        (e.a, e.b) for e in unchecked.graph.links if (e.a, e.b) not in apart(unchecked)
+    }
+    # and the plan from one end to the other follows the row
+    nodes = checked.graph.shortest_path(0, len(poses) - 1)
+    assert all(
+        np.linalg.norm(poses[a][:3, 3] - poses[b][:3, 3]) < footprint
+        for a, b in zip(nodes[:-1], nodes[1:])
+    )
+
+
+def test_a_view_links_only_to_the_place_of_its_best_verified_image(monkeypatch):
+    """A view over one copy of the repeated poster verifies against images of the other copy
+    too; planning.localize keeps the links within PLACE_HOPS of its best-verified image only,
+    so the view joins the graph in one place. Without the rule a link reaches the other end."""
+    scene, poses = _repeated_poster_route()
+    renderer = Renderer(scene)
+    memory = build_memory(
+        _frames(renderer, poses), scene.camera, BuildParams(verification="homography")
+    )
+    footprint = scene.camera.width / scene.camera.fx * 0.8
+    views = [make_pose(np.eye(3), [x, 0.03, -0.78]) for x in (0.25, 2.15)]
+
+    def farthest_link(view):
+        found = localize(memory, renderer.render(view), k=5)
+        return max(
+            np.linalg.norm(poses[int(i)][:3, 3] - view[:3, 3])
+            for i, edge in zip(found.ids, found.links)
+            if edge is not None
+        )
+
+    assert all(farthest_link(view) < footprint for view in views)
+    monkeypatch.setattr(planning, "PLACE_HOPS", len(poses))
+    assert any(farthest_link(view) > footprint for view in views)
 
 
 def test_every_taught_memory_plans_between_any_two_of_its_views(taught):

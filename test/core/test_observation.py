@@ -179,6 +179,50 @@ def test_a_tracked_point_that_contradicts_its_set_is_dropped_and_transferred(sce
     )
 
 
+class CheckedRecognizer:
+    """Recognizes given points, checked by their set's transfer model (as a look-alike is: the
+    copy of a poster fits a homography as well as the poster)."""
+
+    def __init__(self, found: dict):
+        self.found = found
+
+    def find(self, image, indices):
+        return dict(self.found), set()
+
+
+def test_a_recognized_point_far_from_where_its_set_is_transferred_is_a_look_alike(
+    scenes, monkeypatch
+):
+    """exp4, 5 cm beside psi_0, M_0 tracked exactly, so M_1 is placed by its transfer. Two
+    points of M_1 are recognized: one at its exact projection, one 250 px off (the same poster
+    one 0.4 m cell over, at 0.8 m). Only the first starts tracking (observer._look_alike)."""
+    r = route("exp4", scenes)
+    scene, observer = scenes["planar"], r.tracked
+    pose = r.poses[0].copy()
+    pose[0, 3] += 0.05
+    exact0, visible0 = exact_pixels(r, scene, 0, pose)
+    tracked = np.flatnonzero(visible0)
+    S0, S1 = r.path.sets[0], r.path.sets[1]
+    exact1, visible1 = exact_pixels(r, scene, 1, pose)
+    new = [j for j in np.flatnonzero(visible1) if S1.ids[j] not in set(S0.ids.tolist())]
+    good, copy = new[0], new[1]
+    observer.tracker = ExactTracker(S0.ids[tracked], exact0[tracked])
+    monkeypatch.setattr(
+        observer,
+        "recognizer",
+        CheckedRecognizer({S1.ids[good]: exact1[good], S1.ids[copy]: exact1[copy] + [250.0, 0]}),
+    )
+    monkeypatch.setattr(  # entering points are not registered here: only recognition adds
+        observer,
+        "_register",
+        lambda index, H31, image, new, predicted: (predicted, [False] * len(new)),
+    )
+    monkeypatch.setattr(observer, "frames", observer.search_every - 1)  # this frame searches
+    obs = observer.observe(r.renderer.render(pose))
+    assert np.isfinite(obs.positions[1][[good, copy]]).all()  # both placed by M_1's transfer
+    assert observer.tracker.added == [S1.ids[good]]
+
+
 def test_a_fitted_transfer_that_most_tracked_points_contradict_is_doubted_not_the_points(scenes):
     """7 of a set's 8 tracked points 9 px from where its transfer puts them: none is dropped (over
     doubt_share, a quarter), unless the transfer is one not to doubt (chained from a neighbour),

@@ -20,6 +20,12 @@ def make_pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return T
 
 
+def between(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """The pose a share s in [0, 1] of the way from a to b: straight line, geodesic rotation."""
+    R = a[:3, :3] @ rotation_from_thetau(s * thetau_from_rotation(a[:3, :3].T @ b[:3, :3]))
+    return make_pose(R, (1 - s) * a[:3, 3] + s * b[:3, 3])
+
+
 def pose_from_vector(vector) -> np.ndarray:
     """4x4 pose from [tx, ty, tz, rx, ry, rz] (theta-u in radians)."""
     v = np.asarray(vector, dtype=float).reshape(-1)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvs_nav.core.geometry.camera import Camera
-from qvs_nav.core.memory.graph import Graph, link
+from qvs_nav.core.memory.graph import Graph, against_the_sequence, link
 from qvs_nav.core.memory.retrieval import RetrievalIndex
 from qvs_nav.core.memory.store import MemoryWriter
 from qvs_nav.core.memory.visual_memory import MemoryImage, VisualMemory
@@ -32,6 +32,7 @@ class BuildParams:
     sequence: int = 2  # images after each, in the order recorded, verified too
     vocabulary_size: int = 2048
     threshold_px: float = 2.0  # RANSAC inlier threshold of the verification
+    chain_tolerance: float = 0.2  # of the image width: a planar edge against the teach order
 
 
 def candidate_pairs(index: RetrievalIndex, image_words: list, k: int, sequence: int = 2) -> list:
@@ -77,6 +78,10 @@ def build_memory(
         edge = link(found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
         if edge is not None:
             links.append(edge)
+    if model == "homography":
+        links = against_the_sequence(
+            links, [f.points for f in found], params.chain_tolerance * camera.width
+        )
     return VisualMemory(
         camera=camera,
         verification=model,

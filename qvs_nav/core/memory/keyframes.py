@@ -8,11 +8,15 @@ first frame and then a frame as soon as it is far enough from the last one kept:
   keeps the frames a live teach would have recorded when the spacing is the trajectory's;
 - by appearance: `shift_px`, the median image motion of corners of the last kept image,
   tracked by KLT into the frame (or all of them lost), without any pose.
+And, where views can be had at any pose (the simulator's teach), one more rule: by links, a view
+added between two consecutive ones that share no edge of the graph (linked_poses).
 """
 
 import numpy as np
 
+from qvs_nav.core.geometry.pose import between
 from qvs_nav.core.geometry.rotation import thetau_from_rotation
+from qvs_nav.core.memory.graph import link
 from qvs_nav.core.perception import features
 from qvs_nav.core.perception.tracking import track_klt
 
@@ -59,3 +63,28 @@ def by_appearance(images, shift_px: float, corners: int = 200) -> list:
             kept.append(i)
             reference = reference_of(images[i])
     return kept
+
+
+def linked_poses(poses: list, image_at, params, halvings: int = 2) -> list:
+    """The teach poses with views added where two consecutive ones share no edge (fewer than
+    params.min_matches matches verified by params.verification): the pose midway, and again in
+    each half still without one, at most `halvings` times. What a user teaching by hand does
+    where the memory breaks (a turn towards a bare wall, a fine-grained floor): record more
+    images there. A pair still unlinked after that stays so: the memory is in pieces there.
+    `image_at(pose)` renders or records the view at a pose; params is a build.BuildParams."""
+    model = params.verification or "fundamental"
+
+    def view(pose):
+        return pose, features.detect(image_at(pose))
+
+    def added(a, b, depth) -> list:
+        if depth == 0 or link(a[1], b[1], 0, 1, model, params.min_matches, params.threshold_px):
+            return []
+        middle = view(between(a[0], b[0], 0.5))
+        return [*added(a, middle, depth - 1), middle, *added(middle, b, depth - 1)]
+
+    views = [view(p) for p in poses[:1]]
+    for pose in poses[1:]:
+        nxt = view(pose)
+        views += [*added(views[-1], nxt, halvings), nxt]
+    return [pose for pose, _ in views]

@@ -23,6 +23,7 @@ from qvs_nav.core.path import ImagePath, matched_path, subsample, subsample_spre
 from qvs_nav.core.perception import features
 
 EVIDENCE_SHARE = 0.5  # of the best candidate's verified matches, to be ranked by score
+PLACE_HOPS = 2  # graph hops from the best-verified candidate that a view's links may reach
 
 
 @dataclass
@@ -78,6 +79,10 @@ def localize(
     translation tells them apart. Otherwise the score is the share of the view's features that
     are verified matches. Either way the candidates with at least EVIDENCE_SHARE of the most
     verified matches come first. Unverified candidates follow, by retrieval score, with score 0.
+
+    A view is in one place: a verified candidate more than PLACE_HOPS graph hops from the one
+    with the most verified matches is a look-alike (a poster repeated elsewhere on the route)
+    and keeps no link, whatever its score; it is ranked with the unverified ones.
     `node` is the view's node id in the links (the graph insertion of plan()).
     """
     found = features.detect(image)
@@ -87,6 +92,10 @@ def localize(
         for m in ranked.ids
     ]
     verified = np.array([0 if edge is None else len(edge.in_a) for edge in links])
+    if verified.any():
+        near = memory.graph.within(int(ranked.ids[np.argmax(verified)]), PLACE_HOPS)
+        links = [edge if int(m) in near else None for m, edge in zip(ranked.ids, links)]
+        verified = np.where(np.isin(ranked.ids, list(near)), verified, 0)
     if memory.verification == "homography":
         score = np.array(
             [

@@ -11,9 +11,11 @@ tracked point that its set's transfer places more than reject_px away is a track
 dropped and takes its transferred position, unless over a quarter of the set's tracked points are
 and the transfer was fitted to them: then the transfer is doubted, not the points. Every
 search_every frames the sets ahead that transfer cannot place yet are searched for by their
-descriptors (recognition.py). Recognized points that their set's transfer model could not check are
-tracked on probation: they take part in fitting the set's transfer, but the Observation shows them
-only once that transfer places them within reject_px (or drops them when it contradicts them).
+descriptors (recognition.py). A recognized point that its set's transfer places over look_alike_px
+away is the same texture elsewhere and is not tracked. Recognized points that their set's transfer
+model could not check are tracked on probation: they take part in fitting the set's transfer, but
+the Observation shows them only once that transfer places them within reject_px (or drops them when
+it contradicts them).
 """
 
 import numpy as np
@@ -62,6 +64,7 @@ class TrackedObserver:
         search_ahead: int = 2,
         located_share: float = 0.5,
         register_retry: int = 5,
+        look_alike_px: float = 40.0,
     ):
         self.path, self.models, self.camera, self.images = path, models, camera, images
         first_image = images[0]
@@ -75,6 +78,12 @@ class TrackedObserver:
             located_share,
         )
         self.register_retry = register_retry
+        self.look_alike = look_alike_px / camera.fx
+        # id -> (set, row) of the first set each point is in: where its transfer is read
+        self._row_of = {}
+        for index, S in enumerate(path.sets):
+            for row, point in enumerate(S.ids.tolist()):
+                self._row_of.setdefault(point, (index, row))
         # id -> the frame from which a point whose registration failed is tried again
         self._retry_at = {}
         self.recognizer = SetRecognizer(
@@ -389,12 +398,24 @@ class TrackedObserver:
                 image, obs.positions, obs.tracked, obs.visible, plane_only
             )
             for point, position in located.items():
-                if point not in tracked and point not in entering:
-                    entering[point] = position
-                    if point in unchecked:
-                        self._unchecked.add(point)
+                if point in tracked or point in entering or self._look_alike(obs, point, position):
+                    continue
+                entering[point] = position
+                if point in unchecked:
+                    self._unchecked.add(point)
         if entering:
             self.tracker.add(np.array(list(entering.values())), np.array(list(entering)))
+
+    def _look_alike(self, obs: Observation, point: int, pixel: np.ndarray) -> bool:
+        """Whether a recognized point lies over look_alike_px from where its set's transfer
+        places it: the same texture elsewhere (a poster repeated along the route), not the
+        point. A point its transfer does not place is taken as found."""
+        index, row = self._row_of[point]
+        expected = obs.positions[index][row]
+        if not np.all(np.isfinite(expected)):
+            return False
+        found = self.camera.to_normalized(np.asarray(pixel, float)[None])[0]
+        return bool(np.linalg.norm(found - expected) > self.look_alike)
 
 
 def _too_many(wrong: int, count: int, share: float) -> bool:
