@@ -32,14 +32,6 @@ class ImagePath:
         return len(self.sets)
 
 
-def subsample(i1: np.ndarray, i2: np.ndarray, max_count: int, rng) -> tuple:
-    """At most max_count of the matches (i1, i2), a random choice kept in order."""
-    if len(i1) <= max_count:
-        return i1, i2
-    keep = np.sort(rng.choice(len(i1), max_count, replace=False))
-    return i1[keep], i2[keep]
-
-
 def subsample_spread(
     i1: np.ndarray, i2: np.ndarray, max_count: int, pixels: np.ndarray, cells: int = 6
 ) -> tuple:

@@ -101,7 +101,7 @@ def measure_campaigns(runs: int, seed: int, jobs: int) -> list:
     return out
 
 
-GENERATED = {"scenes": 12, "runs": 2, "seed": 1000}  # the report's generated-scene benchmark
+GENERATED = {"scenes": 30, "runs": 2, "seed": 1000}  # the report's generated-scene benchmark
 
 
 def measure(work: Path, runs: int, seed: int, jobs: int, reuse: bool, parts, echo=print) -> dict:
@@ -121,15 +121,18 @@ def measure(work: Path, runs: int, seed: int, jobs: int, reuse: bool, parts, ech
         "bench": lambda: bench.run(repeat=50, echo=lambda *_: None),
     }
     work.mkdir(parents=True, exist_ok=True)
-    data = {}
+    data, measured = {}, {}
     for name, make in makers.items():
-        path = work / f"{name}.json"
+        path, stamp = work / f"{name}.json", work / f"{name}.measured"
         if name in parts and not (reuse and path.exists()):
             echo(f"measuring {name} ...")
             path.write_text(json.dumps(make(), default=float))
+            m = machine()
+            stamp.write_text(f"{m['commit']}{'+' if m['dirty'] else ''} {m['date']}")
         if path.exists():
             data[name] = json.loads(path.read_text())
-    data["machine"] = machine()
+            measured[name] = stamp.read_text().strip() if stamp.exists() else "unknown"
+    data["machine"], data["measured"] = machine(), measured
     return data
 
 
@@ -277,6 +280,18 @@ def write(data: dict, out: Path) -> list:
         "on another CPU (numpy's and OpenCV's vector code is chosen by the CPU).",
         "",
     ]
+    earlier = {
+        name: when
+        for name, when in data.get("measured", {}).items()
+        if when.split()[0] != m["commit"]
+    }
+    if earlier:
+        lines += [
+            "Measured at an earlier commit (`--reuse`, or `--only` other parts): "
+            + ", ".join(f"{name} at {when}" for name, when in earlier.items())
+            + ". A `+` marks uncommitted changes.",
+            "",
+        ]
     img = out.parent / "img"
     for features, title in (
         ("tracked", "Rendered pixels (tracked features)"),

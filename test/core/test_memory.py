@@ -301,6 +301,27 @@ def test_a_view_links_only_to_the_place_of_its_best_verified_image(monkeypatch):
     assert any(farthest_link(view) > footprint for view in views)
 
 
+def test_two_new_views_of_a_repeated_poster_are_not_joined_directly():
+    """A start view over the first astronaut and a goal view over its copy 1.9 m on share a
+    verified homography; planning.plan joins two new views directly only when they are
+    localized in one place of the graph, so the plan follows the row."""
+    scene, poses = _repeated_poster_route()
+    renderer = Renderer(scene)
+    memory = build_memory(
+        _frames(renderer, poses), scene.camera, BuildParams(verification="homography")
+    )
+    start, goal = (renderer.render(make_pose(np.eye(3), [x, 0.02, -0.8])) for x in (0.25, 2.15))
+    found = [features.detect(image) for image in (start, goal)]
+    assert features.verify(*_matched_points(*found), "homography")[1].sum() >= memory.min_matches
+    planned = plan(memory, start, goal)
+    assert len(planned.nodes) > 3 and planned.nodes[0] == "start" and planned.nodes[-1] == "goal"
+
+
+def _matched_points(fa, fb):
+    ia, ib = features.match(fa, fb)
+    return fa.points[ia], fb.points[ib]
+
+
 def test_every_taught_memory_plans_between_any_two_of_its_views(taught):
     for name in SCENES:
         memory, poses = taught[name]

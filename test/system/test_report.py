@@ -37,3 +37,24 @@ def test_the_generated_scene_section_counts_what_the_benchmark_measured(tmp_path
     assert "| 2 | 50 % | 1 |" in room  # its one failure: lost tracking, the first mode
     (headline,) = [r for r in report.headline(data) if "generated scenes" in r]
     assert "50 % reach the goal, 1 false done" in headline
+
+
+def test_a_part_measured_at_another_commit_is_named_with_its_commit(tmp_path, monkeypatch):
+    """`qvs-nav report --only generalization` reads the other parts from --work: results.md
+    names the commit each of those was measured at, and only those."""
+    rows = [_row("room", True)]
+    result = {"scenes": 1, "runs": 1, "seed": 1000, "faults": "none", "measuring": True,
+              "summary": summarize(rows), "methods": {"qualitative": summarize(rows)}}  # fmt: skip
+    (tmp_path / "bench.json").write_text("{}")
+    (tmp_path / "bench.measured").write_text("abc1234 2026-01-02")
+    now = {**report.machine(), "commit": "def5678", "dirty": False}
+    monkeypatch.setattr(report, "machine", lambda: now)
+    monkeypatch.setattr("qvs_nav.eval.generalization.run_benchmark", lambda **kwargs: result)
+    data = report.measure(tmp_path, 1, 1, 1, False, ["generalization"], echo=lambda *_: None)
+    assert data["measured"] == {
+        "generalization": "def5678 " + now["date"],
+        "bench": "abc1234 2026-01-02",
+    }
+    lines = report.write(data, tmp_path / "results.md")
+    (line,) = [x for x in lines if x.startswith("Measured at an earlier commit")]
+    assert "bench at abc1234 2026-01-02" in line and "generalization" not in line

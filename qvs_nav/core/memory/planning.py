@@ -19,7 +19,7 @@ from qvs_nav.core.geometry.homography import (
 )
 from qvs_nav.core.memory.graph import Graph, link
 from qvs_nav.core.memory.visual_memory import VisualMemory
-from qvs_nav.core.path import ImagePath, matched_path, subsample, subsample_spread
+from qvs_nav.core.path import ImagePath, matched_path, subsample_chained, subsample_spread
 from qvs_nav.core.perception import features
 
 EVIDENCE_SHARE = 0.5  # of the best candidate's verified matches, to be ranked by score
@@ -178,6 +178,16 @@ class _End:
             )
 
 
+def _one_place(memory: VisualMemory, start: _End, goal: _End) -> bool:
+    """Whether two new views are localized in one place of the graph: an image linked to one is
+    within PLACE_HOPS of an image linked to the other. Only then may they be joined directly: a
+    view of a poster repeated at the goal matches the goal view as well as the goal does."""
+    near = set()
+    for edge in goal.links:
+        near |= memory.graph.within(edge.b, PLACE_HOPS)
+    return any(edge.b in near for edge in start.links)
+
+
 def _unreachable(memory: VisualMemory, start: _End, goal: _End) -> PlanningError:
     labels = memory.graph.components()
     sizes = np.bincount(labels)
@@ -209,14 +219,16 @@ def plan(
 
     The controller gets at most max_per_set matches per set of a planar memory, spread over the
     set's first image (path.subsample_spread), and at most max_per_parallax_set of a non-planar
-    memory, a seeded random choice (None: all). A non-planar set is transferred by plane +
-    parallax (eqs. 1-4) fitted to its own tracked points, on its reference plane and off it,
-    which 60 random matches over several planes leave too few of (docs/deviations.md).
+    memory, a seeded choice that keeps first the points continuing from M_{i-1} and into M_{i+1}
+    (path.subsample_chained; None: all). A non-planar set is transferred by plane + parallax
+    (eqs. 1-4) fitted to its own tracked points, on its reference plane and off it, which 60
+    random matches over several planes leave too few of (docs/deviations.md), and the points it
+    shares with the set before are the ones tracked when it comes into view.
     """
     n = len(memory)
     s, g = _End(memory, "start", n, start, k), _End(memory, "goal", n + 1, goal, k)
     extra = s.links + g.links
-    if s.image is not None and g.image is not None:
+    if s.image is not None and g.image is not None and _one_place(memory, s, g):
         direct = link(s.found, g.found, n, n + 1, memory.verification, memory.min_matches)
         extra += [direct] if direct is not None else []
     nodes = memory.graph.shortest_path(s.node, g.node, extra) if s.node != g.node else [s.node]
@@ -239,7 +251,7 @@ def plan(
             for f, (i1, i2) in zip(found, matches)
         ]
     elif memory.verification != "homography" and max_per_parallax_set:
-        matches = [subsample(i1, i2, max_per_parallax_set, rng) for i1, i2 in matches]
+        matches = subsample_chained(matches, max_per_parallax_set, rng)
     path, models = matched_path(found, matches, memory.camera, 2.0)
     path.poses = [None if v in ends else memory.images[v].pose for v in nodes]
     labels = [ends[v].label if v in ends else int(v) for v in nodes]
