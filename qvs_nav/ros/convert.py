@@ -5,6 +5,7 @@ MessageError with the reason when a message cannot be used; nodes drop such mess
 Stamps given to the message builders are seconds or a builtin_interfaces/Time.
 """
 
+import cv2
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist
@@ -17,7 +18,18 @@ from qvs_nav.core.path import ImagePath, MatchedSet
 from qvs_nav.core.perception.observation import Observation, checked_observation
 
 POSITION_LIMIT = 1e6  # metres: a pose farther than this is an error, not a place
-ENCODINGS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
+# sensor_msgs/Image encodings taken, with their bytes a pixel and OpenCV's conversion to grey
+# (None: already grey). yuv422 is ROS's UYVY, yuv422_yuy2 YUYV (sensor_msgs image_encodings.h).
+ENCODINGS = {
+    "mono8": (1, None),
+    "mono16": (2, None),
+    "bgr8": (3, cv2.COLOR_BGR2GRAY),
+    "rgb8": (3, cv2.COLOR_RGB2GRAY),
+    "bgra8": (4, cv2.COLOR_BGRA2GRAY),
+    "rgba8": (4, cv2.COLOR_RGBA2GRAY),
+    "yuv422": (2, cv2.COLOR_YUV2GRAY_UYVY),
+    "yuv422_yuy2": (2, cv2.COLOR_YUV2GRAY_YUY2),
+}
 
 
 class MessageError(QvsNavError, ValueError):
@@ -51,7 +63,7 @@ def image_message(image: np.ndarray, stamp, frame_id: str) -> Image:
         width=image.shape[1],
         encoding=encoding,
         is_bigendian=0,
-        step=image.shape[1] * ENCODINGS[encoding],
+        step=image.shape[1] * ENCODINGS[encoding][0],
     )
     msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     msg.data = np.ascontiguousarray(image).tobytes()
@@ -59,15 +71,18 @@ def image_message(image: np.ndarray, stamp, frame_id: str) -> Image:
 
 
 def image_array(msg: Image, shape: tuple = None) -> np.ndarray:
-    """The grey image (H, W) uint8 of a mono8, bgr8 or rgb8 message; of the given (H, W) shape,
-    when one is given (the camera's)."""
-    channels = ENCODINGS.get(msg.encoding)
-    if channels is None:
+    """The grey image (H, W) uint8 of a message in any of ENCODINGS, by OpenCV's conversion
+    (mono16 scaled by 1/256, in the message's byte order); of the given (H, W) shape, when one
+    is given (the camera's)."""
+    if msg.encoding not in ENCODINGS:
         raise MessageError(
             f"image encoding {msg.encoding!r} not supported (use {', '.join(ENCODINGS)})"
         )
-    if msg.height == 0 or msg.width == 0 or msg.step < msg.width * channels:
+    size, code = ENCODINGS[msg.encoding]
+    if msg.height == 0 or msg.width == 0 or msg.step < msg.width * size:
         raise MessageError(f"image of {msg.width}x{msg.height} with step {msg.step} is malformed")
+    if msg.encoding.startswith("yuv422") and msg.width % 2:
+        raise MessageError(f"a {msg.encoding} image needs an even width, got {msg.width}")
     if shape is not None and (msg.height, msg.width) != tuple(shape):
         raise MessageError(
             f"image of {msg.width}x{msg.height}, the camera's is {shape[1]}x{shape[0]} "
@@ -81,11 +96,16 @@ def image_array(msg: Image, shape: tuple = None) -> np.ndarray:
     # a view of the message's own buffer (array.array), copied once below: through bytes() first,
     # a second 300 KB copy cost 0.5 to 0.7 ms a 640x480 frame here, against 0.015 without
     rows = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)
-    pixels = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
-    if channels == 1:
-        return pixels[:, :, 0].copy()
-    weights = (0.114, 0.587, 0.299) if msg.encoding == "bgr8" else (0.299, 0.587, 0.114)
-    return np.clip(pixels @ np.array(weights) + 0.5, 0, 255).astype(np.uint8)
+    pixels = rows[:, : msg.width * size]
+    if msg.encoding == "mono8":
+        return pixels.copy()
+    if msg.encoding == "mono16":
+        words = pixels.copy().view(">u2" if msg.is_bigendian else "<u2")
+        return cv2.convertScaleAbs(words.astype(np.uint16), alpha=1.0 / 256.0)
+    channels = size if not msg.encoding.startswith("yuv422") else 2
+    return cv2.cvtColor(
+        np.ascontiguousarray(pixels).reshape(msg.height, msg.width, channels), code
+    )
 
 
 def twist_array(msg: Twist) -> np.ndarray:

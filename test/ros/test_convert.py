@@ -37,6 +37,49 @@ def test_colour_images_are_read_as_grey_with_the_bt601_weights():
     assert np.all(grey == round(0.299 * 200))
 
 
+def _encoded(grey: np.ndarray, encoding: str, bigendian: bool = False) -> Image:
+    """grey (H, W) written in `encoding` by hand from the format's definition (colour: equal
+    channels; alpha 255; YUV: Y the grey, U = V = 128; mono16: grey * 256 + 37)."""
+    h, w = grey.shape
+    if encoding in ("bgr8", "rgb8", "bgra8", "rgba8"):
+        channels = [grey] * 3 + ([np.full_like(grey, 255)] if encoding.endswith("a8") else [])
+        data = np.stack(channels, axis=2)
+    elif encoding == "mono16":
+        data = (grey.astype(np.uint16) * 256 + 37).astype(">u2" if bigendian else "<u2")
+        data = data.view(np.uint8)
+    else:  # UYVY (yuv422) or YUYV (yuv422_yuy2): two bytes a pixel, chroma shared by two
+        chroma = np.full_like(grey, 128)
+        pair = (chroma, grey) if encoding == "yuv422" else (grey, chroma)
+        data = np.stack(pair, axis=2)
+    data = np.ascontiguousarray(data).reshape(h, -1)
+    return Image(
+        height=h, width=w, encoding=encoding, is_bigendian=int(bigendian),
+        step=data.shape[1], data=data.tobytes(),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "encoding, bigendian",
+    [(e, False) for e in ("bgr8", "rgb8", "bgra8", "rgba8", "yuv422", "yuv422_yuy2", "mono16")]
+    + [("mono16", True)],
+)
+def test_every_camera_encoding_gives_the_grey_it_was_written_from(encoding, bigendian):
+    grey = np.random.default_rng(2).integers(0, 256, (6, 8), dtype=np.uint8)
+    np.testing.assert_array_equal(image_array(_encoded(grey, encoding, bigendian)), grey)
+
+
+def test_colour_channels_are_weighted_in_their_own_order():
+    """Red 200 is 0.299 * 200 = 60 in rgb8 and rgba8 as in bgr8 and bgra8 (BT.601)."""
+    for encoding, red in (("bgr8", 2), ("bgra8", 2), ("rgb8", 0), ("rgba8", 0)):
+        pixels = np.zeros((2, 4, len(encoding) - 1), np.uint8)
+        pixels[..., red] = 200
+        msg = Image(
+            height=2, width=4, encoding=encoding, step=4 * pixels.shape[2],
+            data=pixels.tobytes(),
+        )  # fmt: skip
+        assert np.all(image_array(msg) == 60), encoding
+
+
 def test_padded_rows_are_cropped_to_the_width():
     msg = Image(
         height=2, width=3, encoding="mono8", step=4, data=bytes([1, 2, 3, 99, 4, 5, 6, 99])
@@ -48,9 +91,10 @@ def test_padded_rows_are_cropped_to_the_width():
     "msg, reason",
     [
         (
-            Image(height=2, width=3, encoding="mono16", step=6, data=bytes(12)),
-            "encoding 'mono16' not supported",
+            Image(height=2, width=3, encoding="16UC1", step=6, data=bytes(12)),
+            "encoding '16UC1' not supported",
         ),
+        (Image(height=2, width=3, encoding="yuv422", step=6, data=bytes(12)), "even width"),
         (Image(height=2, width=3, encoding="mono8", step=3, data=bytes(5)), "5 bytes, 6 expected"),
         (Image(height=0, width=3, encoding="mono8", step=3, data=b""), "malformed"),
         (Image(height=2, width=3, encoding="bgr8", step=3, data=bytes(6)), "malformed"),
