@@ -58,7 +58,7 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(
     # images the tracker cannot use: unsupported encoding, wrong step, truncated data
     good = image_message(renderers["planar"].render(poses[0]), h.now, "camera")
     bad = [
-        Image(height=480, width=640, encoding="mono16", step=1280, data=bytes(1280 * 480)),
+        Image(height=480, width=640, encoding="16UC1", step=1280, data=bytes(1280 * 480)),
         Image(height=480, width=640, encoding="mono8", step=600, data=bytes(600 * 480)),
         Image(height=480, width=640, encoding="mono8", step=640, data=bytes(1000)),
     ]

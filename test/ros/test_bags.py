@@ -264,16 +264,16 @@ def test_bad_bags_give_a_clear_error_and_exit_code_2(tmp_path, capsys):
         "geometry_msgs/msg/PoseStamped",
         "expected sensor_msgs/msg/Image",
     )
-    mono16 = tmp_path / "mono16"
-    writer = BagWriter(mono16, {"/camera/image_raw": navigation_topics()["/camera/image_raw"]})
+    depth = tmp_path / "depth"
+    writer = BagWriter(depth, {"/camera/image_raw": navigation_topics()["/camera/image_raw"]})
     writer.write(
-        "/camera/image_raw", 1, Image(height=4, width=4, encoding="mono16", step=8, data=bytes(32))
+        "/camera/image_raw", 1, Image(height=4, width=4, encoding="16UC1", step=8, data=bytes(32))
     )
     writer.close()
     _fails(
-        ["memory", "build", "--bag", str(mono16), "--every-s", "1", "--out", out],
+        ["memory", "build", "--bag", str(depth), "--every-s", "1", "--out", out],
         capsys,
-        "mono16",
+        "16UC1",
         "not supported",
     )
     assert not Path(out).exists()  # nothing written
