@@ -60,12 +60,11 @@ def teach_scenario(scenario, out: Path, params: BuildParams, progress: bool = Tr
 def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bool = True):
     """A memory of the scene's views at `poses`, with views added where consecutive ones share
     no edge (linked_poses), built into `out`."""
-    renderer = Renderer(scene)
-    poses = linked_poses(poses, renderer.render, params)
-    frames = ((renderer.render(p), float(i), pose_to_vector(p)) for i, p in enumerate(poses))
+    views = linked_poses(poses, Renderer(scene).render, params)
+    frames = ((image, float(i), pose_to_vector(p)) for i, (p, image) in enumerate(views))
     return build_memory_dir(
         out,
-        tqdm(frames, total=len(poses), desc="teach", leave=False, disable=not progress),
+        tqdm(frames, total=len(views), desc="teach", leave=False, disable=not progress),
         scene.camera,
         params,
         progress_bars(progress),

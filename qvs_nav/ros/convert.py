@@ -102,10 +102,7 @@ def image_array(msg: Image, shape: tuple = None) -> np.ndarray:
     if msg.encoding == "mono16":
         words = pixels.copy().view(">u2" if msg.is_bigendian else "<u2")
         return cv2.convertScaleAbs(words.astype(np.uint16), alpha=1.0 / 256.0)
-    channels = size if not msg.encoding.startswith("yuv422") else 2
-    return cv2.cvtColor(
-        np.ascontiguousarray(pixels).reshape(msg.height, msg.width, channels), code
-    )
+    return cv2.cvtColor(np.ascontiguousarray(pixels).reshape(msg.height, msg.width, size), code)
 
 
 def twist_array(msg: Twist) -> np.ndarray:

@@ -36,7 +36,7 @@ def test_by_appearance_keeps_a_frame_when_the_image_moved_far_enough(renderers):
 def test_linked_poses_adds_the_views_a_broken_link_needs(renderers):
     """Two views 1.05 m apart over the planar scene (footprints 1.02 m wide at 0.8 m) share no
     part of the scene; views added midway until every consecutive pair shares an edge, none
-    where a pair already does, and none with halvings 0."""
+    where a pair already does, and none with halvings 0; each with its image."""
     render = renderers["planar"].render
     params = BuildParams(verification="homography")
     near = [pose_from_vector([x, -0.4, -0.8, 0, 0, 0]) for x in (-0.6, -0.4)]
@@ -45,9 +45,15 @@ def test_linked_poses_adds_the_views_a_broken_link_needs(renderers):
         features.detect(render(a)), features.detect(render(b)), 0, 1, "homography", 30
     )
     assert joined(*near) is not None and joined(*far) is None
-    assert keyframes.linked_poses(near, render, params) == near
-    assert keyframes.linked_poses(far, render, params, halvings=0) == far
-    poses = keyframes.linked_poses(far, render, params)
+
+    def linked(poses, **kw):  # the poses, each image checked to be the view at its pose
+        views = keyframes.linked_poses(poses, render, params, **kw)
+        assert all(np.array_equal(image, render(pose)) for pose, image in views)
+        return [pose for pose, _ in views]
+
+    assert linked(near) == near
+    assert linked(far, halvings=0) == far
+    poses = linked(far)
     assert 3 <= len(poses) <= 5 and poses[0] is far[0] and poses[-1] is far[-1]
     xs = [p[0, 3] for p in poses]
     assert xs == sorted(xs)  # the added views lie on the way, in order

@@ -19,6 +19,7 @@ from qvs_nav.core.geometry.rotation import (
 from qvs_nav.core.memory import build as build_module
 from qvs_nav.core.memory import planning
 from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
+from qvs_nav.core.memory.graph import link
 from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.retrieval import RetrievalIndex
 from qvs_nav.core.memory.store import is_current, load_memory
@@ -312,14 +313,9 @@ def test_two_new_views_of_a_repeated_poster_are_not_joined_directly():
     )
     start, goal = (renderer.render(make_pose(np.eye(3), [x, 0.02, -0.8])) for x in (0.25, 2.15))
     found = [features.detect(image) for image in (start, goal)]
-    assert features.verify(*_matched_points(*found), "homography")[1].sum() >= memory.min_matches
+    assert link(*found, 0, 1, "homography", memory.min_matches) is not None  # they would join
     planned = plan(memory, start, goal)
     assert len(planned.nodes) > 3 and planned.nodes[0] == "start" and planned.nodes[-1] == "goal"
-
-
-def _matched_points(fa, fb):
-    ia, ib = features.match(fa, fb)
-    return fa.points[ia], fb.points[ib]
 
 
 def test_every_taught_memory_plans_between_any_two_of_its_views(taught):

@@ -66,20 +66,20 @@ def against_the_sequence(links: list, points: list, tolerance_px: float) -> list
     `tolerance_px` (median) of their matches in b. A poster repeated at two places of a route
     gives an edge whose homography is near the identity while the chain says that the two views
     are a room's width apart. An edge whose chain is broken (a consecutive pair without an
-    edge) cannot be checked and is kept. `points[i]`: image i's feature points (pixels)."""
+    edge) cannot be checked and is kept. Links as link() makes them for a < b, with their
+    model; `points[i]`: image i's feature points (pixels)."""
     step = {edge.a: edge.model for edge in links if edge.b == edge.a + 1}
     kept = []
     for edge in links:
-        a, b = min(edge.a, edge.b), max(edge.a, edge.b)
+        a, b = edge.a, edge.b
         if b == a + 1 or not all(i in step for i in range(a, b)):
             kept.append(edge)
             continue
         H = np.eye(3)
         for i in range(a, b):
             H = step[i] @ H
-        in_a, in_b = (edge.in_a, edge.in_b) if edge.a == a else (edge.in_b, edge.in_a)
-        x = np.c_[points[a][in_a], np.ones(len(in_a))] @ H.T
-        error = np.linalg.norm(x[:, :2] / x[:, 2:] - points[b][in_b], axis=1)
+        x = np.c_[points[a][edge.in_a], np.ones(len(edge.in_a))] @ H.T
+        error = np.linalg.norm(x[:, :2] / x[:, 2:] - points[b][edge.in_b], axis=1)
         if np.median(error) <= tolerance_px:
             kept.append(edge)
     return kept
@@ -126,10 +126,14 @@ class Graph:
         """Connected-component label of every image."""
         return connected_components(self.matrix(), directed=False)[1]
 
-    def within(self, node: int, hops: int) -> set:
-        """The images at most `hops` edges from `node`, itself included."""
-        steps = dijkstra(self.matrix(), directed=False, indices=node, unweighted=True, limit=hops)
-        return set(np.flatnonzero(np.isfinite(steps)).tolist())
+    def within(self, nodes, hops: int) -> set:
+        """The images at most `hops` edges from any of `nodes` (an id or several), themselves
+        included."""
+        nodes = np.atleast_1d(np.asarray(nodes, int))
+        if len(nodes) == 0:
+            return set()
+        steps = dijkstra(self.matrix(), directed=False, indices=nodes, unweighted=True, limit=hops)
+        return set(np.flatnonzero(np.isfinite(steps).any(axis=0)).tolist())
 
     def shortest_path(self, start: int, goal: int, extra: list = ()) -> list:
         """Node ids of a least-weight path start..goal, or [] when goal is not reachable."""

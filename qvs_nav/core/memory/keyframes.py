@@ -66,7 +66,8 @@ def by_appearance(images, shift_px: float, corners: int = 200) -> list:
 
 
 def linked_poses(poses: list, image_at, params, halvings: int = 2) -> list:
-    """The teach poses with views added where two consecutive ones share no edge (fewer than
+    """(pose, image) of the teach poses with views added where two consecutive ones share no
+    edge (fewer than
     params.min_matches matches verified by params.verification): the pose midway, and again in
     each half still without one, at most `halvings` times. What a user teaching by hand does
     where the memory breaks (a turn towards a bare wall, a fine-grained floor): record more
@@ -75,10 +76,11 @@ def linked_poses(poses: list, image_at, params, halvings: int = 2) -> list:
     model = params.verification or "fundamental"
 
     def view(pose):
-        return pose, features.detect(image_at(pose))
+        image = image_at(pose)
+        return pose, image, features.detect(image)
 
     def added(a, b, depth) -> list:
-        if depth == 0 or link(a[1], b[1], 0, 1, model, params.min_matches, params.threshold_px):
+        if depth == 0 or link(a[2], b[2], 0, 1, model, params.min_matches, params.threshold_px):
             return []
         middle = view(between(a[0], b[0], 0.5))
         return [*added(a, middle, depth - 1), middle, *added(middle, b, depth - 1)]
@@ -87,4 +89,4 @@ def linked_poses(poses: list, image_at, params, halvings: int = 2) -> list:
     for pose in poses[1:]:
         nxt = view(pose)
         views += [*added(views[-1], nxt, halvings), nxt]
-    return [pose for pose, _ in views]
+    return [(pose, image) for pose, image, _ in views]

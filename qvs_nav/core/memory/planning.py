@@ -94,8 +94,9 @@ def localize(
     verified = np.array([0 if edge is None else len(edge.in_a) for edge in links])
     if verified.any():
         near = memory.graph.within(int(ranked.ids[np.argmax(verified)]), PLACE_HOPS)
-        links = [edge if int(m) in near else None for m, edge in zip(ranked.ids, links)]
-        verified = np.where(np.isin(ranked.ids, list(near)), verified, 0)
+        here = np.isin(ranked.ids, list(near))
+        links = [edge if ok else None for ok, edge in zip(here, links)]
+        verified = np.where(here, verified, 0)
     if memory.verification == "homography":
         score = np.array(
             [
@@ -182,9 +183,7 @@ def _one_place(memory: VisualMemory, start: _End, goal: _End) -> bool:
     """Whether two new views are localized in one place of the graph: an image linked to one is
     within PLACE_HOPS of an image linked to the other. Only then may they be joined directly: a
     view of a poster repeated at the goal matches the goal view as well as the goal does."""
-    near = set()
-    for edge in goal.links:
-        near |= memory.graph.within(edge.b, PLACE_HOPS)
+    near = memory.graph.within([edge.b for edge in goal.links], PLACE_HOPS)
     return any(edge.b in near for edge in start.links)
 
 
