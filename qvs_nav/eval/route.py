@@ -213,10 +213,11 @@ class Route:
                 ).sum()
             )
         else:
-            found = feature_detection.detect(frame.image)
+            lens = self.scene.camera
+            found = feature_detection.detect(frame.image, lens)
             shares = lambda j: len(
                 feature_detection.match_and_verify(
-                    found, feature_detection.detect(self.images[j]), self.scenario.verification
+                    found, feature_detection.detect(self.images[j], lens), self.scenario.verification
                 )[0]
             )
         counts = [shares(j) for j in range(1, len(self.poses))]

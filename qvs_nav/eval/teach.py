@@ -60,7 +60,7 @@ def teach_scenario(scenario, out: Path, params: BuildParams, progress: bool = Tr
 def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bool = True):
     """A memory of the scene's views at `poses`, with views added where consecutive ones share
     no edge (linked_poses), built into `out`."""
-    views = linked_poses(poses, Renderer(scene).render, params)
+    views = linked_poses(poses, Renderer(scene).render, params, scene.camera)
     frames = ((image, float(i), pose_to_vector(p)) for i, (p, image) in enumerate(views))
     return build_memory_dir(
         out,

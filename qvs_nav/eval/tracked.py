@@ -33,7 +33,7 @@ def rendered_path(
     Raises QvsNavError when two consecutive images share fewer than MIN_MATCHES verified matches.
     """
     rng = np.random.default_rng(seed)
-    found = [features.detect(image) for image in images]
+    found = [features.detect(image, camera) for image in images]
     matches = []
     for i in range(len(images) - 1):
         i1, i2, _ = features.match_and_verify(found[i], found[i + 1], verification, threshold_px)

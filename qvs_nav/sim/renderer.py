@@ -6,6 +6,8 @@ p ~ K [R^T a_u, R^T a_v, R^T (c0 - c)] (s, t, 1): a homography whatever the pose
 of the plane in front of the camera is drawn: the plane's polygon is clipped against the near
 plane z = NEAR in the camera frame, and the warped texture is copied inside that polygon only.
 Textures are sampled from a mip level matched to their footprint, so distant planes do not alias.
+A camera with lens distortion is rendered as a pinhole view on a canvas large enough for the
+lens's field, then resampled at each raw pixel's ideal position (cv2.remap).
 """
 
 import math
@@ -25,6 +27,22 @@ EDGE_ON_M = 1e-9  # a camera this near a plane's plane sees it edge-on: the plan
 DEPTH_TOLERANCE = 0.01  # a surface nearer by this share of its depth hides what is behind it
 _SUBPIXEL_BITS = 4
 _SUBPIXEL = float(1 << _SUBPIXEL_BITS)
+
+
+def _canvas(camera: Camera) -> tuple:
+    """(the pinhole camera drawn, the raw image's maps into it or None). A distorted camera's
+    canvas has its focal lengths and the size of the box its raw pixels undistort into; the
+    maps give each raw pixel its position on the canvas."""
+    if not camera.distorted:
+        return camera, None
+    u, v = np.meshgrid(np.arange(camera.width, dtype=float), np.arange(camera.height, dtype=float))
+    ideal = camera.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
+    low = np.floor(ideal.min(axis=0)) - 2.0
+    size = np.ceil(ideal.max(axis=0) - low).astype(int) + 3
+    cx, cy = (float(v) for v in (camera.cx, camera.cy) - low)
+    canvas = Camera(camera.fx, camera.fy, cx, cy, *size.tolist())
+    maps = (ideal - low).astype(np.float32).reshape(camera.height, camera.width, 2)
+    return canvas, maps
 
 
 def clip_polygon_near(points: np.ndarray, near: float = NEAR) -> np.ndarray:
@@ -109,7 +127,8 @@ class Renderer:
         self.camera = camera or scene.camera
         self.color = color
         self._pyramids = [mip_pyramid(self._with_alpha(p.texture)) for p in scene.planes]
-        self._K = self.camera.K
+        self._canvas, self._lens = _canvas(self.camera)  # what is drawn; its raw pixels' maps
+        self._K = self._canvas.K
         # what _layers needs of each plane, computed once: corners, origin, texel axes, unit
         # normal, and whether it is seen from both sides
         self._planes = [
@@ -143,7 +162,7 @@ class Renderer:
         pose = np.asarray(pose, float)
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
             raise DegenerateInputError(f"a camera pose must be a finite 4x4 matrix, got {pose}")
-        cam = self.camera
+        cam = self._canvas
         shape = cam.shape + ((3,) if self.color else ())
         image = np.full(shape, self.scene.background, np.uint8)
         drawn = np.zeros(cam.shape, np.float32)  # 1/Z of the surface drawn at each pixel (0: none)
@@ -155,6 +174,8 @@ class Renderer:
             _composite(image[layer.rows, layer.columns], warped, alpha)
         if self.blur_sigma > 0:
             cv2.GaussianBlur(image, (0, 0), self.blur_sigma, dst=image)
+        if self._lens is not None:
+            image = cv2.remap(image, self._lens, None, cv2.INTER_LINEAR)
         if gain != 1.0 or noise_sigma > 0.0:
             out = image.astype(np.float32) * gain
             if noise_sigma > 0.0:
@@ -191,7 +212,7 @@ class Renderer:
 
     def _plane_layer(self, index, R, t, polygon, clipped):
         _, origin, axis_u, axis_v, _, _ = self._planes[index]
-        image_polygon = self.camera.project(polygon)[0]
+        image_polygon = self._canvas.project(polygon)[0]
         box = self._box(image_polygon)
         if box is None:
             return None
@@ -199,7 +220,7 @@ class Renderer:
         level = self._mip_level(H, image_polygon, len(self._pyramids[index]))
         # the plane n . X = n . o in the camera frame: 1/Z = n^T K^-1 (u, v, 1) / (n . o)
         normal, point = R @ self._planes[index][4], R @ origin + t
-        inverse_depth = tuple((normal @ self.camera.K_inv / float(normal @ point)).tolist())
+        inverse_depth = tuple((normal @ self._canvas.K_inv / float(normal @ point)).tolist())
         return _Layer(
             float(polygon[:, 2].mean()),
             self._pyramids[index][level],
@@ -212,7 +233,7 @@ class Renderer:
         )
 
     def _point_layer(self, Xc):
-        cam = self.camera
+        cam = self._canvas
         half = 0.5 * self.scene.point_size * cam.fx / Xc[2]
         centre = cam.project(Xc[None])[0][0]
         square = centre + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
@@ -240,8 +261,8 @@ class Renderer:
         (x0, y0), (x1, y1) = polygon.min(axis=0).tolist(), polygon.max(axis=0).tolist()
         x0, y0 = max(math.floor(x0), 0), max(math.floor(y0), 0)
         x1, y1 = (
-            min(math.ceil(x1) + 1, self.camera.width),
-            min(math.ceil(y1) + 1, self.camera.height),
+            min(math.ceil(x1) + 1, self._canvas.width),
+            min(math.ceil(y1) + 1, self._canvas.height),
         )
         if x1 <= x0 or y1 <= y0:
             return None

@@ -58,7 +58,7 @@ def build_memory(
     model = params.verification or "fundamental"
     images, found = [], []
     for i, (image, stamp, pose) in enumerate(progress(frames, desc="features", unit="image")):
-        found.append(features.detect(image))
+        found.append(features.detect(image, camera))
         file = store(i, image) if store else ""
         images.append(
             MemoryImage(i, file, float(stamp), None if pose is None else [float(v) for v in pose])

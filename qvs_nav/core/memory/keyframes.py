@@ -65,19 +65,20 @@ def by_appearance(images, shift_px: float, corners: int = 200) -> list:
     return kept
 
 
-def linked_poses(poses: list, image_at, params, halvings: int = 2) -> list:
+def linked_poses(poses: list, image_at, params, camera=None, halvings: int = 2) -> list:
     """(pose, image) of the teach poses with views added where two consecutive ones share no
     edge (fewer than
     params.min_matches matches verified by params.verification): the pose midway, and again in
     each half still without one, at most `halvings` times. What a user teaching by hand does
     where the memory breaks (a turn towards a bare wall, a fine-grained floor): record more
     images there. A pair still unlinked after that stays so: the memory is in pieces there.
-    `image_at(pose)` renders or records the view at a pose; params is a build.BuildParams."""
+    `image_at(pose)` renders or records the view at a pose, taken with `camera` (for its lens);
+    params is a build.BuildParams."""
     model = params.verification or "fundamental"
 
     def view(pose):
         image = image_at(pose)
-        return pose, image, features.detect(image)
+        return pose, image, features.detect(image, camera)
 
     def added(a, b, depth) -> list:
         if depth == 0 or link(a[2], b[2], 0, 1, model, params.min_matches, params.threshold_px):

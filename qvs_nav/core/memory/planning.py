@@ -85,7 +85,7 @@ def localize(
     and keeps no link, whatever its score; it is ranked with the unverified ones.
     `node` is the view's node id in the links (the graph insertion of plan()).
     """
-    found = features.detect(image)
+    found = features.detect(image, memory.camera)
     ranked = memory.index.query(memory.vocabulary.quantize(found.descriptors), max(k, candidates))
     links = [
         link(found, memory.features(int(m)), node, int(m), memory.verification, memory.min_matches)

@@ -175,12 +175,11 @@ def _arrays_of(memory: VisualMemory) -> dict:
 
 
 def _manifest(memory: VisualMemory, data: str) -> dict:
-    c = memory.camera
     return {
         "format": FORMAT,
         "version": VERSION,
         "data": data,
-        "camera": dict(fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, width=c.width, height=c.height),
+        "camera": memory.camera.as_dict(),
         "verification": memory.verification,
         "min_matches": memory.min_matches,
         "counts": {

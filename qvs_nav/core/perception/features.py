@@ -14,6 +14,7 @@ import faiss
 import numpy as np
 
 from qvs_nav.core.errors import DegenerateInputError, NotEnoughPointsError
+from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.homography import (
     RANSAC_CONFIDENCE,
     RANSAC_MAX_ITERATIONS,
@@ -62,11 +63,12 @@ def _gray(image: np.ndarray) -> np.ndarray:
     return image
 
 
-def detect(image: np.ndarray, **params) -> Features:
+def detect(image: np.ndarray, camera: Camera = None, **params) -> Features:
     """Harris-ranked oriented FAST points with ORB descriptors; params override ORB_PARAMS.
 
     The positions are the pyramid pixels' centres in the image (`_level_to_image`), not the
-    ORB keypoints' own `pt`.
+    ORB keypoints' own `pt`; in ideal pixels when the image's `camera` is given (undistorted:
+    core/geometry/camera.py), else in the image's own.
     """
     gray = _gray(image)
     orb = cv2.ORB_create(**{**ORB_PARAMS, **params})
@@ -79,6 +81,8 @@ def detect(image: np.ndarray, **params) -> Features:
         orb.getScaleFactor(),
         gray.shape,
     )
+    if camera is not None:
+        points = camera.undistort_pixels(points)
     return Features(points.astype(np.float32), descriptors)
 
 
@@ -101,11 +105,14 @@ def _level_to_image(
     return (u + 0.5) * np.array([width, height]) / level_size - 0.5
 
 
-def corners(image: np.ndarray, mask=None, **params) -> np.ndarray:
-    """Harris corners (good features to track) as (n, 2) float32 pixels; params override
-    GFTT_PARAMS."""
+def corners(image: np.ndarray, mask=None, camera: Camera = None, **params) -> np.ndarray:
+    """Harris corners (good features to track) as (n, 2) float32 pixels, ideal ones when the
+    image's `camera` is given (as detect); params override GFTT_PARAMS."""
     found = cv2.goodFeaturesToTrack(_gray(image), mask=mask, **{**GFTT_PARAMS, **params})
-    return np.zeros((0, 2), np.float32) if found is None else found.reshape(-1, 2)
+    if found is None:
+        return np.zeros((0, 2), np.float32)
+    found = found.reshape(-1, 2)
+    return found if camera is None else camera.undistort_pixels(found).astype(np.float32)
 
 
 def _binary_index(descriptors: np.ndarray) -> faiss.IndexBinaryFlat:

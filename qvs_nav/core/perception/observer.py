@@ -98,7 +98,7 @@ class TrackedObserver:
         )  # _by_set's table size
         # i-1 H_i: psi_i -> psi_{i-1}, from M_{i-1} (in_next -> in_first)
         self.backward = [None] + [self._fit(S.in_next, S.in_first) for S in path.sets]
-        self.tracker = PointTracker()
+        self.tracker = PointTracker(camera)
         self.tracker.reset(first_image)
         first = path.sets[0]
         self.tracker.add(camera.to_pixels(first.in_first), first.ids)  # the start view is psi_0

@@ -36,7 +36,7 @@ class SetRecognizer:
         consistent_px: float = 6.0,
         snap_px: float = 0.5,
     ):
-        found = [features.detect(image) for image in images[:-1]]
+        found = [features.detect(image, camera) for image in images[:-1]]
         self.path, self.models, self.camera = path, models, camera
         self.threshold, self.min_matches, self.consistent_px = (
             threshold_px,
@@ -60,7 +60,7 @@ class SetRecognizer:
         """({point id: pixel position}, unchecked ids) of the points of the sets `indices`
         recognized in `image`; unchecked: those of sets whose transfer model could not be fitted
         to their matches (_consistent), which only a fundamental matrix verified."""
-        current = features.detect(image)
+        current = features.detect(image, self.camera)
         located, unchecked = {}, set()
         for index in indices:
             rows, described = self.described[index]

@@ -54,19 +54,10 @@ def register(
     (normalized: for a point off the plane, H x_j plus its parallax). Only the window around the
     points is warped and searched (MARGIN_PX).
     """
-    on_plane = camera.to_pixels(apply_homography(H, points))
-    start = camera.to_pixels(guess)
+    on_plane = camera.distort_pixels(camera.to_pixels(apply_homography(H, points)))
+    start = camera.distort_pixels(camera.to_pixels(guess))
     x0, y0, x1, y1 = _window(np.vstack([on_plane, start]), MARGIN_PX, image.shape)
-    K = camera.K
-    H_px = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ K @ H @ np.linalg.inv(K)
-    size = (x1 - x0, y1 - y0)
-    warped = cv2.warpPerspective(reference, H_px, size, flags=cv2.INTER_LINEAR)
-    covered = (
-        cv2.warpPerspective(
-            np.full(reference.shape[:2], 255, np.uint8), H_px, size, flags=cv2.INTER_NEAREST
-        )
-        > 0
-    )
+    warped, covered = _warp(reference, H, camera, (x0, y0, x1, y1))
     crop, offset = image[y0:y1, x0:x1], np.array([x0, y0], float)
     located, found = track_klt(
         match_grey_levels(warped, crop, covered),
@@ -75,4 +66,28 @@ def register(
         fb_threshold=1.0,
         guess=start - offset,
     )
-    return located + offset, found
+    return camera.undistort_pixels(located + offset), found
+
+
+def _warp(reference: np.ndarray, H: np.ndarray, camera: Camera, box: tuple) -> tuple:
+    """The window `box` (x0, y0, x1, y1) of the image plane seen through the homography H
+    (normalized, reference -> image), and the mask of its pixels that the reference covers.
+    A pinhole camera's is one perspective warp of the pixels; a distorted camera's maps each
+    raw pixel of the window back through its lens, H^-1 and the lens again (cv2.remap)."""
+    x0, y0, x1, y1 = box
+    size = (x1 - x0, y1 - y0)
+    full = np.full(reference.shape[:2], 255, np.uint8)
+    if not camera.distorted:
+        K = camera.K
+        shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
+        H_px = shift @ K @ H @ np.linalg.inv(K)
+        warped = cv2.warpPerspective(reference, H_px, size, flags=cv2.INTER_LINEAR)
+        covered = cv2.warpPerspective(full, H_px, size, flags=cv2.INTER_NEAREST) > 0
+        return warped, covered
+    u, v = np.meshgrid(np.arange(x0, x1, dtype=float), np.arange(y0, y1, dtype=float))
+    window = camera.to_normalized(camera.undistort_pixels(np.column_stack([u.ravel(), v.ravel()])))
+    source = camera.distort_pixels(camera.to_pixels(apply_homography(np.linalg.inv(H), window)))
+    maps = source.astype(np.float32).reshape(size[1], size[0], 2)
+    warped = cv2.remap(reference, maps, None, cv2.INTER_LINEAR)
+    covered = cv2.remap(full, maps, None, cv2.INTER_NEAREST) > 0
+    return warped, covered

@@ -331,11 +331,13 @@ class PointTracker:
     into the next image and returns (ids, positions) of those still tracked. A point that fails
     the forward-backward check, leaves the image by `border` pixels or no longer matches its
     template (`max_residual`) or whose patch deforms implausibly (`max_deformation` per frame,
-    `max_anisotropy` in all) is dropped for good.
+    `max_anisotropy` in all) is dropped for good. With a `camera`, points come and go in ideal
+    pixels and are tracked at their raw ones in the images (its lens distortion).
     """
 
     def __init__(
         self,
+        camera=None,
         fb_threshold: float = 1.0,
         max_residual: float = 0.3,
         border: float = 4.0,
@@ -355,6 +357,7 @@ class PointTracker:
         self.refine = refine
         self.lk_params = lk_params
         self.refiner = AffineRefiner(model=model)
+        self.camera = camera if camera is not None and camera.distorted else None
         self._next_id = 0
         self.reset(None)
 
@@ -368,7 +371,10 @@ class PointTracker:
 
     def add(self, points: np.ndarray, ids=None) -> np.ndarray:
         """Start tracking (n, 2) pixel points of the latest frame; returns their ids."""
-        points = np.asarray(points, np.float32).reshape(-1, 2)
+        points = np.asarray(points, float).reshape(-1, 2)
+        if self.camera is not None:
+            points = self.camera.distort_pixels(points)
+        points = points.astype(np.float32)
         if ids is None:
             ids = np.arange(self._next_id, self._next_id + len(points))
         ids = np.asarray(ids, int)
@@ -418,6 +424,8 @@ class PointTracker:
         else:
             kept = check()
         self._keep(kept, affine)
+        if self.camera is not None:
+            return self.ids.copy(), self.camera.undistort_pixels(self.points).astype(np.float32)
         return self.ids.copy(), self.points.copy()
 
     def drop(self, ids) -> None:
