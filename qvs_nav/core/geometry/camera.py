@@ -141,8 +141,9 @@ class Camera:
 
     @cached_property
     def field_radius(self) -> float:
-        """The largest normalized radius of the image's pixels, undistorted, with a 20 % margin:
-        the part of the lens model that is used (and, for the lenses cameras have, monotonic)."""
+        """The largest normalized radius the lens model is used to: 1.2 times the largest radius
+        the image's border pixels undistort to, and never beyond the radius where the model's
+        radial mapping stops growing (past it, it folds back towards the centre)."""
         w, h = self.width - 1.0, self.height - 1.0
         t = np.linspace(0.0, 1.0, 33)
         zero, one = 0.0 * t, 0.0 * t + 1.0
@@ -151,7 +152,24 @@ class Camera:
             + [np.column_stack([one, t])]
         ) * (w, h)
         radius = np.linalg.norm(self.to_normalized(self.undistort_pixels(border)), axis=1)
-        return 1.2 * float(radius.max())
+        return min(1.2 * float(np.nanmax(radius)), self._monotonic_radius())
+
+    def _monotonic_radius(self, largest: float = 20.0) -> float:
+        """The first normalized radius (up to `largest`) where the radial part of the lens
+        model stops increasing."""
+        r = np.linspace(0.0, largest, 20001)[1:]
+        k = np.zeros(8)
+        k[: len(self.distortion)] = self.distortion
+        if self.model == "equidistant":
+            theta = np.arctan(r)
+            mapped = theta * (1 + k[0] * theta**2 + k[1] * theta**4 + k[2] * theta**6)
+            mapped = mapped + k[3] * theta**9
+        else:
+            r2 = r**2
+            mapped = r * (1 + k[0] * r2 + k[1] * r2**2 + k[4] * r2**3)
+            mapped = mapped / (1 + k[5] * r2 + k[6] * r2**2 + k[7] * r2**3)
+        falling = np.flatnonzero(np.diff(mapped) <= 0)
+        return float(r[falling[0]]) if len(falling) else largest
 
     def in_image(self, pixels: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Mask of ideal pixels whose raw position lies inside the image shrunk by `margin` on
