@@ -217,7 +217,9 @@ class Route:
             found = feature_detection.detect(frame.image, lens)
             shares = lambda j: len(
                 feature_detection.match_and_verify(
-                    found, feature_detection.detect(self.images[j], lens), self.scenario.verification
+                    found,
+                    feature_detection.detect(self.images[j], lens),
+                    self.scenario.verification,
                 )[0]
             )
         counts = [shares(j) for j in range(1, len(self.poses))]

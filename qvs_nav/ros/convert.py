@@ -12,6 +12,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
 from qvs_nav.core.errors import DegenerateInputError, QvsNavError
+from qvs_nav.core.geometry.camera import Camera
 from qvs_nav.core.geometry.pose import make_pose
 from qvs_nav.core.geometry.rotation import rotation_from_thetau, thetau_from_rotation
 from qvs_nav.core.path import ImagePath, MatchedSet
@@ -55,9 +56,14 @@ def _time(stamp) -> Time:
     return stamp if isinstance(stamp, Time) else to_time(stamp)
 
 
-def image_message(image: np.ndarray, stamp, frame_id: str) -> Image:
-    """A mono8 (2-D) or bgr8 (3-channel) sensor_msgs/Image of a uint8 array."""
-    encoding = "mono8" if image.ndim == 2 else "bgr8"
+def image_message(image: np.ndarray, stamp, frame_id: str, encoding: str = None) -> Image:
+    """A sensor_msgs/Image of a uint8 array: mono8 (2-D) or bgr8 (3-channel), or rgb8 of a BGR
+    one when asked (OpenCV's channel swap)."""
+    encoding = encoding or ("mono8" if image.ndim == 2 else "bgr8")
+    if encoding == "rgb8":
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    elif encoding != ("mono8" if image.ndim == 2 else "bgr8"):
+        raise ValueError(f"an image of shape {image.shape} is not written as {encoding}")
     msg = Image(
         height=image.shape[0],
         width=image.shape[1],
@@ -154,14 +160,63 @@ def pose_array(msg) -> np.ndarray:
     return make_pose(rotation_from_thetau(axis * angle), position)
 
 
-def camera_info_message(camera, stamp, frame_id: str) -> CameraInfo:
-    msg = CameraInfo(width=camera.width, height=camera.height, distortion_model="plumb_bob")
+def camera_info_message(camera: Camera, stamp, frame_id: str) -> CameraInfo:
+    """The camera_info of a Camera: K, and D with its distortion model (a monocular camera:
+    R the identity, P = [K | 0])."""
+    msg = CameraInfo(width=camera.width, height=camera.height, distortion_model=camera.model)
     msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
-    msg.d = [0.0] * 5
+    size = 4 if camera.model == "equidistant" else 5
+    msg.d = [float(v) for v in camera.distortion] if camera.distorted else [0.0] * size
     msg.k = [float(v) for v in camera.K.ravel()]
     msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     msg.p = [camera.fx, 0.0, camera.cx, 0.0, 0.0, camera.fy, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
     return msg
+
+
+# camera_info's distortion models and the lens models they are (rational_polynomial is
+# plumb_bob's 8-coefficient form in OpenCV)
+INFO_MODELS = {
+    "plumb_bob": "plumb_bob",
+    "rational_polynomial": "plumb_bob",
+    "equidistant": "equidistant",
+}
+
+
+def camera_from_info(msg: CameraInfo) -> Camera:
+    """The Camera of a camera_info: fx, fy, cx, cy from K, the image size, D and its model.
+    A camera_info that is not one (K not a finite pinhole matrix with fx, fy > 0, no image size,
+    a model other than plumb_bob, rational_polynomial and equidistant, or a D of the wrong
+    length) raises MessageError naming what is wrong. A D of zeros (or none) is no distortion."""
+    K = np.asarray(msg.k, float)
+    if K.shape != (9,) or not np.all(np.isfinite(K)) or K[0] <= 0 or K[4] <= 0:
+        raise MessageError(f"camera_info K {K.tolist()} is not a pinhole matrix with fx, fy > 0")
+    if K[1] != 0.0 or K[3] != 0.0 or K[6] != 0.0 or K[7] != 0.0 or K[8] != 1.0:
+        raise MessageError(
+            f"camera_info K {K.tolist()} has a skew or is not [fx 0 cx 0 fy cy 0 0 1]"
+        )
+    if msg.width == 0 or msg.height == 0:
+        raise MessageError(f"camera_info of {msg.width}x{msg.height} pixels: no image size")
+    D = [float(v) for v in msg.d]
+    model = msg.distortion_model or "plumb_bob"
+    if model not in INFO_MODELS and any(D):
+        raise MessageError(
+            f"camera_info distortion model {model!r} not supported (use {', '.join(INFO_MODELS)})"
+        )
+    try:
+        return Camera.from_dict(
+            dict(
+                fx=K[0],
+                fy=K[4],
+                cx=K[2],
+                cy=K[5],
+                width=int(msg.width),
+                height=int(msg.height),
+                distortion=D if any(D) else [],
+                model=INFO_MODELS.get(model, "plumb_bob"),
+            )
+        )
+    except ValueError as err:
+        raise MessageError(f"camera_info: {err}") from None
 
 
 # -- point sets as sensor_msgs/PointCloud2 (float32 fields) -------------------------------------

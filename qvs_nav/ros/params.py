@@ -109,9 +109,11 @@ def parameter_help(parameters: dict) -> str:
 
 
 def camera_problem(value) -> str | None:
-    """Why [fx, fy, cx, cy, width, height] is not a camera (None: it is one)."""
+    """Why [fx, fy, cx, cy, width, height] is not a camera (None: it is one, or all zero: none)."""
     if len(value) != 6:
         return f"expected 6 numbers fx, fy, cx, cy, width, height, got {len(value)}"
+    if not any(value):
+        return None
     fx, fy, cx, cy, w, h = value
     if not (fx > 0 and fy > 0 and w >= 1 and h >= 1 and w == int(w) and h == int(h)):
         return f"fx, fy must be positive and width, height whole numbers >= 1, got {list(value)}"
@@ -140,8 +142,9 @@ def vector_problem(size: int, low: float, high: float):
 
 
 CAMERA = Param(
-    [500.0, 500.0, 319.5, 239.5, 640.0, 480.0],
-    "fx, fy, cx, cy, width, height of the camera (pixels)",
+    [0.0] * 6,
+    "fx, fy, cx, cy, width, height of a pinhole camera (pixels), overriding camera/camera_info; "
+    "all zero (the default): the intrinsics and lens of camera/camera_info",
     check=camera_problem,
-    constraint="6 numbers: fx, fy > 0, whole width and height",
+    constraint="6 numbers: all zero, or fx, fy > 0 and whole width and height",
 )

@@ -11,6 +11,8 @@ the images of psi_0 and psi_N (`path/start_image`, `path/goal_image`) and those 
 intermediate views (`path/images`, one message each, frame_id `memory/<id>`): the tracker needs
 them all and so needs no access to the memory's files.
 The memory is the one memory_server announces on `memory/summary` (or the `memory` parameter).
+A plan is refused, with the reason, when camera/camera_info describes another camera than the
+memory was taught with (`camera_tolerance_px`).
 """
 
 import json
@@ -24,9 +26,11 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import String
 
 from qvs_nav.core.errors import QvsNavError
+from qvs_nav.core.geometry.camera import camera_mismatch
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.core.memory.planning import plan
 from qvs_nav.core.memory.store import load_memory
+from qvs_nav.ros.camera_source import CameraSource
 from qvs_nav.ros.common import LATCHED_QOS, LATEST_QOS, QvsNode, path_images_qos, run_node
 from qvs_nav.ros.convert import (
     MessageError,
@@ -63,6 +67,13 @@ PARAMETERS = {
         range=(0, 2**31 - 1),
         dynamic=True,
     ),
+    "camera_tolerance_px": Param(
+        2.0,
+        "a plan is refused when camera/camera_info's camera puts a pixel farther than this "
+        "from where the memory's camera does (another lens, focal length or image size)",
+        range=(0.0, 1000.0),
+        dynamic=True,
+    ),
 }
 
 
@@ -90,6 +101,7 @@ class PathPlanner(QvsNode):
         self.subscribe(
             Image, "goal_image", lambda raw: self.on_image("goal", raw), LATCHED_QOS, raw=True
         )
+        self.lens = CameraSource(self, [0.0] * 6)
         self.subscribe(String, "memory/summary", self.on_summary, LATCHED_QOS)
         self.serve(GetPlan, "plan_path", self.on_plan)
         if self.p["memory"]:
@@ -148,6 +160,7 @@ class PathPlanner(QvsNode):
         try:
             if self.memory is None:
                 raise QvsNavError("no memory loaded (memory_server has not announced one)")
+            self.check_camera()
             ends = self._end("start", request.start), self._end("goal", request.goal)
             planned = plan(
                 self.memory,
@@ -171,6 +184,16 @@ class PathPlanner(QvsNode):
         self.sets_pub.publish(messages["sets"])
         self.get_logger().info(f"path {' -> '.join(map(str, planned.nodes))}")
         return response
+
+    def check_camera(self) -> None:
+        """Refuse a camera (camera/camera_info, once one has come) that is not the memory's."""
+        if self.lens.camera is None:
+            return
+        problem = camera_mismatch(
+            self.memory.camera, self.lens.camera, self.p["camera_tolerance_px"]
+        )
+        if problem:
+            raise QvsNavError(f"the memory was taught with another camera: {problem}")
 
     def publish_images(self, images: list) -> None:
         """path/images from a publisher of this plan's own, whose history holds the plan's images

@@ -3,14 +3,16 @@
 Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
 with core/control/navigator.py and publishes it on cmd_vel (geometry_msgs/Twist, camera frame),
 saturated to max_linear_speed and max_angular_speed per axis, with a `status`
-(diagnostic_msgs/DiagnosticArray: state, interest set, visible points, objective values). It
-stops with a zero Twist when the goal is reached, when the law cannot compute a velocity, when
-any callback fails unexpectedly (state `error`, naming the exception), when the node goes down,
-and, through a watchdog on the node's clock (use_sim_time honoured), when no tracked points have
-come for `watchdog_timeout` seconds: the robot never keeps the last velocity. When tracking is
-lost it stops and calls path_planner's `plan_path` with an empty start and goal (the current
-view, relocalized in the memory, and the goal image), then resumes on the new plan; after
-`max_replans` re-plans it stays stopped in state `lost`.
+(diagnostic_msgs/DiagnosticArray: state, interest set, visible points, objective values). The
+camera (the image bounds of the law's intervals) comes from camera/camera_info, or the `camera`
+parameter's override; a path waits for it. It stops with a zero Twist when the goal is
+reached, when the law cannot compute a velocity, when any callback fails unexpectedly (state
+`error`, naming the exception), when the node goes down, and, through a watchdog on the node's
+clock (use_sim_time honoured), when no tracked points have come for `watchdog_timeout`
+seconds: the robot never keeps the last velocity. When tracking is lost it stops and calls
+path_planner's `plan_path` with an empty start and goal (the current view, relocalized in the
+memory, and the goal image), then resumes on the new plan; after `max_replans` re-plans it
+stays stopped in state `lost`.
 """
 
 import sys
@@ -26,6 +28,7 @@ from qvs_nav.core.control.law import saturate
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
+from qvs_nav.ros.camera_source import CameraSource
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS, QvsNode, run_node
 from qvs_nav.ros.convert import (
     MessageError,
@@ -35,7 +38,7 @@ from qvs_nav.ros.convert import (
     path_from_sets,
     twist_message,
 )
-from qvs_nav.ros.params import CAMERA, Param, camera_parameter
+from qvs_nav.ros.params import CAMERA, Param
 from qvs_nav.sim.robot import KINEMATICS, dof_mask
 
 ROLE = (
@@ -95,7 +98,8 @@ class ServoController(QvsNode):
 
     def __init__(self, **kwargs):
         super().__init__("servo_controller", **kwargs)
-        self.camera = camera_parameter(self.p["camera"])
+        self.lens = CameraSource(self, self.p["camera"], lambda camera: self.start())
+        self.pending = None  # the latest path/sets, until the camera is known
         self.params = self._control_params(ControlParams(method=self.p["method"]))
         self.mask = dof_mask(self.p["kinematics"])
         self.navigator, self.last_points = None, None
@@ -133,13 +137,23 @@ class ServoController(QvsNode):
             self.get_logger().error(f"path/sets dropped: {err}")
             self.status(self.state, f"path/sets dropped: {err}", level=DiagnosticStatus.WARN)
             return
-        self.navigator = Navigator(path, self.camera, self.mask, self.params)
+        self.pending = (path, msg.header.stamp)
+        self.start()
+
+    def start(self) -> None:
+        """Navigate the pending path once the camera is known."""
+        if self.pending is None or self.lens.camera is None:
+            if self.pending is not None:
+                self.status("waiting", "new path: waiting for camera/camera_info")
+            return
+        (path, stamp), self.pending = self.pending, None
+        self.navigator = Navigator(path, self.lens.camera, self.mask, self.params)
         if self.replanning.pending:
             self.replanning.succeeded()
         else:  # a new request, not this node's own re-plan: its re-plans are all there
             self.replanning.new_request()
         self.get_logger().info(
-            f"new path of {path.N} sets (the plan of t={from_time(msg.header.stamp):.3f}), "
+            f"new path of {path.N} sets (the plan of t={from_time(stamp):.3f}), "
             f"method {self.params.method}"
         )
         self.status("waiting", "new path: waiting for tracked points")

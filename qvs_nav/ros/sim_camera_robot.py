@@ -2,19 +2,19 @@
 
 Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_msgs/PoseStamped,
 scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
-sensor-data QoS), camera/camera_info, ground_truth/pose (for evaluation) and /clock, all stamped
-with the simulated time k / frame_rate; camera faults (sim/faults.py) when configured: a
-dropped frame publishes only /clock and the true pose, a malformed one goes out broken; a
-command may be delayed (`command_latency`: mean and jitter, seconds of simulated time, uniform):
-it then takes effect that long after it came, within a frame period if it falls there. With a
-`body`, the robot is checked against every plane of the scene at each frame: on contact it is
-halted, `sim_status` (diagnostic_msgs/DiagnosticArray, latched) says `collided` with the plane,
-and commands are dropped until set_pose moves it. A
-command beyond the robot's speed limits (max_linear_speed, max_angular_speed) is scaled down
-to them and logged; a non-finite one is dropped; if a frame cannot be made, the robot halts
-(its command is dropped) and the node goes on. Real
-time: one frame per 1 / frame_rate wall seconds. Lockstep: the next frame is rendered as soon
-as a command arrives for the current one, or after
+rgb8 or bgr8: `encoding`; sensor-data QoS), camera/camera_info (K, and D of the scene camera's
+lens when it has one: the image is then distorted), ground_truth/pose (for evaluation) and
+/clock, all stamped with the simulated time k / frame_rate; camera faults (sim/faults.py) when
+configured: a dropped frame publishes only /clock and the true pose, a malformed one goes out
+broken; a command may be delayed (`command_latency`: mean and jitter, seconds of simulated
+time, uniform): it then takes effect that long after it came, within a frame period if it
+falls there. With a `body`, the robot is checked against every plane of the scene at each
+frame: on contact it is halted, `sim_status` (diagnostic_msgs/DiagnosticArray, latched) says
+`collided` with the plane, and commands are dropped until set_pose moves it. A command beyond
+the robot's speed limits (max_linear_speed, max_angular_speed) is scaled down to them and
+logged; a non-finite one is dropped; if a frame cannot be made, the robot halts (its command is
+dropped) and the node goes on. Real time: one frame per 1 / frame_rate wall seconds. Lockstep:
+the next frame is rendered as soon as a command arrives for the current one, or after
 lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
 """
 
@@ -149,6 +149,7 @@ PARAMETERS = {
         constraint="2 numbers in [0, 10]",
     ),
     "camera_frame": Param("camera", "frame_id of the images and camera_info"),
+    "encoding": Param("mono8", "encoding of camera/image_raw", choices=("mono8", "rgb8", "bgr8")),
     "scene_frame": Param("scene", "frame_id of ground_truth/pose"),
 }
 FAULTS = (
@@ -181,6 +182,7 @@ class SimCameraRobot(QvsNode):
             pose_from_vector(p["start_pose"]),
             1.0 / p["frame_rate"],
             faults=faults,
+            color=p["encoding"] != "mono8",
         )
         self.on_parameters({})
         self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
@@ -287,7 +289,9 @@ class SimCameraRobot(QvsNode):
             self.info_pub.publish(
                 camera_info_message(self.camera, frame.stamp, self.p["camera_frame"])
             )
-            image = image_message(frame.image, frame.stamp, self.p["camera_frame"])
+            image = image_message(
+                frame.image, frame.stamp, self.p["camera_frame"], self.p["encoding"]
+            )
             self.image_pub.publish(_break(image, frame.malformed))
         self.pose_pub.publish(pose_message(frame.pose, frame.stamp, self.p["scene_frame"]))
         self.commanded = False

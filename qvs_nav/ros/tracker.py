@@ -7,9 +7,11 @@ positions of every point of every set M_i: tracked where KLT follows it, transfe
 tracked ones elsewhere (core/perception/observation.py). Publishes them as `tracked_points`
 (sensor_msgs/PointCloud2: set, id, x, y in normalized coordinates, NaN where unknown, tracked
 and visible flags), stamped as the image, and an annotated `debug_image`: tracked points green,
-transferred red, the free area I_free as a rectangle. A frame of another size than the
-`camera` parameter's is dropped with the reason logged (the controller's watchdog then stops
-the robot), as is one it cannot read.
+transferred red, the free area I_free as a rectangle. The camera's intrinsics and lens come
+from camera/camera_info (ros/camera_source.py), or the `camera` parameter's override; tracked
+points are undistorted before they are used. A frame before the camera is known, of another
+size than the camera's, or one it cannot read is dropped with the reason logged (the
+controller's watchdog then stops the robot).
 """
 
 import sys
@@ -22,6 +24,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.path import transfer_models
 from qvs_nav.core.perception.observer import TrackedObserver
+from qvs_nav.ros.camera_source import CameraSource
 from qvs_nav.ros.common import (
     LATCHED_QOS,
     LATEST_QOS,
@@ -38,7 +41,7 @@ from qvs_nav.ros.convert import (
     observation_message,
     path_from_sets,
 )
-from qvs_nav.ros.params import CAMERA, Param, camera_parameter
+from qvs_nav.ros.params import CAMERA, Param
 
 ROLE = (
     "tracks the path's points in each camera image (KLT) and transfers the others (eqs. 1-4, 21)"
@@ -67,7 +70,7 @@ class Tracker(QvsNode):
 
     def __init__(self, **kwargs):
         super().__init__("tracker", **kwargs)
-        self.camera = camera_parameter(self.p["camera"])
+        self.lens = CameraSource(self, self.p["camera"], lambda camera: self.try_start())
         self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
         self.tracking = None  # the stamp of the plan tracked
@@ -95,7 +98,13 @@ class Tracker(QvsNode):
         self.path_images.setdefault(from_time(msg.header.stamp), {})[msg.header.frame_id] = msg
         self.try_start()
 
+    @property
+    def camera(self):
+        return self.lens.camera
+
     def try_start(self) -> None:
+        if self.camera is None:
+            return  # and for the camera (camera_info)
         parts = list(self.plan.values())
         if any(p is None for p in parts) or len({from_time(p.header.stamp) for p in parts}) != 1:
             return  # wait for the four parts of one plan
@@ -139,6 +148,11 @@ class Tracker(QvsNode):
 
     def on_image(self, msg: Image) -> None:
         if self.observer is None:
+            if self.camera is None and self.plan["path"] is not None:
+                self.get_logger().warning(
+                    "frame dropped: no camera yet (waiting for camera/camera_info)",
+                    throttle_duration_sec=2.0,
+                )
             return
         try:
             image = image_array(msg, self.camera.shape)
@@ -166,7 +180,8 @@ class Tracker(QvsNode):
         )
         for positions, tracked, visible in zip(obs.positions, obs.tracked, obs.visible):
             for (u, v), is_tracked in zip(
-                self.camera.to_pixels(positions[visible]), tracked[visible]
+                self.camera.distort_pixels(self.camera.to_pixels(positions[visible])),
+                tracked[visible],
             ):
                 cv2.circle(out, (int(u), int(v)), 3, (0, 200, 0) if is_tracked else (0, 0, 255), 1)
         return out

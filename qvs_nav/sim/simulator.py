@@ -51,11 +51,12 @@ class Simulator:
         seed: int = 1,
         faults: Faults = Faults(),
         limits: tuple = (1.0, 2.0),
+        color: bool = False,
     ):
         if not dt > 0:
             raise DegenerateInputError(f"the frame period must be positive, got {dt}")
         integrate(np.eye(4), np.zeros(6), dt, kinematics)  # rejects an unknown kinematics now
-        self.renderer = Renderer(scene)
+        self.renderer = Renderer(scene, color=color)  # BGR when in colour
         self.kinematics, self.dt, self.command_timeout = kinematics, dt, command_timeout
         self.gain, self.noise_sigma = gain, noise_sigma
         self.rng = np.random.default_rng(seed)

@@ -1,8 +1,11 @@
 """The paper's claims (section 3) in closed loop, on ideal features (exact projections) and on
 rendered pixels."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+import yaml
 
 from qvs_nav.core.control.navigator import ControlParams
 from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
@@ -143,6 +146,20 @@ def test_exp4_on_rendered_pixels_reaches_the_goal():
     """Tracked features: detection and matching on the path images, KLT and transfer in the
     loop."""
     r = result("exp4", features="tracked")
+    assert r.success, r.summary()
+    assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.5
+
+
+def test_exp4_through_a_distorted_lens_reaches_the_goal(tmp_path):
+    """exp4 seen through a wide-angle webcam's lens (plumb_bob, 60 px at the corners): the path
+    images and every frame are distorted, the points undistorted where they are detected and
+    tracked; the goal is reached as closely as with the pinhole camera (the test above)."""
+    data = yaml.safe_load(scene_path("planar").read_text())
+    data["camera"]["distortion"] = [-0.28, 0.09, 0.0008, -0.0005, 0.0]
+    path = tmp_path / "planar_lens.yaml"
+    path.write_text(yaml.safe_dump(data))
+    scenario = dataclasses.replace(SCENARIOS["exp4"], scene=str(path))
+    r = run(scenario, load_scene(path), ControlParams(), features="tracked")
     assert r.success, r.summary()
     assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.5
 

@@ -1,7 +1,11 @@
 """The five nodes together over DDS, in lockstep: exp4 from a rendered start view to a rendered
 goal view through the planar memory, planned with plan_path and driven by the qualitative law."""
 
+import dataclasses
+
 import numpy as np
+import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.srv import GetPlan
@@ -9,8 +13,10 @@ from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image
 
 from qvs_nav.core.control.navigator import ControlParams
+from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_from_vector, pose_to_vector
 from qvs_nav.core.geometry.rotation import angle_between_rotations_deg
+from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.store import load_memory
 from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
@@ -22,6 +28,7 @@ from qvs_nav.ros.path_planner import PathPlanner
 from qvs_nav.ros.servo_controller import ServoController
 from qvs_nav.ros.sim_camera_robot import SimCameraRobot
 from qvs_nav.ros.tracker import Tracker
+from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
 
 START = [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]  # exp4's psi_0
@@ -31,14 +38,18 @@ GOAL = [0.6, 0.8, -0.8, 0.0, 0.0, 0.0]  # exp4's psi_N
 class Pipeline(Harness):
     """The five nodes on the simulator's clock (use_sim_time), and the test's client."""
 
-    def __init__(self, context, memory_root, renderer):
+    def __init__(self, context, memory_root, renderer, scene="planar", encoding="mono8"):
         super().__init__(
             context,
             [
                 SimCameraRobot(
                     context=context,
                     parameter_overrides=parameters(
-                        scene="planar", start_pose=START, lockstep=True, lockstep_timeout=0.2
+                        scene=scene,
+                        start_pose=START,
+                        lockstep=True,
+                        lockstep_timeout=0.2,
+                        encoding=encoding,
                     ),
                 ),
                 MemoryServer(
@@ -71,6 +82,7 @@ class Pipeline(Harness):
         goal_pub.publish(image_message(renderer.render(pose_from_vector(GOAL)), 0.0, "camera"))
 
     def plan(self) -> list:
+        """The frames of the plan from the current view to the goal image ([] if refused)."""
         planner = self.nodes[2]
         assert self.spin_until(
             lambda: (
@@ -78,6 +90,7 @@ class Pipeline(Harness):
             ),
             20,
         )
+        assert self.spin_until(lambda: planner.lens.camera is not None, 20)
         future = self.planner.call_async(GetPlan.Request())
         assert self.spin_until(future.done, 20)
         return [p.header.frame_id for p in future.result().plan.poses]
@@ -166,4 +179,94 @@ def test_after_a_kidnapping_the_controller_replans_from_the_current_view_and_rea
     p.spin_until(lambda: False, 0.5)
     error_m, error_deg = _at_goal(p)
     assert error_m < 0.01 and error_deg < 1.0
+    p.close()
+
+
+BARREL = [-0.28, 0.09, 0.0008, -0.0005, 0.0]  # plumb_bob k1 k2 p1 p2 k3 of a wide-angle webcam
+
+
+@pytest.fixture(scope="module")
+def lens_scene(tmp_path_factory):
+    """The planar scene seen through a distorted lens: its file, renderer and a memory taught
+    with it."""
+    folder = tmp_path_factory.mktemp("lens")
+    data = yaml.safe_load(scene_path("planar").read_text())
+    data["camera"]["distortion"] = BARREL
+    path = folder / "planar_lens.yaml"
+    path.write_text(yaml.safe_dump(data))
+    scene = load_scene(path)
+    renderer = Renderer(scene)
+    root = folder / "mem"
+    build_memory_dir(
+        root,
+        (
+            (renderer.render(p), 0.0, pose_to_vector(p))
+            for p in scene.trajectories["teach"].poses()
+        ),
+        scene.camera,
+        BuildParams(verification="homography"),
+    )
+    return path, renderer, root
+
+
+def test_the_five_nodes_with_a_distorted_rgb8_camera_known_from_camera_info_end_as_offline(
+    context, lens_scene
+):
+    """No node is given the camera: the tracker, controller and planner read it (K and the
+    lens's D) from the simulator's camera_info, and the images are rgb8. The run ends where the
+    same plan run offline ends (the core, whose lens handling test_lens.py checks against the
+    renderer's ground truth), within the 1 cm the live and offline pinhole runs agree to.
+
+    Neither ends within 1 cm of the goal: the lens's wider field links memory images 0.48 m
+    apart, the plan's last set is matched between images that far apart and covers a band of
+    the goal image 120 px high, in which a 6 cm shift and a 5 degree turn look alike. The
+    scenario's own path of views 0.24 m apart reaches the goal within 1 cm through the lens
+    (test_exp4_through_a_distorted_lens_reaches_the_goal)."""
+    path, renderer, root = lens_scene
+    p = Pipeline(context, root, renderer, scene=str(path), encoding="rgb8")
+    frames = p.plan()
+    assert frames[0] == "view/start" and frames[-1] == "view/goal" and len(frames) >= 4
+    for node in p.nodes[2:]:
+        assert node.lens.origin == "camera/camera_info"
+        assert node.lens.camera.distortion == tuple(BARREL)
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped", "stalled"), 300), (
+        p.status[-1].message if p.status else ""
+    )
+    assert p.state() == "done", p.status[-1].message
+    p.spin_until(lambda: False, 0.5)
+    final = p.truth[-1]
+    p.close()
+    scenario = dataclasses.replace(
+        load_scenarios(config_dir() / "experiments.yaml")["exp4"], scene=str(path)
+    )
+    offline = run(
+        scenario, load_scene(path), ControlParams(), features="tracked", memory=load_memory(root)
+    )
+    assert offline.end_state == "done"
+    final_offline = pose_from_vector(offline.trajectory[-1][1:])
+    assert np.linalg.norm(final_offline[:3, 3] - final[:3, 3]) < 0.01
+    assert angle_between_rotations_deg(final_offline[:3, :3], final[:3, :3]) < 1.0
+
+
+def test_a_plan_is_refused_for_a_camera_the_memory_was_not_taught_with(
+    context, renderers, planar_memory, lens_scene
+):
+    """The pinhole planar memory and the distorted camera: the planner names the difference
+    (up to 60 px at the image corners) and plans nothing; the robot does not move."""
+    p = Pipeline(context, planar_memory[0], renderers["planar"], scene=str(lens_scene[0]))
+    logged = []
+    planner = p.nodes[2]
+    original = planner.check_camera
+
+    def check():
+        try:
+            original()
+        except QvsNavError as err:
+            logged.append(str(err))
+            raise
+
+    planner.check_camera = check
+    assert p.plan() == []
+    assert "another camera" in logged[0] and "px" in logged[0]
+    assert not p.commands or not np.any(p.commands)
     p.close()

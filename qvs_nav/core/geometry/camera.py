@@ -183,12 +183,34 @@ class Camera:
         )
 
 
+def camera_mismatch(expected: Camera, camera: Camera, tolerance_px: float) -> str | None:
+    """Why `camera` cannot stand for `expected` (None: it can): another image size, or a raw
+    pixel that the two cameras' intrinsics and lenses put more than `tolerance_px` apart (the
+    largest difference of their ideal pixels over a grid of the image, in `expected`'s)."""
+    if camera.shape != expected.shape:
+        return (
+            f"the camera's images are {camera.width}x{camera.height}, the memory's "
+            f"{expected.width}x{expected.height}"
+        )
+    u, v = np.meshgrid(np.linspace(0, camera.width - 1, 17), np.linspace(0, camera.height - 1, 13))
+    raw = np.column_stack([u.ravel(), v.ravel()])
+    ours = expected.undistort_pixels(raw)
+    theirs = expected.to_pixels(camera.to_normalized(camera.undistort_pixels(raw)))
+    apart = float(np.max(np.linalg.norm(ours - theirs, axis=1)))
+    if not apart <= tolerance_px:
+        return (
+            f"the camera differs from the memory's by up to {apart:.1f} px (tolerance "
+            f"{tolerance_px} px): camera {camera}, memory {expected}"
+        )
+    return None
+
+
 def distortion_problem(model: str, distortion) -> str | None:
     """Why (model, D) is not a lens qvs_nav can use (None: it is one)."""
     if model not in MODELS:
         return f"distortion model {model!r} is not one of {', '.join(MODELS)}"
     sizes = (4,) if model == "equidistant" else (0, 4, 5, 8)
     if any(v != 0.0 for v in distortion) and len(distortion) not in sizes:
-        return f"{model} distortion takes {' or '.join(map(str, sizes))} coefficients, got {len(distortion)}"
+        takes = " or ".join(map(str, sizes))
+        return f"{model} distortion takes {takes} coefficients, got {len(distortion)}"
     return None
-
