@@ -29,6 +29,7 @@ sim_camera_robot:
     fault_seed: 2
     command_latency: [0.0, 0.0]
     camera_frame: camera
+    encoding: mono8
     scene_frame: scene
 memory_server:
   ros__parameters:
@@ -40,12 +41,13 @@ path_planner:
     max_per_set: 60
     max_per_parallax_set: 120
     seed: 1
+    camera_tolerance_px: 2.0
 tracker:
   ros__parameters:
     threshold_px: 2.0
     free_margin_px: 40.0
     debug_image: true
-    camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
+    camera: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 servo_controller:
   ros__parameters:
     method: qualitative
@@ -56,4 +58,4 @@ servo_controller:
     max_replans: 3
     replan_interval: 0.5
     watchdog_timeout: 0.2
-    camera: [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]
+    camera: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -18,6 +18,9 @@ from qvs_nav.ros.convert import from_time, to_time
 SIM_TIME = Parameter("use_sim_time", value=True)
 
 
+PINHOLE = [500.0, 500.0, 319.5, 239.5, 640.0, 480.0]  # the shipped scenes' camera
+
+
 def parameters(**values) -> list:
     """Parameter overrides for a node under test: the given values, on simulated time."""
     return [SIM_TIME] + [Parameter(name, value=value) for name, value in values.items()]

@@ -56,9 +56,15 @@ class FuzzEnv:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         kw = {"context": self.context}
+        c = self.camera
+        pinhole = rclpy.parameter.Parameter(
+            "camera", value=[c.fx, c.fy, c.cx, c.cy, float(c.width), float(c.height)]
+        )
         self.nodes = {
-            "controller": ServoController(**kw),
-            "tracker": Tracker(**kw),
+            # the planar camera given, not waited for on camera_info (the fuzzed inputs may be
+            # all a node sees)
+            "controller": ServoController(**kw, parameter_overrides=[pinhole]),
+            "tracker": Tracker(**kw, parameter_overrides=[pinhole]),
             "sim": SimCameraRobot(**kw),
             "planner": PathPlanner(
                 **kw,

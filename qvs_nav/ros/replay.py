@@ -30,7 +30,7 @@ from qvs_nav.ros.tracker import Tracker
 
 TOLERANCE = 1e-9  # on each Twist component: a bag replayed on the machine that recorded it
 PLAN_TOPICS = ("/path/images", "/path", "/path/sets", "/path/start_image", "/path/goal_image")
-FRAME_TOPICS = ("/clock", "/camera/image_raw")
+FRAME_TOPICS = ("/clock", "/camera/image_raw", "/camera/camera_info")
 RECORD_TOPICS = ("/tracked_points", "/cmd_vel", "/status")  # what the live nodes answered
 
 
@@ -39,6 +39,7 @@ class Frame:
     stamp: float
     clock: object = None
     image: object = None
+    info: object = None  # the camera_info published with the image
     tracked: bool = False
     commands: list = field(default_factory=list)  # recorded Twists answering this frame
 
@@ -76,9 +77,12 @@ def schedule(records: list) -> list:
     demo's bag had path/start_image after four tracked frames). A later plan's stay where
     they were recorded: frames between its first and last part were tracked on the plan before."""
     items, frames, clocks, tracked, commands, statuses = [], {}, {}, set(), [], []
+    infos = {}
     for topic, _, msg in records:
         if topic == "/clock":
             clocks[from_time(msg.clock)] = msg
+        elif topic == "/camera/camera_info":
+            infos[from_time(msg.header.stamp)] = msg
         elif topic == "/tracked_points":
             tracked.add(from_time(msg.header.stamp))
         elif topic == "/cmd_vel":
@@ -98,7 +102,7 @@ def schedule(records: list) -> list:
         if stamp in frames:
             frames[stamp].commands.append(command)
     for frame in frames.values():
-        frame.clock = clocks.get(frame.stamp)
+        frame.clock, frame.info = clocks.get(frame.stamp), infos.get(frame.stamp)
         frame.tracked = frame.stamp in tracked and frame.clock is not None
     items = [i for i in items if i[0] == "plan" or i[1].tracked]
     first = next(
@@ -149,7 +153,7 @@ def replay(
     progress: bool = True,
 ) -> ReplayResult:
     """Replay `bag` through the tracker and the controller (the bag has all they need: the plan
-    with its images, the frames and their clock)."""
+    with its images, the frames with their camera_info and their clock)."""
     records, custom = messages(bag, _topics())
     items = schedule(records)
     if not any(i[0] == "frame" for i in items):
@@ -209,11 +213,17 @@ def _run(items, feeder, executor, check, tolerance, timeout, progress, ready) ->
             feeder.publish(item[1], item[2])
             _spin_until(executor, lambda: False, 0.05)  # the latched plan reaches the nodes first
             continue
-        if first:
+        frame = item[1]
+        if first:  # the nodes take the camera from camera_info: a driver publishes it on
+            end = time.monotonic() + timeout
+            while not ready() and time.monotonic() < end and frame.info is not None:
+                feeder.publish("/camera/camera_info", frame.info)
+                _spin_until(executor, ready, 0.05)
             _spin_until(executor, ready, timeout)
             first = False
-        frame = item[1]
         feeder.publish("/clock", frame.clock)
+        if frame.info is not None:
+            feeder.publish("/camera/camera_info", frame.info)
         feeder.publish("/camera/image_raw", frame.image)
         expected += len(frame.commands)
         _spin_until(

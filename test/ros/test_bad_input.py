@@ -5,7 +5,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
-from ros_harness import Harness, parameters
+from ros_harness import PINHOLE, Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
@@ -24,8 +24,8 @@ def test_bad_images_clouds_and_requests_are_dropped_and_the_nodes_go_on(
     nodes = [
         MemoryServer(context=context, parameter_overrides=parameters(memory=str(root))),
         PathPlanner(context=context, parameter_overrides=parameters()),
-        Tracker(context=context, parameter_overrides=parameters()),
-        ServoController(context=context, parameter_overrides=parameters()),
+        Tracker(context=context, parameter_overrides=parameters(camera=PINHOLE)),
+        ServoController(context=context, parameter_overrides=parameters(camera=PINHOLE)),
     ]
     h = Harness(context, nodes)
     spin_until = h.spin_until

@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.srv import GetPlan
 from rclpy.executors import SingleThreadedExecutor
-from ros_harness import Harness, parameters
+from ros_harness import PINHOLE, Harness, parameters
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.geometry.pose import pose_from_vector
@@ -61,7 +61,7 @@ def test_watchdog_stops_the_robot_when_tracked_points_stop(context, scenes, exp4
     one watchdog period) of the last tracked points, and the status says why."""
     path, X, poses = exp4_path
     controller = ServoController(
-        context=context, parameter_overrides=parameters(watchdog_timeout=0.2)
+        context=context, parameter_overrides=parameters(camera=PINHOLE, watchdog_timeout=0.2)
     )
     h = Harness(context, [controller], start=10.0)
     advance = h.advance
@@ -120,7 +120,9 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
     """Tracking lost with no re-plan left (max_replans 0): zero Twist, state lost. A new path
     (the next request) is served from its first cloud: the law moves the robot again."""
     path, X, poses = exp4_path
-    controller = ServoController(context=context, parameter_overrides=parameters(max_replans=0))
+    controller = ServoController(
+        context=context, parameter_overrides=parameters(camera=PINHOLE, max_replans=0)
+    )
     h = Harness(context, [controller], start=10.0)
     commands, states = [], []
     h.client.create_subscription(
@@ -157,7 +159,8 @@ def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_st
     later, and after max_replans (2) attempts stops in `lost`, saying why."""
     path, _, _ = exp4_path
     controller = ServoController(
-        context=context, parameter_overrides=parameters(max_replans=2, replan_interval=0.5)
+        context=context,
+        parameter_overrides=parameters(camera=PINHOLE, max_replans=2, replan_interval=0.5),
     )
     h = Harness(context, [controller], start=10.0)
     calls, commands, status = [], [], []

@@ -13,7 +13,7 @@ from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, SetParameters
-from ros_harness import Harness, parameters
+from ros_harness import PINHOLE, Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2
 
 from qvs_nav.core.geometry.pose import pose_from_vector
@@ -66,7 +66,9 @@ class Watch:
 
 def _controller(context, exp4, **overrides):
     path, _ = exp4
-    controller = ServoController(context=context, parameter_overrides=parameters(**overrides))
+    controller = ServoController(
+        context=context, parameter_overrides=parameters(camera=PINHOLE, **overrides)
+    )
     h = Harness(context, [controller], start=10.0)
     watch = Watch(h)
     sets = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
@@ -244,7 +246,7 @@ def test_the_tracker_drops_a_frame_of_another_size_with_the_reason_and_tracks_on
 ):
     root, poses = planar_memory
     memory = load_memory(root)
-    tracker = Tracker(context=context, parameter_overrides=parameters())
+    tracker = Tracker(context=context, parameter_overrides=parameters(camera=PINHOLE))
     h = Harness(context, [tracker])
     messages = plan_messages(memory, plan(memory, 0, 4, max_per_set=60), (0, 4), to_time(1.0))
     for part, kind, topic in (
@@ -278,7 +280,7 @@ def test_a_plan_of_one_set_of_coincident_matches_stops_at_its_first_cloud(contex
     have nothing to work with): the controller takes it and stops at once, saying why."""
     S = MatchedSet(np.arange(5), np.full((5, 2), 0.1), np.full((5, 2), 0.1))
     path = ImagePath([S])
-    controller = ServoController(context=context, parameter_overrides=parameters())
+    controller = ServoController(context=context, parameter_overrides=parameters(camera=PINHOLE))
     h = Harness(context, [controller], start=5.0)
     watch = Watch(h)
     h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS).publish(

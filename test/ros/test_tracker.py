@@ -2,7 +2,7 @@
 
 import pytest
 from nav_msgs.msg import Path
-from ros_harness import Harness, parameters
+from ros_harness import PINHOLE, Harness, parameters
 from sensor_msgs.msg import Image, PointCloud2
 
 from qvs_nav.core.memory.planning import plan
@@ -35,7 +35,7 @@ def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
     (it used to restart A and drop B's images, and then tracked A forever)."""
     root, poses = planar_memory
     memory = load_memory(root)
-    tracker = Tracker(context=context, parameter_overrides=parameters())
+    tracker = Tracker(context=context, parameter_overrides=parameters(camera=PINHOLE))
     h = Harness(context, [tracker])
     pubs = {
         part: h.client.create_publisher(kind, topic, LATCHED_QOS)

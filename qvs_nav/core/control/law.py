@@ -35,6 +35,21 @@ def saturate(v: np.ndarray, limits: np.ndarray) -> np.ndarray:
     return v / ratio if ratio > 1.0 else v
 
 
+def limit_acceleration(
+    v: np.ndarray, previous: np.ndarray, dt: float, limits: np.ndarray
+) -> np.ndarray:
+    """The command nearest v along its change from `previous` within |dv_k| <= limits_k dt on
+    every axis: previous + s (v - previous), s <= 1 the largest allowed (limits_k 0: none on
+    that axis). Not part of the paper's law: a robot's own bound, applied after it."""
+    change = np.asarray(v, float) - previous
+    bound = np.asarray(limits, float) * max(dt, 0.0)
+    limited = bound > 0
+    if not limited.any():
+        return np.asarray(v, float)
+    ratio = np.max(np.abs(change[limited]) / bound[limited])
+    return previous + change / ratio if ratio > 1.0 else np.asarray(v, float)
+
+
 def ibvs_term(
     points: np.ndarray, desired: np.ndarray, inverse_depth: np.ndarray, matrix: str = "mean"
 ) -> Term:
