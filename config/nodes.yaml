@@ -55,6 +55,13 @@ servo_controller:
     gain: 0.5
     max_linear_speed: 0.2
     max_angular_speed: 0.6
+    max_linear_acceleration: 0.0
+    max_angular_acceleration: 0.0
+    command_frame: camera
+    camera_mount: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    base_frame: base_link
+    camera_frame: camera_optical_frame
+    use_stamped: false
     max_replans: 3
     replan_interval: 0.5
     watchdog_timeout: 0.2

@@ -1,8 +1,11 @@
 """servo_controller: the qualitative visual-servoing law (or a baseline) on the tracked points.
 
 Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
-with core/control/navigator.py and publishes it on cmd_vel (geometry_msgs/Twist, camera frame),
-saturated to max_linear_speed and max_angular_speed per axis, with a `status`
+with core/control/navigator.py and publishes it on cmd_vel: geometry_msgs/Twist, or TwistStamped
+(`use_stamped`), in the camera's optical frame or the robot's base frame (`command_frame`,
+through `camera_mount`: core/control/mounting.py), saturated there to max_linear_speed and
+max_angular_speed per axis and to the acceleration limits; the camera-frame twist goes out on
+cmd_vel/camera (TwistStamped) too. With each command, a `status`
 (diagnostic_msgs/DiagnosticArray: state, interest set, visible points, objective values). The
 camera (the image bounds of the law's intervals) comes from camera/camera_info, or the `camera`
 parameter's override; a path waits for it. It stops with a zero Twist when the goal is
@@ -19,12 +22,13 @@ import sys
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.srv import GetPlan
 from rclpy.duration import Duration
 from sensor_msgs.msg import PointCloud2
 
-from qvs_nav.core.control.law import saturate
+from qvs_nav.core.control.law import limit_acceleration, saturate
+from qvs_nav.core.control.mounting import base_twist, mount_rotation
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -36,9 +40,10 @@ from qvs_nav.ros.convert import (
     from_time,
     observation_from_message,
     path_from_sets,
+    to_time,
     twist_message,
 )
-from qvs_nav.ros.params import CAMERA, Param
+from qvs_nav.ros.params import CAMERA, Param, vector_problem
 from qvs_nav.sim.robot import KINEMATICS, dof_mask
 
 ROLE = (
@@ -61,6 +66,38 @@ PARAMETERS = {
         "largest |w_x|, |w_y|, |w_z| commanded, rad/s (as max_linear_speed)",
         range=(0.001, 3.0),
         dynamic=True,
+    ),
+    "max_linear_acceleration": Param(
+        0.0,
+        "largest change of v_x, v_y, v_z per second of the commands, m/s^2, in the command "
+        "frame (0: none); the change is scaled down, its direction kept. A stop is never "
+        "delayed by it; after one, the first command is zero and the ramp starts there",
+        range=(0.0, 100.0),
+        dynamic=True,
+    ),
+    "max_angular_acceleration": Param(
+        0.0,
+        "largest change of w_x, w_y, w_z per second, rad/s^2 (as max_linear_acceleration)",
+        range=(0.0, 100.0),
+        dynamic=True,
+    ),
+    "command_frame": Param(
+        "camera",
+        "frame of cmd_vel: camera (the camera's optical frame, what sim_camera_robot and an "
+        "arm's camera-velocity interface take) or base (base_frame, through camera_mount)",
+        choices=("camera", "base"),
+    ),
+    "camera_mount": Param(
+        [0.0] * 6,
+        "the camera link in base_frame: x, y, z (m), roll, pitch, yaw (rad), as the robot's URDF "
+        "static transform (REP 103); its optical frame is x right, y down, z forward",
+        check=vector_problem(6, -100.0, 100.0),
+        constraint="6 numbers",
+    ),
+    "base_frame": Param("base_link", "frame_id of base-frame commands"),
+    "camera_frame": Param("camera_optical_frame", "frame_id of camera-frame commands"),
+    "use_stamped": Param(
+        False, "cmd_vel as geometry_msgs/TwistStamped (frame_id: the command frame's)"
     ),
     "max_replans": Param(
         3,
@@ -106,7 +143,12 @@ class ServoController(QvsNode):
         self.replanning = ReplanPolicy(self.p["max_replans"], self.p["replan_interval"])
         self.planner = self.create_client(GetPlan, "plan_path")
         self.moving, self.state = False, "waiting"
-        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+        self.twist_type = TwistStamped if self.p["use_stamped"] else Twist
+        self.cmd_pub = self.create_publisher(self.twist_type, "cmd_vel", COMMAND_QOS)
+        self.camera_cmd_pub = self.create_publisher(TwistStamped, "cmd_vel/camera", COMMAND_QOS)
+        x, y, z, roll, pitch, yaw = self.p["camera_mount"]
+        self.mount = (mount_rotation(roll, pitch, yaw), np.array([x, y, z]))
+        self.last_command = (np.zeros(6), None)  # the last velocity sent and its stamp (s)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
         self.subscribe(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
         self.subscribe(PointCloud2, "tracked_points", self.on_points, SENSOR_QOS)
@@ -174,7 +216,7 @@ class ServoController(QvsNode):
         if command.state == "lost":
             self.on_lost(command)
             return
-        if not self.command(command.velocity):
+        if not self.command(command.velocity, from_time(msg.header.stamp)):
             return
         self.status(
             command.state,
@@ -188,17 +230,42 @@ class ServoController(QvsNode):
             self.get_logger().info("navigation ended: goal reached")
         self.state = command.state
 
-    def command(self, velocity: np.ndarray) -> bool:
-        """Publish the velocity, saturated to the node's limits; a velocity that is not six
-        finite numbers stops the robot instead. Returns whether it was sent."""
+    def command(self, velocity: np.ndarray, stamp: float) -> bool:
+        """Publish the law's camera twist in the command frame, saturated to the node's speed
+        and acceleration limits there, and on cmd_vel/camera as it was; a velocity that is not
+        six finite numbers stops the robot instead. Returns whether it was sent."""
         velocity = np.asarray(velocity, float)
         if velocity.shape != (6,) or not np.all(np.isfinite(velocity)):
             self.stop("stopped", f"no velocity: the law gave {velocity.tolist()}")
             return False
+        self.camera_cmd_pub.publish(self._stamped(velocity, self.p["camera_frame"], stamp))
+        if self.p["command_frame"] == "base":
+            velocity = base_twist(velocity, *self.mount)
         velocity = saturate(velocity, self.params.limits.max_velocity)
-        self.cmd_pub.publish(twist_message(velocity))
+        previous, then = self.last_command
+        lin, ang = self.p["max_linear_acceleration"], self.p["max_angular_acceleration"]
+        if lin or ang:  # from rest (no command since a stop): this one stays zero, the ramp starts
+            dt = 0.0 if then is None else stamp - then
+            velocity = limit_acceleration(velocity, previous, dt, (lin,) * 3 + (ang,) * 3)
+        self.cmd_pub.publish(self._twist(velocity, stamp))
+        self.last_command = (velocity, stamp)
         self.moving = bool(np.any(velocity != 0))
         return True
+
+    def _twist(self, velocity: np.ndarray, stamp: float = None):
+        """cmd_vel's message of a velocity: Twist, or TwistStamped in the command frame."""
+        if self.twist_type is Twist:
+            return twist_message(velocity)
+        frame = (
+            self.p["base_frame"] if self.p["command_frame"] == "base" else self.p["camera_frame"]
+        )
+        return self._stamped(velocity, frame, stamp)
+
+    def _stamped(self, velocity: np.ndarray, frame: str, stamp: float = None) -> TwistStamped:
+        msg = TwistStamped(twist=twist_message(velocity))
+        msg.header.frame_id = frame
+        msg.header.stamp = self.get_clock().now().to_msg() if stamp is None else to_time(stamp)
+        return msg
 
     def on_lost(self, command) -> None:
         """Too few points of the interest set: stop, and, as the ReplanPolicy says, ask
@@ -256,7 +323,8 @@ class ServoController(QvsNode):
         self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
 
     def stop(self, state: str, why: str) -> None:
-        self.cmd_pub.publish(Twist())
+        self.cmd_pub.publish(self._twist(np.zeros(6)))
+        self.last_command = (np.zeros(6), None)  # at rest: the next command starts the ramp
         self.moving = False
         self.get_logger().warning(f"robot stopped: {why}", throttle_duration_sec=1.0)
         self.status(state, why)

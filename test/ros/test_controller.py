@@ -293,3 +293,56 @@ def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(
             os.killpg(process.pid, signal.SIGKILL)
         executor.shutdown()
         node.destroy_node()
+
+
+def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, scenes, exp4_path):
+    """command_frame base, use_stamped: cmd_vel is a TwistStamped in base_link, the camera twist
+    of cmd_vel/camera carried through camera_mount (a camera 0.2 m ahead of the axle, 0.3 m up,
+    pitched down 10 degrees); the acceleration limit bounds the change from one command to the
+    next."""
+    from geometry_msgs.msg import TwistStamped
+
+    from qvs_nav.core.control.mounting import base_twist, mount_rotation
+
+    path, X, poses = exp4_path
+    mount = [0.2, 0.0, 0.3, 0.0, np.radians(10.0), 0.0]
+    controller = ServoController(
+        context=context,
+        parameter_overrides=parameters(
+            camera=PINHOLE,
+            command_frame="base",
+            camera_mount=mount,
+            use_stamped=True,
+            max_linear_acceleration=0.05,
+            max_angular_acceleration=0.1,
+        ),
+    )
+    h = Harness(context, [controller], start=10.0)
+    base, camera = [], []
+    h.client.create_subscription(TwistStamped, "cmd_vel", base.append, COMMAND_QOS)
+    h.client.create_subscription(TwistStamped, "cmd_vel/camera", camera.append, COMMAND_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    assert h.on_clock(controller)
+    sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
+    h.advance(0.5)
+    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
+    for _ in range(6):
+        points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
+        h.advance(0.05)
+    moving = [m for m in base if np.any(twist_array(m.twist))]
+    assert len(moving) >= 3 and len(camera) >= len(moving)
+    assert all(m.header.frame_id == "base_link" for m in base)
+    assert camera[0].header.frame_id == "camera_optical_frame"
+    R, t = mount_rotation(*mount[3:]), np.array(mount[:3])
+    sent = [twist_array(m.twist) for m in moving]
+    # each command moves towards the law's twist (the same for the same points) by at most
+    # 0.05 m/s^2 and 0.1 rad/s^2 times the time between their images, in its direction; the
+    # law asks for more than that, so the limit binds
+    wanted = base_twist(twist_array(camera[-1].twist), R, t)
+    np.testing.assert_allclose(sent[0] / np.max(np.abs(sent[0])), wanted / np.max(np.abs(wanted)))
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in moving])
+    steps, dt = np.abs(np.diff(np.array(sent), axis=0)), np.diff(stamps)[:, None]
+    assert np.all(steps[:, :3] <= 0.05 * dt + 1e-6) and np.all(steps[:, 3:] <= 0.1 * dt + 1e-6)
+    assert np.max(np.abs(sent[-1])) < 0.9 * np.max(np.abs(wanted))
+    assert np.all(np.max(steps[:, :3], axis=1) > 0.9 * 0.05 * dt[:, 0])

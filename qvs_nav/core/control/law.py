@@ -42,11 +42,13 @@ def limit_acceleration(
     every axis: previous + s (v - previous), s <= 1 the largest allowed (limits_k 0: none on
     that axis). Not part of the paper's law: a robot's own bound, applied after it."""
     change = np.asarray(v, float) - previous
-    bound = np.asarray(limits, float) * max(dt, 0.0)
-    limited = bound > 0
+    limits = np.asarray(limits, float)
+    limited = limits > 0
     if not limited.any():
         return np.asarray(v, float)
-    ratio = np.max(np.abs(change[limited]) / bound[limited])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.abs(change[limited]) / (limits[limited] * max(dt, 0.0))
+    ratio = float(np.max(np.nan_to_num(ratios, nan=0.0, posinf=np.inf)))  # 0 / 0: none asked
     return previous + change / ratio if ratio > 1.0 else np.asarray(v, float)
 
 
