@@ -1,8 +1,6 @@
 """The five nodes together over DDS, in lockstep: exp4 from a rendered start view to a rendered
 goal view through the planar memory, planned with plan_path and driven by the qualitative law."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 import yaml
@@ -209,19 +207,14 @@ def lens_scene(tmp_path_factory):
     return path, renderer, root
 
 
-def test_the_five_nodes_with_a_distorted_rgb8_camera_known_from_camera_info_end_as_offline(
+def test_the_five_nodes_reach_the_goal_with_a_distorted_rgb8_camera_known_from_camera_info(
     context, lens_scene
 ):
     """No node is given the camera: the tracker, controller and planner read it (K and the
-    lens's D) from the simulator's camera_info, and the images are rgb8. The run ends where the
-    same plan run offline ends (the core, whose lens handling test_lens.py checks against the
-    renderer's ground truth), within the 1 cm the live and offline pinhole runs agree to.
-
-    Neither ends within 1 cm of the goal: the lens's wider field links memory images 0.48 m
-    apart, the plan's last set is matched between images that far apart and covers a band of
-    the goal image 120 px high, in which a 6 cm shift and a 5 degree turn look alike. The
-    scenario's own path of views 0.24 m apart reaches the goal within 1 cm through the lens
-    (test_exp4_through_a_distorted_lens_reaches_the_goal)."""
+    lens's D) from the simulator's camera_info, and the images are rgb8. The goal is reached as
+    closely as without the lens. (The lens's wider field links memory images 0.48 m apart; a
+    plan ending with such a hop left the final set a band of the goal image, and the run ended
+    6 cm and 5 degrees off: the goal view is linked to its most similar images only.)"""
     path, renderer, root = lens_scene
     p = Pipeline(context, root, renderer, scene=str(path), encoding="rgb8")
     frames = p.plan()
@@ -234,18 +227,9 @@ def test_the_five_nodes_with_a_distorted_rgb8_camera_known_from_camera_info_end_
     )
     assert p.state() == "done", p.status[-1].message
     p.spin_until(lambda: False, 0.5)
-    final = p.truth[-1]
+    error_m, error_deg = _at_goal(p)
+    assert error_m < 0.01 and error_deg < 1.0
     p.close()
-    scenario = dataclasses.replace(
-        load_scenarios(config_dir() / "experiments.yaml")["exp4"], scene=str(path)
-    )
-    offline = run(
-        scenario, load_scene(path), ControlParams(), features="tracked", memory=load_memory(root)
-    )
-    assert offline.end_state == "done"
-    final_offline = pose_from_vector(offline.trajectory[-1][1:])
-    assert np.linalg.norm(final_offline[:3, 3] - final[:3, 3]) < 0.01
-    assert angle_between_rotations_deg(final_offline[:3, :3], final[:3, :3]) < 1.0
 
 
 def test_a_plan_is_refused_for_a_camera_the_memory_was_not_taught_with(

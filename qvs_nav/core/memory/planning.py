@@ -24,6 +24,8 @@ from qvs_nav.core.perception import features
 
 EVIDENCE_SHARE = 0.5  # of the best candidate's verified matches, to be ranked by score
 PLACE_HOPS = 2  # graph hops from the best-verified candidate that a view's links may reach
+# a goal view keeps its links of at most this many times its strongest link's weight
+GOAL_LINK_FACTOR = 3.0
 
 
 @dataclass
@@ -144,7 +146,14 @@ class PlannedPath:
 
 
 class _End:
-    """One end of the path: a memory id, or a new view with its links into the graph."""
+    """One end of the path: a memory id, or a new view with its links into the graph.
+
+    A goal view is linked only to the memory images nearly as similar to it as the most similar
+    one (weight within GOAL_LINK_FACTOR of its strongest link's): psi_{N-1} is then one of
+    them, and the final set M_{N-1}, on which the last approach converges, covers most of
+    psi_N. A weak link would let the plan end with a long hop whose few matches cover a band
+    of the goal image, in which a shift and a turn of the camera look alike (a wide lens's
+    memory: 6 cm and 5 degrees off the goal at `done`)."""
 
     def __init__(self, memory: VisualMemory, label: str, node: int, spec, k: int):
         self.label = label
@@ -163,6 +172,9 @@ class _End:
         found = localize(memory, spec, k, node=node)
         self.node, self.image, self.found = node, spec, found.found
         self.links = [edge for edge in found.links if edge is not None]
+        if label == "goal" and self.links:
+            strongest = min(edge.weight for edge in self.links)
+            self.links = [e for e in self.links if e.weight <= GOAL_LINK_FACTOR * strongest]
         if not self.links:
             best = max((r["verified_matches"] for r in found.results()), default=0)
             top = (
