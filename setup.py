@@ -64,6 +64,7 @@ data_files = [
     ("share/" + PACKAGE, ["package.xml"]),
     ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
     ("share/" + PACKAGE + "/config/scenes", glob("config/scenes/*.yaml")),
+    ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
 ]
 if "bdist_wheel" in sys.argv:
     data_files.append(("lib/" + PACKAGE, ros2_run_wrappers()))
