@@ -34,6 +34,9 @@ sim_camera_robot:
 memory_server:
   ros__parameters:
     memory: ''
+    teach_dir: taught_memory
+    teach_shift_px: 30.0
+    teach_verification: fundamental
 path_planner:
   ros__parameters:
     memory: ''

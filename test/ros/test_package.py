@@ -172,7 +172,8 @@ def test_setup_and_package_xml_declare_every_dependency_qvs_nav_imports():
     xml = ET.parse(repo / "package.xml").getroot()
     depends = {d.text for d in xml.iter("exec_depend")}
     for module, files in _imported_modules().items():
-        if module == "rclpy" or module.endswith("_msgs") or module.endswith("_interfaces"):
+        ros = ("_msgs", "_srvs", "_interfaces")
+        if module == "rclpy" or module.endswith(ros):
             assert module in depends, f"package.xml: no exec_depend on {module} ({files[0]})"
         elif module in extras:
             assert all(f.startswith(extras[module]) for f in files), (module, files)

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, Twist, Vector3
 from nav_msgs.srv import GetPlan
+from rclpy.parameter import Parameter
 from ros_harness import Harness, parameters
 from sensor_msgs.msg import Image
 
@@ -20,7 +21,7 @@ from qvs_nav.eval.runner import run
 from qvs_nav.eval.scenarios import load_scenarios
 from qvs_nav.resources import config_dir, scene_path
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS
-from qvs_nav.ros.convert import image_message, pose_array, pose_message, twist_array
+from qvs_nav.ros.convert import from_time, image_message, pose_array, pose_message, twist_array
 from qvs_nav.ros.memory_server import MemoryServer
 from qvs_nav.ros.path_planner import PathPlanner
 from qvs_nav.ros.servo_controller import ServoController
@@ -253,4 +254,77 @@ def test_a_plan_is_refused_for_a_camera_the_memory_was_not_taught_with(
     assert p.plan() == []
     assert "another camera" in logged[0] and "px" in logged[0]
     assert not p.commands or not np.any(p.commands)
+    p.close()
+
+
+def test_a_memory_taught_on_the_robot_leads_it_back_to_the_last_keyframe(context, tmp_path):
+    """teach/start, the simulated robot driven along exp4's L by Twists from the test (its
+    ground truth published as the robot's odometry), teach/stop: memory_server builds, loads and
+    announces the memory. Then the robot is moved back near the start and the five nodes take it
+    to the last keyframe, within 1 cm and 1 degree of where it was recorded."""
+    from nav_msgs.msg import Odometry
+    from std_srvs.srv import Trigger
+
+    root = tmp_path / "taught"
+    p = Pipeline(context, "", Renderer(load_scene(scene_path("planar"))))
+    server = p.nodes[1]
+    server.set_parameters(
+        [
+            Parameter("teach_dir", value=str(root)),
+            Parameter("teach_verification", value="homography"),
+        ]
+    )
+    odom = p.client.create_publisher(Odometry, "odom", COMMAND_QOS)
+    stamped = {}  # stamp: true pose of each frame
+    p.client.create_subscription(
+        PoseStamped,
+        "ground_truth/pose",
+        lambda m: stamped.__setitem__(round(from_time(m.header.stamp), 6), pose_array(m.pose)),
+        COMMAND_QOS,
+    )
+
+    def call(name):
+        client = p.client.create_client(Trigger, name)
+        assert client.wait_for_service(timeout_sec=10)
+        future = client.call_async(Trigger.Request())
+        assert p.spin_until(future.done, 120)
+        return future.result()
+
+    assert p.spin_until(lambda: p.truth, 10)
+    assert call("teach/start").success
+    cmd = p.client.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+    for twist in [(0.3, 0.0)] * 80 + [(0.0, 0.3)] * 80:  # 1.2 m along x, then 1.2 m along y
+        frames = len(p.truth)
+        message = Odometry()
+        message.pose.pose = pose_message(p.truth[-1], 0.0, "odom").pose
+        odom.publish(message)
+        cmd.publish(Twist(linear=Vector3(x=twist[0], y=twist[1])))
+        assert p.spin_until(lambda: len(p.truth) > frames, 10)
+    cmd.publish(Twist())
+    answer = call("teach/stop")
+    assert answer.success, answer.message
+    memory = load_memory(root)
+    assert len(memory) >= 5
+    assert len(set(memory.graph.components().tolist())) == 1  # one piece
+    last = memory.images[-1]
+    recorded = stamped[round(last.stamp, 6)]
+    # the odometry recorded with each keyframe is the robot's pose a frame before it
+    assert np.linalg.norm(np.array(last.pose[:3]) - recorded[:3, 3]) < 0.3 / 20 + 1e-6
+    assert p.spin_until(lambda: p.nodes[2].memory is not None and len(p.nodes[2].memory), 20)
+
+    p.set_pose.publish(pose_message(pose_from_vector([-0.55, -0.35, -0.78, 0, 0, 0.05]), 0, "s"))
+    frames = len(p.truth)
+    assert p.spin_until(lambda: len(p.truth) > frames + 2, 10)
+    request = GetPlan.Request()
+    request.goal.header.frame_id = f"memory/{last.id}"
+    future = p.planner.call_async(request)
+    assert p.spin_until(future.done, 30)
+    plan = [q.header.frame_id for q in future.result().plan.poses]
+    assert plan[0] == "view/start" and plan[-1] == f"memory/{last.id}", plan
+    assert p.spin_until(lambda: p.state() in ("done", "lost", "stopped", "stalled"), 300)
+    assert p.state() == "done", p.status[-1].message
+    p.spin_until(lambda: False, 0.5)
+    final = p.truth[-1]
+    assert np.linalg.norm(final[:3, 3] - recorded[:3, 3]) < 0.01
+    assert angle_between_rotations_deg(final[:3, :3], recorded[:3, :3]) < 1.0
     p.close()

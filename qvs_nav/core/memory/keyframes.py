@@ -7,7 +7,8 @@ first frame and then a frame as soon as it is far enough from the last one kept:
   `rotation_scale` metres), from the recorded poses; a run that moved along a teach trajectory
   keeps the frames a live teach would have recorded when the spacing is the trajectory's;
 - by appearance: `shift_px`, the median image motion of corners of the last kept image,
-  tracked by KLT into the frame (or all of them lost), without any pose.
+  tracked by KLT into the frame (or all of them lost), without any pose; also live, a frame
+  at a time (AppearanceRule, Recording: memory_server's teach/start and teach/stop).
 And, where views can be had at any pose (the simulator's teach), one more rule: by links, a view
 added between two consecutive ones that share no edge of the graph (linked_poses).
 """
@@ -44,25 +45,50 @@ def by_distance(poses, spacing: float, rotation_scale: float = 1.0) -> list:
     return kept
 
 
+class AppearanceRule:
+    """The rule by appearance, one frame at a time (a live teach): `offer(image)` says whether
+    the frame is kept, the first one always."""
+
+    def __init__(self, shift_px: float, corners: int = 200):
+        self.shift_px, self.corners = shift_px, corners
+        self.kept, self.reference = None, None  # the last kept image and its corners
+
+    def offer(self, image: np.ndarray) -> bool:
+        if self.kept is not None:
+            moved, found = track_klt(self.kept, image, self.reference)
+            shift = (
+                np.median(np.linalg.norm(moved[found] - self.reference[found], axis=1))
+                if found.any()
+                else np.inf
+            )
+            if shift < self.shift_px:
+                return False
+        self.kept = image
+        self.reference = features.corners(
+            image, maxCorners=self.corners, qualityLevel=0.01, minDistance=8
+        )
+        return True
+
+
+class Recording:
+    """A live teach: the frames the rule by appearance keeps, as (image, stamp, pose vector or
+    None) for build.build_memory_dir."""
+
+    def __init__(self, shift_px: float):
+        self.rule, self.frames = AppearanceRule(shift_px), []
+
+    def offer(self, image: np.ndarray, stamp: float, pose=None) -> bool:
+        """Keep the frame if the rule does; returns whether it was kept."""
+        if not self.rule.offer(image):
+            return False
+        self.frames.append((image, stamp, None if pose is None else [float(v) for v in pose]))
+        return True
+
+
 def by_appearance(images, shift_px: float, corners: int = 200) -> list:
     """Indices of the frames kept when the image has moved by `shift_px` since the last kept."""
-
-    def reference_of(image):
-        return features.corners(image, maxCorners=corners, qualityLevel=0.01, minDistance=8)
-
-    kept = [0] if len(images) else []
-    reference = reference_of(images[0]) if kept else None
-    for i in range(1, len(images)):
-        moved, found = track_klt(images[kept[-1]], images[i], reference)
-        shift = (
-            np.median(np.linalg.norm(moved[found] - reference[found], axis=1))
-            if found.any()
-            else np.inf
-        )
-        if shift >= shift_px:
-            kept.append(i)
-            reference = reference_of(images[i])
-    return kept
+    rule = AppearanceRule(shift_px, corners)
+    return [i for i, image in enumerate(images) if rule.offer(image)]
 
 
 def linked_poses(poses: list, image_at, params, camera=None, halvings: int = 2) -> list:
