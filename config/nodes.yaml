@@ -6,6 +6,7 @@ sim_camera_robot:
   ros__parameters:
     scene: planar
     kinematics: arm6
+    camera_mount: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     start_pose: [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0]
     body: [0.0, 0.0, 0.0]
     frame_rate: 20.0

@@ -14,8 +14,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from qvs_nav.core.control.mounting import axle_to_camera
 from qvs_nav.core.errors import FaultSpecError
-from qvs_nav.core.geometry.pose import pose_to_vector
+from qvs_nav.core.geometry.pose import invert, pose_to_vector
 from qvs_nav.core.geometry.rotation import rotation_from_thetau
 from qvs_nav.eval.runner import Conditions, RunResult
 from qvs_nav.eval.scenarios import Scenario
@@ -50,8 +51,15 @@ def _in_ball(rng, allowed: np.ndarray, radius: float) -> np.ndarray:
     return out
 
 
-def perturbed_start(start: np.ndarray, kinematics: str, spread: StartSpread, rng) -> np.ndarray:
-    """psi_0 moved by a random translation and rotation within the robot's degrees of freedom."""
+def perturbed_start(
+    start: np.ndarray, kinematics: str, spread: StartSpread, rng, mount: np.ndarray = None
+) -> np.ndarray:
+    """psi_0 moved by a random translation and rotation within the robot's degrees of freedom;
+    a diffdrive robot's base (mount: base_T_camera) on its floor, as a planar robot's camera."""
+    if mount is not None:
+        on_base = axle_to_camera(mount[:3, :3], mount[:3, 3])
+        base = perturbed_start(start @ invert(on_base), "planar", spread, rng)
+        return base @ on_base
     mask = dof_mask(kinematics)
     moving = mask[:3] | (np.array([True, False, True]) if kinematics == "planar" else False)
     pose = np.array(start, float)
@@ -125,7 +133,10 @@ def run_scenario(scenario: Scenario, spread: StartSpread, seed: int, index: int)
     """The scenario of run `index`: psi_0 perturbed with the run's own generator."""
     rng = np.random.default_rng([seed, index])
     return replace(
-        scenario, start=perturbed_start(scenario.start, scenario.kinematics, spread, rng)
+        scenario,
+        start=perturbed_start(
+            scenario.start, scenario.kinematics, spread, rng, scenario.base_T_camera
+        ),
     )
 
 

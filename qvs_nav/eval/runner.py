@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from qvs_nav.core.control.mounting import diffdrive_command
 from qvs_nav.core.control.navigator import Command, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -127,6 +128,7 @@ class Episode:
             noise_sigma=c.noise_sigma,
             seed=c.seed,
             faults=c.faults,
+            mount=scenario.base_T_camera,
         )
         self.route = Route(
             scenario, scene, self.settings, features, memory, self.sim.renderer
@@ -162,7 +164,9 @@ class Episode:
                 if self.min_visible is None
                 else min(self.min_visible, command.visible)
             )
-            self.sim.send(command.velocity, frame.stamp + self.conditions.delay(self.rng))
+            self.sim.send(
+                self._robot(command.velocity), frame.stamp + self.conditions.delay(self.rng)
+            )
             self.route.prepare_next()
             if command.state == "done":
                 self.state = "done"
@@ -184,6 +188,16 @@ class Episode:
         if touched:
             self._end("collided", f"the robot's body touched {touched}")
         return command
+
+    def _robot(self, velocity: np.ndarray) -> np.ndarray:
+        """The robot's command of the law's camera twist: a diffdrive base's (v, omega) in
+        base_link (mounting.diffdrive_command, as servo_controller sends it), else the twist."""
+        if self.scenario.mount is None:
+            return velocity
+        mount = self.scenario.base_T_camera
+        R, t = mount[:3, :3], mount[:3, 3]
+        v, omega = diffdrive_command(velocity, R, t)
+        return np.array([v, 0.0, 0.0, 0.0, 0.0, omega])
 
     def _step(self, observation: Observation, t: float) -> Command:
         """The navigator's command; where it cannot give one (QvsNavError), a stop, as the

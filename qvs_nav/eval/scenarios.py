@@ -4,7 +4,10 @@
 A scenario's path is a list of poses (`path`), another scenario's (`path_of`), or a route
 sampled at a spacing (`route: {waypoints, spacing}`, or `route: teach` for the scene's own
 teach trajectory). A scene named by a file path is found relative to the scenarios file.
-`body` is the robot's body for collision checks (sim/collision.py).
+`body` is the robot's body for collision checks (sim/collision.py). A `diffdrive` robot has a
+`mount`, [x, y, z, roll, pitch, yaw] of its camera link in base_link (REP 103), and its
+scenario's poses are those of its base in the level optical convention (x right, y down, z
+forward, at base_link's origin on the floor): the camera's are those times the mounting.
 """
 
 from dataclasses import dataclass
@@ -13,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from qvs_nav.core.control.mounting import axle_to_camera, mount_pose
 from qvs_nav.core.errors import SceneFileError
 from qvs_nav.core.geometry.rotation import rotation_from_thetau
 from qvs_nav.resources import config_dir
@@ -35,6 +39,12 @@ class Scenario:
     body: Body = None  # for collision checks; None: not checked
     source: str = ""  # the file it was read from
     routed: bool = False  # the path is a route sampled at a spacing: the memory is taught on it
+    mount: list = None  # diffdrive: [x, y, z, roll, pitch, yaw] of the camera in base_link
+
+    @property
+    def base_T_camera(self) -> np.ndarray:
+        """The diffdrive robot's camera mounting (None for the other robots)."""
+        return None if self.mount is None else mount_pose(self.mount)
 
 
 def shipped() -> Path:
@@ -142,18 +152,45 @@ def _scenario(path: Path, data: dict, name: str, entry) -> Scenario:
             f"{name}.verification",
             f"expected fundamental or homography, got {verification!r}",
         )
+    start = pose_from_spec(path, f"{name}.start", merged["start"])
+    mount = _mount(path, name, merged)
+    if mount is not None:  # the base's poses, as the camera's
+        M = mount_pose(mount)
+        on_base = axle_to_camera(M[:3, :3], M[:3, 3])
+        start, poses = start @ on_base, [p @ on_base for p in poses]
     return Scenario(
         name,
         str(merged.get("description", "")),
         scene,
         merged["kinematics"],
-        pose_from_spec(path, f"{name}.start", merged["start"]),
+        start,
         poses,
         verification,
         Body.from_spec(path, f"{name}.body", merged.get("body")),
         str(path),
         "route" in merged,
+        mount,
     )
+
+
+def _mount(path: Path, name: str, merged: dict):
+    """A diffdrive scenario's `mount` (default: the camera level on the axle); None for the
+    other robots, which have none."""
+    spec = merged.get("mount")
+    if merged["kinematics"] != "diffdrive":
+        if spec is not None:
+            raise SceneFileError(path, f"{name}.mount", "only a diffdrive robot has a mount")
+        return None
+    spec = [0.0] * 6 if spec is None else spec
+    if not (isinstance(spec, list) and len(spec) == 6 and all(_number(v) for v in spec)):
+        raise SceneFileError(
+            path, f"{name}.mount", f"expected [x, y, z, roll, pitch, yaw], got {spec!r}"
+        )
+    return [float(v) for v in spec]
+
+
+def _number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value)
 
 
 def _scene_of(path: Path, scene: str) -> str:

@@ -74,6 +74,9 @@ def start_nodes(
         "tracker": {"debug_image": False},
         "servo_controller": {"method": method, "kinematics": scenario.kinematics},
     }
+    if scenario.mount is not None:  # a diffdrive robot: both ends of cmd_vel know its camera
+        parameters["sim_camera_robot"]["camera_mount"] = list(scenario.mount)
+        parameters["servo_controller"]["camera_mount"] = list(scenario.mount)
     for node, values in (overrides or {}).items():
         parameters[node].update(values)
     for values in parameters.values():

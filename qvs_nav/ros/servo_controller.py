@@ -2,19 +2,20 @@
 
 Takes the plan's sets (`path/sets`) and, for each `tracked_points` cloud, computes the velocity
 with core/control/navigator.py and publishes it on cmd_vel: geometry_msgs/Twist, or TwistStamped
-(`use_stamped`), in the camera's optical frame or the robot's base frame (`command_frame`,
-through `camera_mount`: core/control/mounting.py), saturated there to max_linear_speed and
+(`use_stamped`), in the camera's optical frame or the robot's base frame (`command_frame`, through
+`camera_mount`: core/control/mounting.py), saturated there to max_linear_speed and
 max_angular_speed per axis and to the acceleration limits; the camera-frame twist goes out on
-cmd_vel/camera (TwistStamped) too. With each command, a `status`
-(diagnostic_msgs/DiagnosticArray: state, interest set, visible points, objective values). The
-camera (the image bounds of the law's intervals) comes from camera/camera_info, or the `camera`
-parameter's override; a path waits for it. It stops with a zero Twist when the goal is
-reached, when the law cannot compute a velocity, when any callback fails unexpectedly (state
-`error`, naming the exception), when the node goes down, and, through a watchdog on the node's
-clock (use_sim_time honoured), when no tracked points have come for `watchdog_timeout`
-seconds: the robot never keeps the last velocity. When tracking is lost it stops and calls
-path_planner's `plan_path` with an empty start and goal (the current view, relocalized in the
-memory, and the goal image), then resumes on the new plan; after `max_replans` re-plans it
+cmd_vel/camera (TwistStamped) too. A `diffdrive` robot is sent the base_link twist (v, 0, 0, 0, 0,
+omega) whose camera twist through camera_mount comes nearest the law's (least squares). With each
+command, a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
+objective values). The camera (the image bounds of the law's intervals) comes from
+camera/camera_info, or the `camera` parameter's override; a path waits for it. It stops with a zero
+Twist when the goal is reached, when the law cannot compute a velocity, when any callback fails
+unexpectedly (state `error`, naming the exception), when the node goes down, and, through a
+watchdog on the node's clock (use_sim_time honoured), when no tracked points have come for
+`watchdog_timeout` seconds: the robot never keeps the last velocity. When tracking is lost it stops
+and calls path_planner's `plan_path` with an empty start and goal (the current view, relocalized in
+the memory, and the goal image), then resumes on the new plan; after `max_replans` re-plans it
 stays stopped in state `lost`.
 """
 
@@ -28,7 +29,7 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.law import limit_acceleration, saturate
-from qvs_nav.core.control.mounting import base_twist, mount_rotation
+from qvs_nav.core.control.mounting import base_twist, diffdrive_command, mount_pose
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -146,8 +147,8 @@ class ServoController(QvsNode):
         self.twist_type = TwistStamped if self.p["use_stamped"] else Twist
         self.cmd_pub = self.create_publisher(self.twist_type, "cmd_vel", COMMAND_QOS)
         self.camera_cmd_pub = self.create_publisher(TwistStamped, "cmd_vel/camera", COMMAND_QOS)
-        x, y, z, roll, pitch, yaw = self.p["camera_mount"]
-        self.mount = (mount_rotation(roll, pitch, yaw), np.array([x, y, z]))
+        mount = mount_pose(self.p["camera_mount"])
+        self.mount = (mount[:3, :3], mount[:3, 3])
         self.last_command = (np.zeros(6), None)  # the last velocity sent and its stamp (s)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
         self.subscribe(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
@@ -239,7 +240,10 @@ class ServoController(QvsNode):
             self.stop("stopped", f"no velocity: the law gave {velocity.tolist()}")
             return False
         self.camera_cmd_pub.publish(self._stamped(velocity, self.p["camera_frame"], stamp))
-        if self.p["command_frame"] == "base":
+        if self.p["kinematics"] == "diffdrive":  # (v, omega) of the base nearest the law's
+            v, omega = diffdrive_command(velocity, *self.mount)
+            velocity = np.array([v, 0.0, 0.0, 0.0, 0.0, omega])
+        elif self.p["command_frame"] == "base":
             velocity = base_twist(velocity, *self.mount)
         velocity = saturate(velocity, self.params.limits.max_velocity)
         previous, then = self.last_command

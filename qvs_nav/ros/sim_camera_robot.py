@@ -1,21 +1,21 @@
 """sim_camera_robot: the simulated camera-carrying robot (sim/simulator.py) on ROS topics.
 
-Subscribes cmd_vel (geometry_msgs/Twist, camera frame) and set_pose (geometry_msgs/PoseStamped,
-scene frame: moves the robot at once, for kidnapping tests); publishes camera/image_raw (mono8,
-rgb8 or bgr8: `encoding`; sensor-data QoS), camera/camera_info (K, and D of the scene camera's
-lens when it has one: the image is then distorted), ground_truth/pose (for evaluation) and
-/clock, all stamped with the simulated time k / frame_rate; camera faults (sim/faults.py) when
-configured: a dropped frame publishes only /clock and the true pose, a malformed one goes out
-broken; a command may be delayed (`command_latency`: mean and jitter, seconds of simulated
-time, uniform): it then takes effect that long after it came, within a frame period if it
-falls there. With a `body`, the robot is checked against every plane of the scene at each
-frame: on contact it is halted, `sim_status` (diagnostic_msgs/DiagnosticArray, latched) says
-`collided` with the plane, and commands are dropped until set_pose moves it. A command beyond
-the robot's speed limits (max_linear_speed, max_angular_speed) is scaled down to them and
-logged; a non-finite one is dropped; if a frame cannot be made, the robot halts (its command is
-dropped) and the node goes on. Real time: one frame per 1 / frame_rate wall seconds. Lockstep:
-the next frame is rendered as soon as a command arrives for the current one, or after
-lockstep_timeout wall seconds without one (deterministic, and as fast as the loop runs).
+Subscribes cmd_vel (geometry_msgs/Twist, camera frame; base_link for diffdrive) and set_pose
+(geometry_msgs/PoseStamped, scene frame: moves the robot at once, for kidnapping tests); publishes
+camera/image_raw (mono8, rgb8 or bgr8: `encoding`; sensor-data QoS), camera/camera_info (K, and D
+of the scene camera's lens when it has one: the image is then distorted), ground_truth/pose (for
+evaluation) and /clock, all stamped with the simulated time k / frame_rate; camera faults
+(sim/faults.py) when configured: a dropped frame publishes only /clock and the true pose, a
+malformed one goes out broken; a command may be delayed (`command_latency`: mean and jitter,
+seconds of simulated time, uniform): it then takes effect that long after it came, within a frame
+period if it falls there. With a `body`, the robot is checked against every plane of the scene at
+each frame: on contact it is halted, `sim_status` (diagnostic_msgs/DiagnosticArray, latched) says
+`collided` with the plane, and commands are dropped until set_pose moves it. A command beyond the
+robot's speed limits (max_linear_speed, max_angular_speed) is scaled down to them and logged; a
+non-finite one is dropped; if a frame cannot be made, the robot halts (its command is dropped) and
+the node goes on. Real time: one frame per 1 / frame_rate wall seconds. Lockstep: the next frame is
+rendered as soon as a command arrives for the current one, or after lockstep_timeout wall seconds
+without one (deterministic, and as fast as the loop runs).
 """
 
 import sys
@@ -28,6 +28,7 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image
 
+from qvs_nav.core.control.mounting import mount_pose
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_from_vector
 from qvs_nav.resources import scene_path
@@ -54,8 +55,16 @@ PARAMETERS = {
     "scene": Param("planar", "scene name (config/scenes) or path of a scene YAML file"),
     "kinematics": Param(
         "arm6",
-        "arm6 (6 DOF), camera5 (no rotation about the optical axis) or planar (v_z, omega_y)",
+        "arm6 (6 DOF), camera5 (no rotation about the optical axis), planar (v_z, omega_y) or "
+        "diffdrive (a base driven by v_x and omega_z of base_link, the camera on camera_mount)",
         choices=tuple(KINEMATICS),
+    ),
+    "camera_mount": Param(
+        [0.0] * 6,
+        "diffdrive: the camera link in base_link, x y z (m) roll pitch yaw (rad); start_pose is "
+        "then the camera's",
+        check=vector_problem(6, -100.0, 100.0),
+        constraint="6 numbers",
     ),
     "start_pose": Param(
         [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0],
@@ -183,6 +192,7 @@ class SimCameraRobot(QvsNode):
             1.0 / p["frame_rate"],
             faults=faults,
             color=p["encoding"] != "mono8",
+            mount=mount_pose(p["camera_mount"]),
         )
         self.on_parameters({})
         self.image_pub = self.create_publisher(Image, "camera/image_raw", SENSOR_QOS)

@@ -3,18 +3,23 @@
 The three robots of the paper's experiments (section 3): a 6-DOF arm carrying the camera, a
 free-flying camera with 5 DOFs (the rotation about the optical axis is not controlled), and a
 holonomic robot moving on the floor, driven by the translation along the optical axis and the
-rotation about the (vertical, downward) camera y axis.
+rotation about the (vertical, downward) camera y axis. And the conclusion's future work, a
+differential-drive base (`diffdrive`) carrying the camera off its axle: it is commanded in its
+own frame base_link by (v, omega), its forward speed and turn rate; the law's model of it is
+the planar robot's, whose twist core/control/mounting.py maps onto (v, omega).
 """
 
 import numpy as np
 
-from qvs_nav.core.geometry.pose import twist_exponential
+from qvs_nav.core.geometry.pose import invert, twist_exponential
 
 KINEMATICS = {
     "arm6": np.array([1, 1, 1, 1, 1, 1], bool),
     "camera5": np.array([1, 1, 1, 1, 1, 0], bool),
     "planar": np.array([0, 0, 1, 0, 1, 0], bool),
+    "diffdrive": np.array([0, 0, 1, 0, 1, 0], bool),  # the law's: as planar; the base's: v, w_z
 }
+BASE_DOF = np.array([1, 0, 0, 0, 0, 1], bool)  # a differential drive's (v_x, w_z) of base_link
 
 
 def dof_mask(kinematics: str) -> np.ndarray:
@@ -32,6 +37,15 @@ def integrate(pose: np.ndarray, twist, dt: float, kinematics: str = "arm6") -> n
     zero."""
     v = np.where(dof_mask(kinematics), np.asarray(twist, dtype=float).reshape(6), 0.0)
     return pose @ twist_exponential(v, dt)
+
+
+def integrate_base(
+    pose: np.ndarray, base_twist, dt: float, base_T_camera: np.ndarray
+) -> np.ndarray:
+    """The camera pose after its differential-drive base applied the base_link twist for dt:
+    the base moves by (v_x, w_z) (the other components exactly zero), the camera with it."""
+    v = np.where(BASE_DOF, np.asarray(base_twist, dtype=float).reshape(6), 0.0)
+    return pose @ invert(base_T_camera) @ twist_exponential(v, dt) @ base_T_camera
 
 
 def limit_twist(twist, max_linear: float, max_angular: float) -> tuple:

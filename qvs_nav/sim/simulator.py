@@ -11,10 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qvs_nav.core.control.mounting import camera_twist
 from qvs_nav.core.errors import DegenerateInputError
 from qvs_nav.sim.faults import Faults, motion_blur, occlude
 from qvs_nav.sim.renderer import Renderer
-from qvs_nav.sim.robot import integrate, limit_twist
+from qvs_nav.sim.robot import integrate, integrate_base, limit_twist
 from qvs_nav.sim.scene import Scene
 
 
@@ -52,6 +53,7 @@ class Simulator:
         faults: Faults = Faults(),
         limits: tuple = (1.0, 2.0),
         color: bool = False,
+        mount: np.ndarray = None,
     ):
         if not dt > 0:
             raise DegenerateInputError(f"the frame period must be positive, got {dt}")
@@ -72,13 +74,16 @@ class Simulator:
         self.twist_stamp = -np.inf
         self.in_flight = []  # (arrival time, twist) of delayed commands not yet applied
         self.limits = limits  # (m/s, rad/s): the robot's largest linear and angular speeds
+        # diffdrive: base_T_camera, and the commands are base_link twists
+        self.mount = None if kinematics != "diffdrive" else (np.eye(4) if mount is None else mount)
 
     @property
     def stamp(self) -> float:
         return self.index * self.dt
 
     def command(self, twist, at: float = None) -> float:
-        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz); it holds from the current frame on,
+        """Set the camera-frame twist (vx, vy, vz, wx, wy, wz), a diffdrive robot's base_link
+        twist; it holds from the current frame on,
         or from time `at` when given (within the coming period: see step). A twist faster than
         the robot's limits is scaled down to them; returns the factor (1.0: as commanded)."""
         twist, scale = limit_twist(checked_twist(twist), *self.limits)
@@ -115,6 +120,8 @@ class Simulator:
                 self.pose, self.gain * f.gain(t), self.noise_sigma, self.rng
             )
             v = self.active_twist()  # the scene centre's image motion at 1 m: (-vx - wy, -vy + wx)
+            if self.mount is not None:
+                v = camera_twist(v, self.mount[:3, :3], self.mount[:3, 3])
             image = occlude(
                 motion_blur(image, f.blur_px, (-v[0] - v[4], -v[1] + v[3])),
                 f.occluder(t, image.shape[1]),
@@ -148,7 +155,10 @@ class Simulator:
         """Integrate the twist over dt. A pose that would not be finite is not taken: the robot
         stays where it is and its command is dropped (within the speed limits this cannot
         happen; the pose must stay usable whatever comes)."""
-        pose = integrate(self.pose, twist, dt, self.kinematics)
+        if self.mount is not None:
+            pose = integrate_base(self.pose, twist, dt, self.mount)
+        else:
+            pose = integrate(self.pose, twist, dt, self.kinematics)
         if np.all(np.isfinite(pose)):
             self.pose = pose
         else:

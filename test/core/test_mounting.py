@@ -5,8 +5,17 @@ import numpy as np
 import pytest
 
 from qvs_nav.core.control.law import limit_acceleration
-from qvs_nav.core.control.mounting import OPTICAL_IN_BASE, base_twist, mount_rotation
+from qvs_nav.core.control.mounting import (
+    OPTICAL_IN_BASE,
+    axle_to_camera,
+    base_twist,
+    camera_twist,
+    diffdrive_command,
+    diffdrive_jacobian,
+    mount_rotation,
+)
 from qvs_nav.core.geometry.pose import invert, make_pose, pose_to_vector, twist_exponential
+from qvs_nav.sim.robot import integrate_base
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -55,3 +64,58 @@ def test_the_acceleration_limit_scales_the_change_not_the_command():
     np.testing.assert_array_equal(limit_acceleration(wanted, previous, 0.1, np.zeros(6)), wanted)
     # no time since the last command: no change at all
     np.testing.assert_array_equal(limit_acceleration(wanted, previous, 0.0, limits), previous)
+
+
+def mounted():
+    """The corridor robot's camera: 0.2 m ahead of the axle, 0.3 m up, pitched down 10 deg."""
+    return mount_rotation(0.0, np.radians(10.0), 0.0), np.array([0.2, 0.0, 0.3])
+
+
+def test_the_simulated_base_moves_its_camera_by_the_camera_twist_of_its_command():
+    """The simulator's integration of a base command (integrate_base) against the camera twist
+    mounting.camera_twist gives for it: the same pose, exactly (a rigid body)."""
+    R, t = mounted()
+    base_T_camera = make_pose(R, t)
+    pose = make_pose(mount_rotation(0.1, -0.2, 0.3), np.array([0.5, -0.1, 2.0]))
+    command = np.array([0.3, 0.0, 0.0, 0.0, 0.0, -0.4])
+    moved = integrate_base(pose, command, 0.05, base_T_camera)
+    expected = pose @ twist_exponential(camera_twist(command, R, t), 0.05)
+    np.testing.assert_allclose(moved, expected, atol=1e-12)
+    np.testing.assert_allclose(base_twist(camera_twist(command, R, t), R, t), command, atol=1e-12)
+
+
+def test_a_differential_drive_base_stays_level_on_its_floor():
+    """Whatever it is commanded (its lateral, vertical, roll and pitch parts are dropped), the
+    base keeps its height and its up axis: the camera's height and tilt do not change."""
+    R, t = mounted()
+    base_T_camera = make_pose(R, t)
+    axle = axle_to_camera(R, t)
+    pose = make_pose(np.eye(3), np.array([0.0, 0.3, 0.0])) @ axle  # the base on the floor y = 0.3
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        pose = integrate_base(pose, rng.uniform(-1, 1, 6), 0.05, base_T_camera)
+    base = pose @ invert(axle)
+    assert base[1, 3] == pytest.approx(0.3, abs=1e-9)
+    np.testing.assert_allclose(base[:3, 1], [0.0, 1.0, 0.0], atol=1e-9)  # y still down
+    assert pose[1, 3] == pytest.approx(0.0, abs=1e-9)  # the camera 0.3 m above the floor
+    assert np.degrees(np.arcsin(pose[1, 2])) == pytest.approx(10.0)  # pitched down 10 deg
+
+
+def test_the_diffdrive_command_is_the_planar_robots_for_a_level_camera_on_the_axle():
+    twist = np.array([0.0, 0.0, 0.25, 0.0, -0.3, 0.0])  # v_z forward, w_y turning left
+    np.testing.assert_allclose(
+        diffdrive_command(twist, OPTICAL_IN_BASE, np.zeros(3)), [0.25, 0.3], atol=1e-12
+    )
+
+
+def test_the_diffdrive_command_is_the_least_squares_fit_of_the_camera_twist():
+    """Off the axle, the law's planar twist cannot be met exactly: the command's camera twist
+    is the nearest the base can make (its residual orthogonal to both of the base's motions),
+    and an achievable twist is met exactly."""
+    R, t = mounted()
+    J = diffdrive_jacobian(R, t)
+    wanted = np.array([0.0, 0.0, 0.25, 0.0, -0.3, 0.0])
+    v = diffdrive_command(wanted, R, t)
+    np.testing.assert_allclose(J.T @ (J @ v - wanted), 0.0, atol=1e-12)
+    reachable = J @ np.array([0.2, -0.5])
+    np.testing.assert_allclose(diffdrive_command(reachable, R, t), [0.2, -0.5], atol=1e-12)

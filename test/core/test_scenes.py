@@ -207,3 +207,28 @@ def test_every_done_away_from_the_goal_is_a_false_done_however_far():
     assert [r["false_done"] for r in out] == [False, True, True, False]
     assert [r["success"] for r in out] == [True, False, False, False]
     assert out[1]["failure"] == "done away"
+
+
+def test_a_diffdrive_scenario_gives_its_bases_poses_and_the_camera_rides_on_its_mount():
+    from qvs_nav.resources import config_dir
+
+    scenario = load_scenarios(config_dir() / "experiments.yaml")["exp3-diffdrive"]
+    # the base at (0, 0.3, -0.5) on the floor, facing +z: the camera 0.3 m up (y = 0), 0.2 m
+    # ahead, its optical axis 0.1745 rad (10 deg) below the horizontal
+    np.testing.assert_allclose(scenario.start[:3, 3], [0.0, 0.0, -0.3], atol=1e-12)
+    np.testing.assert_allclose(scenario.start[:3, 2], [0.0, np.sin(0.1745), np.cos(0.1745)])
+    assert len(scenario.path) == 7 and np.allclose([p[1, 3] for p in scenario.path], 0.0)
+    np.testing.assert_allclose(scenario.base_T_camera[:3, 3], [0.2, 0.0, 0.3])
+
+
+def test_a_mount_is_refused_for_a_robot_that_has_none_and_a_bad_one_named(tmp_path):
+    base = "s:\n  scene: corridor\n  start: [0, 0, 0, 0, 0, 0]\n  path: [[0, 0, 1, 0, 0, 0]]\n"
+    for extra, message in (
+        ("  kinematics: planar\n  mount: [0, 0, 0, 0, 0, 0]\n", "only a diffdrive robot"),
+        ("  kinematics: diffdrive\n  mount: [0, 0, 0.3]\n", "expected \\[x, y, z, roll"),
+    ):
+        path = tmp_path / "s.yaml"
+        path.write_text(base + extra)
+        with pytest.raises(SceneFileError, match=message) as err:
+            load_scenarios(path)
+        assert "s.mount" in str(err.value)

@@ -346,3 +346,40 @@ def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, 
     assert np.all(steps[:, :3] <= 0.05 * dt + 1e-6) and np.all(steps[:, 3:] <= 0.1 * dt + 1e-6)
     assert np.max(np.abs(sent[-1])) < 0.9 * np.max(np.abs(wanted))
     assert np.all(np.max(steps[:, :3], axis=1) > 0.9 * 0.05 * dt[:, 0])
+
+
+def test_a_diffdrive_robot_is_sent_the_base_twist_nearest_the_laws(context, scenes, exp4_path):
+    """kinematics diffdrive: cmd_vel carries only v (linear.x) and omega (angular.z) of
+    base_link, the least-squares fit through camera_mount of the law's camera twist on
+    cmd_vel/camera."""
+    from geometry_msgs.msg import TwistStamped
+
+    from qvs_nav.core.control.mounting import diffdrive_command, mount_rotation
+
+    path, X, poses = exp4_path
+    mount = [0.2, 0.0, 0.3, 0.0, 0.1745, 0.0]
+    controller = ServoController(
+        context=context,
+        parameter_overrides=parameters(camera=PINHOLE, kinematics="diffdrive", camera_mount=mount),
+    )
+    h = Harness(context, [controller], start=10.0)
+    base, camera = [], []
+    h.client.create_subscription(Twist, "cmd_vel", base.append, COMMAND_QOS)
+    h.client.create_subscription(TwistStamped, "cmd_vel/camera", camera.append, COMMAND_QOS)
+    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
+    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
+    assert h.on_clock(controller)
+    sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
+    h.advance(0.5)
+    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
+    for _ in range(3):
+        points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
+        h.advance(0.05)
+    sent = [twist_array(m) for m in base if np.any(twist_array(m))]
+    assert sent and len(camera) >= len(sent)
+    for command, law in zip(sent, camera):
+        np.testing.assert_array_equal(command[[1, 2, 3, 4]], 0.0)
+        expected = diffdrive_command(
+            twist_array(law.twist), mount_rotation(0.0, 0.1745, 0.0), np.array(mount[:3])
+        )
+        np.testing.assert_allclose(command[[0, 5]], expected, atol=1e-9)

@@ -292,3 +292,18 @@ def test_the_paced_run_starts_each_iteration_a_period_after_the_last_and_runs_th
             assert np.all(wait[1:] > 0.0)
         else:
             assert np.all(wait == 0.0) and np.all(np.diff(starts) > period)
+
+
+def test_a_differential_drive_robot_with_its_camera_off_the_axle_drives_the_corridor():
+    """exp3-diffdrive: the base is commanded (v, omega) by least squares through the mounting
+    (0.2 m ahead, 0.3 m up, pitched down 10 deg); on rendered pixels it reaches the goal as the
+    planar robot does (exp3), and its camera stays at its height and tilt all the way."""
+    scenario = SCENARIOS["exp3-diffdrive"]
+    r = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(), features="tracked")
+    assert r.success, r.summary()
+    assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.0
+    poses = [pose_from_vector(row[1:]) for row in r.trajectory]
+    assert max(abs(p[1, 3]) for p in poses) < 1e-9  # 0.3 m above the floor, as taught
+    tilt = [np.arcsin(p[1, 2]) for p in poses]
+    np.testing.assert_allclose(tilt, 0.1745, atol=1e-9)
+    assert r.path_length < 1.1 * 3.5  # the route's length; it does not wander

@@ -14,6 +14,7 @@ v_b = R v_c + w_b x (-t)). The mapping is exact for a rigid body: no approximati
 
 import numpy as np
 
+from qvs_nav.core.geometry.pose import invert, make_pose
 from qvs_nav.core.geometry.rotation import cross, rotation_from_thetau
 
 # the optical frame's axes in base_link for a camera looking forward, level: x_c = -y_b
@@ -32,9 +33,48 @@ def mount_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return Rz @ Ry @ Rx @ OPTICAL_IN_BASE
 
 
+def mount_pose(mount) -> np.ndarray:
+    """base_T_camera of a mounting [x, y, z, roll, pitch, yaw] (m, rad; as mount_rotation)."""
+    x, y, z, roll, pitch, yaw = (float(v) for v in mount)
+    return make_pose(mount_rotation(roll, pitch, yaw), np.array([x, y, z]))
+
+
 def base_twist(camera_twist: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The base_link twist (v_b, w_b) of the camera twist (v_c, w_c): w_b = R w_c,
     v_b = R v_c + t x w_b (module docstring)."""
     v = np.asarray(camera_twist, float)
     w_b = R @ v[3:]
     return np.concatenate([R @ v[:3] + cross(np.asarray(t, float), w_b), w_b])
+
+
+def camera_twist(base: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The camera twist of a base twist, base_twist's inverse: w_c = R^T w_b,
+    v_c = R^T (v_b + w_b x t)."""
+    b = np.asarray(base, float)
+    return np.concatenate([R.T @ (b[:3] + cross(b[3:], np.asarray(t, float))), R.T @ b[3:]])
+
+
+def diffdrive_jacobian(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The 6x2 Jacobian of a differential-drive base with the camera mounted at (R, t): the
+    camera twist per unit forward speed v (base x) and per unit turn rate omega (base z)."""
+    return np.column_stack(
+        [camera_twist([1, 0, 0, 0, 0, 0], R, t), camera_twist([0, 0, 0, 0, 0, 1], R, t)]
+    )
+
+
+def diffdrive_command(twist: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(v, omega) of a differential-drive base whose camera twist comes nearest the law's
+    camera twist: least squares on the robot's Jacobian, a metre weighed as a radian (as the
+    law's saturation and the teach's spacing weigh them). For a level camera on the axle it is
+    (v_z, -w_y), the paper's planar robot exactly; off the axle, a turn also moves the camera
+    sideways, and the law's lateral velocity asks for a little of it."""
+    J = diffdrive_jacobian(R, t)
+    return np.linalg.lstsq(J, np.asarray(twist, float), rcond=None)[0]
+
+
+def axle_to_camera(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """A_T_camera: the camera's pose in the base's level optical frame A (at base_link's origin,
+    x right, y down, z forward), where a scenario's poses of a mounted camera's robot are
+    given. With no mounting (R = OPTICAL_IN_BASE, t = 0) it is the identity."""
+    base_T_axle = make_pose(OPTICAL_IN_BASE, np.zeros(3))
+    return invert(base_T_axle) @ make_pose(R, t)
