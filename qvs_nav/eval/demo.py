@@ -5,6 +5,7 @@ lockstep); publish the goal view, request the path through plan_path, follow the
 with a progress bar, and return the outcome; every node is stopped on the way out.
 """
 
+import json
 import shutil
 import time
 from pathlib import Path
@@ -89,6 +90,7 @@ def navigate(
                     "scenario": scenario.name,
                     "method": method,
                     "kinematics": scenario.kinematics,
+                    "camera_mount": json.dumps(scenario.mount or [0.0] * 6),
                     "made_by": made_by,
                 },
             )

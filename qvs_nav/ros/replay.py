@@ -13,6 +13,7 @@ differently, and the tracker's and controller's state carry it on from frame to 
 (docs/bags.md).
 """
 
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -172,6 +173,7 @@ def replay(
                 + [
                     Parameter("method", value=custom.get("method", "qualitative")),
                     Parameter("kinematics", value=custom.get("kinematics", "arm6")),
+                    Parameter("camera_mount", value=_mount(custom)),
                 ],
             ),
         ]
@@ -187,6 +189,17 @@ def replay(
         return result
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def _mount(custom: dict) -> list:
+    """The camera_mount the live controller ran with (the bag's custom data; none: zeros)."""
+    try:
+        mount = [float(v) for v in json.loads(custom.get("camera_mount", "[0, 0, 0, 0, 0, 0]"))]
+    except (ValueError, TypeError) as err:
+        raise BagError(f"custom data camera_mount is not 6 numbers: {err}") from None
+    if len(mount) != 6:
+        raise BagError(f"custom data camera_mount has {len(mount)} numbers, not 6")
+    return mount
 
 
 def _spin_until(executor, condition, timeout: float) -> bool:

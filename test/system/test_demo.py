@@ -2,6 +2,7 @@
 the run is recorded into a bag that an independent MCAP reader decodes and that replays to the
 same commands, to the last bit, on the machine that recorded it."""
 
+import os
 from collections import Counter
 from pathlib import Path
 
@@ -16,8 +17,16 @@ from qvs_nav.eval.soak import latency_thirds
 from qvs_nav.ros.replay import replay
 
 
-def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
-    outcome = run_demo(pick("exp4"), "qualitative", tmp_path / "demo", timeout=300, progress=False)
+@pytest.mark.parametrize("name", ["exp4", "exp3-diffdrive"])
+def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path, name, monkeypatch):
+    """The arm, and the differential-drive base whose cmd_vel is (v, omega) in base_link. Each
+    demo in a ROS domain of its own: the goal image the one before published latched from this
+    process could otherwise still be in the graph."""
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    monkeypatch.setenv(
+        "ROS_DOMAIN_ID", str((domain + {"exp4": 45, "exp3-diffdrive": 90}[name]) % 100)
+    )
+    outcome = run_demo(pick(name), "qualitative", tmp_path / "demo", timeout=300, progress=False)
     assert outcome["success"], outcome["status"]
     assert outcome["final_translation_error"] < 0.01 and outcome["final_rotation_error_deg"] < 1.0
     assert outcome["path"][0] == "view/start" and outcome["path"][-1] == "view/goal"
@@ -36,6 +45,16 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path):
                 f, decoder_factories=[DecoderFactory()]
             ).iter_decoded_messages(topics=["/camera/image_raw", "/cmd_vel"])
         )
+        f.seek(0)
+        commands = [
+            msg
+            for _, _, _, msg in make_reader(
+                f, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages(topics=["/cmd_vel"])
+        ]
+    if name == "exp3-diffdrive":  # only the base's forward speed and turn rate
+        assert all(m.linear.y == m.linear.z == m.angular.x == m.angular.y == 0.0 for m in commands)
+        assert any(m.linear.x > 0 for m in commands) and any(m.angular.z for m in commands)
     # every command of the run is in the bag, and at least as many camera frames
     assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
     assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]
