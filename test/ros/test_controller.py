@@ -295,31 +295,18 @@ def test_on_sigint_and_sigterm_the_controller_sends_a_zero_twist_and_exits_0(
         node.destroy_node()
 
 
-def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, scenes, exp4_path):
-    """command_frame base, use_stamped: cmd_vel is a TwistStamped in base_link, the camera twist
-    of cmd_vel/camera carried through camera_mount (a camera 0.2 m ahead of the axle, 0.3 m up,
-    pitched down 10 degrees); the acceleration limit bounds the change from one command to the
-    next."""
+def commands_for(context, scenes, exp4_path, frames: int, command_type, **overrides) -> tuple:
+    """(cmd_vel messages, cmd_vel/camera messages) of a controller with these parameters fed
+    `frames` tracked-point clouds of exp4's start view, 0.05 s apart."""
     from geometry_msgs.msg import TwistStamped
 
-    from qvs_nav.core.control.mounting import base_twist, mount_rotation
-
     path, X, poses = exp4_path
-    mount = [0.2, 0.0, 0.3, 0.0, np.radians(10.0), 0.0]
     controller = ServoController(
-        context=context,
-        parameter_overrides=parameters(
-            camera=PINHOLE,
-            command_frame="base",
-            camera_mount=mount,
-            use_stamped=True,
-            max_linear_acceleration=0.05,
-            max_angular_acceleration=0.1,
-        ),
+        context=context, parameter_overrides=parameters(camera=PINHOLE, **overrides)
     )
     h = Harness(context, [controller], start=10.0)
     base, camera = [], []
-    h.client.create_subscription(TwistStamped, "cmd_vel", base.append, COMMAND_QOS)
+    h.client.create_subscription(command_type, "cmd_vel", base.append, COMMAND_QOS)
     h.client.create_subscription(TwistStamped, "cmd_vel/camera", camera.append, COMMAND_QOS)
     sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
     points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
@@ -327,14 +314,40 @@ def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, 
     sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
     h.advance(0.5)
     obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
-    for _ in range(6):
+    for _ in range(frames):
         points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
         h.advance(0.05)
+    return base, camera
+
+
+MOUNT = [0.2, 0.0, 0.3, 0.0, 0.1745, 0.0]  # 0.2 m ahead of the axle, 0.3 m up, 10 deg down
+
+
+def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, scenes, exp4_path):
+    """command_frame base, use_stamped: cmd_vel is a TwistStamped in base_link, the camera twist
+    of cmd_vel/camera carried through camera_mount; the acceleration limit bounds the change
+    from one command to the next."""
+    from geometry_msgs.msg import TwistStamped
+
+    from qvs_nav.core.control.mounting import base_twist, mount_rotation
+
+    base, camera = commands_for(
+        context,
+        scenes,
+        exp4_path,
+        6,
+        TwistStamped,
+        command_frame="base",
+        camera_mount=MOUNT,
+        use_stamped=True,
+        max_linear_acceleration=0.05,
+        max_angular_acceleration=0.1,
+    )
     moving = [m for m in base if np.any(twist_array(m.twist))]
     assert len(moving) >= 3 and len(camera) >= len(moving)
     assert all(m.header.frame_id == "base_link" for m in base)
     assert camera[0].header.frame_id == "camera_optical_frame"
-    R, t = mount_rotation(*mount[3:]), np.array(mount[:3])
+    R, t = mount_rotation(*MOUNT[3:]), np.array(MOUNT[:3])
     sent = [twist_array(m.twist) for m in moving]
     # each command moves towards the law's twist (the same for the same points) by at most
     # 0.05 m/s^2 and 0.1 rad/s^2 times the time between their images, in its direction; the
@@ -352,34 +365,16 @@ def test_a_diffdrive_robot_is_sent_the_base_twist_nearest_the_laws(context, scen
     """kinematics diffdrive: cmd_vel carries only v (linear.x) and omega (angular.z) of
     base_link, the least-squares fit through camera_mount of the law's camera twist on
     cmd_vel/camera."""
-    from geometry_msgs.msg import TwistStamped
-
     from qvs_nav.core.control.mounting import diffdrive_command, mount_rotation
 
-    path, X, poses = exp4_path
-    mount = [0.2, 0.0, 0.3, 0.0, 0.1745, 0.0]
-    controller = ServoController(
-        context=context,
-        parameter_overrides=parameters(camera=PINHOLE, kinematics="diffdrive", camera_mount=mount),
+    base, camera = commands_for(
+        context, scenes, exp4_path, 3, Twist, kinematics="diffdrive", camera_mount=MOUNT
     )
-    h = Harness(context, [controller], start=10.0)
-    base, camera = [], []
-    h.client.create_subscription(Twist, "cmd_vel", base.append, COMMAND_QOS)
-    h.client.create_subscription(TwistStamped, "cmd_vel/camera", camera.append, COMMAND_QOS)
-    sets_pub = h.client.create_publisher(PointCloud2, "path/sets", LATCHED_QOS)
-    points_pub = h.client.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
-    assert h.on_clock(controller)
-    sets_pub.publish(sets_message(path, to_time(h.now), "memory"))
-    h.advance(0.5)
-    obs = ideal_observation(scenes["planar"], scenes["planar"].camera, poses[0], path, X)
-    for _ in range(3):
-        points_pub.publish(observation_message(obs, path, to_time(h.now), "camera"))
-        h.advance(0.05)
     sent = [twist_array(m) for m in base if np.any(twist_array(m))]
     assert sent and len(camera) >= len(sent)
+    R, t = mount_rotation(*MOUNT[3:]), np.array(MOUNT[:3])
     for command, law in zip(sent, camera):
         np.testing.assert_array_equal(command[[1, 2, 3, 4]], 0.0)
-        expected = diffdrive_command(
-            twist_array(law.twist), mount_rotation(0.0, 0.1745, 0.0), np.array(mount[:3])
+        np.testing.assert_allclose(
+            command[[0, 5]], diffdrive_command(twist_array(law.twist), R, t), atol=1e-9
         )
-        np.testing.assert_allclose(command[[0, 5]], expected, atol=1e-9)
