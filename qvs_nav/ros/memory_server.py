@@ -128,8 +128,7 @@ class MemoryServer(QvsNode):
         self.serve(LoadMap, "load_memory", self.on_load, failed=_failed)
         self.recording, self.odom = None, None  # a teach in progress; the latest odometry
         self.lens = CameraSource(self, [0.0] * 6)
-        self.subscribe(Image, "camera/image_raw", self.on_image, LATEST_QOS)
-        self.subscribe(Odometry, "odom", self.on_odom, SENSOR_QOS)
+        self.teach_subscriptions = []  # the camera and odom, only while teaching
         self.serve(Trigger, "teach/start", self.on_teach_start)
         self.serve(Trigger, "teach/stop", self.on_teach_stop)
         if self.p["memory"]:
@@ -183,6 +182,10 @@ class MemoryServer(QvsNode):
             response.message = f"already teaching ({len(self.recording.frames)} keyframes)"
             return response
         self.recording, self.odom = Recording(self.p["teach_shift_px"]), None
+        self.teach_subscriptions = [
+            self.subscribe(Image, "camera/image_raw", self.on_image, LATEST_QOS),
+            self.subscribe(Odometry, "odom", self.on_odom, SENSOR_QOS),
+        ]
         response.success, response.message = True, "teaching: drive the robot along the route"
         self.get_logger().info(response.message)
         return response
@@ -190,6 +193,9 @@ class MemoryServer(QvsNode):
     def on_teach_stop(self, request, response):
         """Build, validate and load the taught memory; the recording ends either way."""
         recording, self.recording = self.recording, None
+        for subscription in self.teach_subscriptions:
+            self.destroy_subscription(subscription)
+        self.teach_subscriptions = []
         if recording is None:
             response.message = "not teaching (call teach/start first)"
         elif len(recording.frames) < 2:

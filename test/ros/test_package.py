@@ -71,7 +71,7 @@ def test_package_manifest_and_data_are_installed(ament_env):
     scenes = sorted(
         p.stem for p in (PREFIX / "share" / "qvs_nav" / "config" / "scenes").glob("*.yaml")
     )
-    assert scenes == ["corridor", "object", "planar"]
+    assert scenes == ["corridor", "object", "planar", "room"]
 
 
 def test_qvs_nav_command_and_module_share_one_cli(tmp_path):
