@@ -24,7 +24,7 @@ from qvs_nav.eval.campaign_runner import HEADER, run_campaign, table_row
 from qvs_nav.eval.experiments import run_experiments, write_plots
 from qvs_nav.eval.runner import RunResult
 
-SCENARIOS = ("exp1", "exp2", "exp3", "exp4", "exp4-rotated")
+SCENARIOS = ("exp1", "exp2", "exp3", "exp4", "exp4-rotated", "exp3-diffdrive", "room-diffdrive")
 METHODS = ("qualitative", "ibvs-each", "ibvs-skip")
 BASELINE_SCENARIOS = ("exp4", "exp4-rotated")  # Figs. 22 and 23 compare the three methods there
 HEADLINE = (
