@@ -29,10 +29,13 @@ def renderers(scenes):
 def context():
     """An rclpy Context of the test's own (the nodes of one test share it)."""
     import rclpy
+    from ros_harness import Harness
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     yield ctx
+    for harness in list(Harness.OPEN):  # a test that failed before closing its nodes
+        harness.close()
     rclpy.shutdown(context=ctx)
 
 

@@ -27,7 +27,14 @@ def parameters(**values) -> list:
 
 
 class Harness:
+    """Nodes under test, a client node and an executor; closed by the test, or by the context
+    fixture after a test that failed before it could (OPEN), so that no node of a failed test
+    stays in the ROS graph for the next one (a latched goal image would be its goal)."""
+
+    OPEN = []
+
     def __init__(self, context, nodes, start: float = 100.0):
+        Harness.OPEN.append(self)
         self.nodes = list(nodes)
         self.client = rclpy.create_node("test_client", context=context)
         self.now = start
@@ -59,6 +66,9 @@ class Harness:
         return abs(from_time(node.get_clock().now().to_msg()) - self.now) < 1e-9
 
     def close(self) -> None:
+        if self not in Harness.OPEN:
+            return
+        Harness.OPEN.remove(self)
         self.executor.shutdown()
         for node in self.nodes + [self.client]:
             node.destroy_node()

@@ -148,7 +148,7 @@ def test_after_a_failed_navigation_the_controller_serves_the_next_path(context, 
         if observation is unknown:
             assert states[-1] == "lost" and commands and not np.any(commands[-1])
     assert states[-1] == "qualitative" and np.linalg.norm(commands[-1]) > 1e-3
-    controller.destroy_node()
+    h.close()
 
 
 def test_a_failed_re_plan_is_tried_again_after_replan_interval_with_the_robot_stopped(
