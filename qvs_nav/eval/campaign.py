@@ -57,7 +57,7 @@ def perturbed_start(
     """psi_0 moved by a random translation and rotation within the robot's degrees of freedom;
     a diffdrive robot's base (mount: base_T_camera) on its floor, as a planar robot's camera."""
     if mount is not None:
-        on_base = axle_to_camera(mount[:3, :3], mount[:3, 3])
+        on_base = axle_to_camera(mount)
         base = perturbed_start(start @ invert(on_base), "planar", spread, rng)
         return base @ on_base
     mask = dof_mask(kinematics)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qvs_nav.core.control.mounting import diffdrive_command
+from qvs_nav.core.control.mounting import diffdrive_twist
 from qvs_nav.core.control.navigator import Command, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -191,13 +191,11 @@ class Episode:
 
     def _robot(self, velocity: np.ndarray) -> np.ndarray:
         """The robot's command of the law's camera twist: a diffdrive base's (v, omega) in
-        base_link (mounting.diffdrive_command, as servo_controller sends it), else the twist."""
-        if self.scenario.mount is None:
-            return velocity
-        mount = self.scenario.base_T_camera
-        R, t = mount[:3, :3], mount[:3, 3]
-        v, omega = diffdrive_command(velocity, R, t)
-        return np.array([v, 0.0, 0.0, 0.0, 0.0, omega])
+        base_link (mounting.diffdrive_twist, as servo_controller sends it), else the twist."""
+        mount = self.sim.mount
+        return (
+            velocity if mount is None else diffdrive_twist(velocity, mount[:3, :3], mount[:3, 3])
+        )
 
     def _step(self, observation: Observation, t: float) -> Command:
         """The navigator's command; where it cannot give one (QvsNavError), a stop, as the

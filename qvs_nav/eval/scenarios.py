@@ -155,8 +155,7 @@ def _scenario(path: Path, data: dict, name: str, entry) -> Scenario:
     start = pose_from_spec(path, f"{name}.start", merged["start"])
     mount = _mount(path, name, merged)
     if mount is not None:  # the base's poses, as the camera's
-        M = mount_pose(mount)
-        on_base = axle_to_camera(M[:3, :3], M[:3, 3])
+        on_base = axle_to_camera(mount_pose(mount))
         start, poses = start @ on_base, [p @ on_base for p in poses]
     return Scenario(
         name,

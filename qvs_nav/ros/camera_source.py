@@ -13,14 +13,17 @@ from qvs_nav.ros.params import camera_parameter
 
 class CameraSource:
     """`camera` is None until known; `on_camera(camera)` is called once, when it becomes known
-    from camera_info."""
+    from camera_info. No override (the default): camera_info only."""
 
-    def __init__(self, node, override, on_camera=lambda camera: None):
+    def __init__(self, node, override=(), on_camera=lambda camera: None):
         self.node, self.on_camera = node, on_camera
         self.camera: Camera | None = camera_parameter(override) if any(override) else None
         self.origin = "the camera parameter" if self.camera else "camera/camera_info"
-        if self.camera is None:
-            node.subscribe(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        self.subscription = (  # None with an override
+            None
+            if self.camera
+            else node.subscribe(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        )
 
     def on_info(self, msg: CameraInfo) -> None:
         log = self.node.get_logger()

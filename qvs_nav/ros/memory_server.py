@@ -127,8 +127,8 @@ class MemoryServer(QvsNode):
         self.summary_pub = self.create_publisher(String, "memory/summary", LATCHED_QOS)
         self.serve(LoadMap, "load_memory", self.on_load, failed=_failed)
         self.recording, self.odom = None, None  # a teach in progress; the latest odometry
-        self.lens = CameraSource(self, [0.0] * 6)
-        self.teach_subscriptions = []  # the camera and odom, only while teaching
+        self.lens = None  # the camera of the teach in progress
+        self.teach_subscriptions = []  # the camera, camera_info and odom, only while teaching
         self.serve(Trigger, "teach/start", self.on_teach_start)
         self.serve(Trigger, "teach/stop", self.on_teach_stop)
         if self.p["memory"]:
@@ -182,7 +182,9 @@ class MemoryServer(QvsNode):
             response.message = f"already teaching ({len(self.recording.frames)} keyframes)"
             return response
         self.recording, self.odom = Recording(self.p["teach_shift_px"]), None
+        self.lens = CameraSource(self)
         self.teach_subscriptions = [
+            self.lens.subscription,
             self.subscribe(Image, "camera/image_raw", self.on_image, LATEST_QOS),
             self.subscribe(Odometry, "odom", self.on_odom, SENSOR_QOS),
         ]
@@ -193,20 +195,21 @@ class MemoryServer(QvsNode):
     def on_teach_stop(self, request, response):
         """Build, validate and load the taught memory; the recording ends either way."""
         recording, self.recording = self.recording, None
+        camera = self.lens.camera if self.lens is not None else None
         for subscription in self.teach_subscriptions:
             self.destroy_subscription(subscription)
-        self.teach_subscriptions = []
+        self.lens, self.teach_subscriptions = None, []
         if recording is None:
             response.message = "not teaching (call teach/start first)"
         elif len(recording.frames) < 2:
             response.message = f"{len(recording.frames)} keyframe(s): drive further, teach again"
-        elif self.lens.camera is None:
+        elif camera is None:
             response.message = "no camera_info came: the memory needs the camera's intrinsics"
         else:
             root = Path(self.p["teach_dir"])
             try:
                 params = BuildParams(verification=self.p["teach_verification"])
-                build_memory_dir(root, recording.frames, self.lens.camera, params)
+                build_memory_dir(root, recording.frames, camera, params)
             except QvsNavError as err:
                 response.message = f"the memory was not built: {err}"
             else:

@@ -101,7 +101,7 @@ class PathPlanner(QvsNode):
         self.subscribe(
             Image, "goal_image", lambda raw: self.on_image("goal", raw), LATCHED_QOS, raw=True
         )
-        self.lens = CameraSource(self, [0.0] * 6)
+        self.lens = CameraSource(self)
         self.subscribe(String, "memory/summary", self.on_summary, LATCHED_QOS)
         self.serve(GetPlan, "plan_path", self.on_plan)
         if self.p["memory"]:

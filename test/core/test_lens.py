@@ -66,7 +66,7 @@ def test_a_point_beyond_the_lens_field_is_outside_the_image_not_folded_back_into
     cam = Camera(distortion=(-0.2, 0.0, 0.0, 0.0, 0.0))
     X = np.array([[2.0, 0.0, 1.0], [0.0, -2.0, 1.0]])
     folded = cv2.projectPoints(X, np.zeros(3), np.zeros(3), cam.K, np.asarray(cam.distortion))
-    assert cam.pinhole.in_image(folded[0].reshape(-1, 2)).all()  # what the formula does
+    assert Camera().in_image(folded[0].reshape(-1, 2)).all()  # what the formula does, pinhole
     ideal = cam.project(X)[0]
     assert not cam.in_image(ideal).any()
     away = np.sign(cam.distort_pixels(ideal) - (cam.cx, cam.cy))

@@ -89,7 +89,7 @@ def test_a_differential_drive_base_stays_level_on_its_floor():
     base keeps its height and its up axis: the camera's height and tilt do not change."""
     R, t = mounted()
     base_T_camera = make_pose(R, t)
-    axle = axle_to_camera(R, t)
+    axle = axle_to_camera(base_T_camera)
     pose = make_pose(np.eye(3), np.array([0.0, 0.3, 0.0])) @ axle  # the base on the floor y = 0.3
     rng = np.random.default_rng(3)
     for _ in range(200):

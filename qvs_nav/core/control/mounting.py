@@ -72,9 +72,14 @@ def diffdrive_command(twist: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.nda
     return np.linalg.lstsq(J, np.asarray(twist, float), rcond=None)[0]
 
 
-def axle_to_camera(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+def diffdrive_twist(twist: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The base_link twist (v, 0, 0, 0, 0, omega) of diffdrive_command."""
+    v, omega = diffdrive_command(twist, R, t)
+    return np.array([v, 0.0, 0.0, 0.0, 0.0, omega])
+
+
+def axle_to_camera(base_T_camera: np.ndarray) -> np.ndarray:
     """A_T_camera: the camera's pose in the base's level optical frame A (at base_link's origin,
     x right, y down, z forward), where a scenario's poses of a mounted camera's robot are
     given. With no mounting (R = OPTICAL_IN_BASE, t = 0) it is the identity."""
-    base_T_axle = make_pose(OPTICAL_IN_BASE, np.zeros(3))
-    return invert(base_T_axle) @ make_pose(R, t)
+    return invert(make_pose(OPTICAL_IN_BASE, np.zeros(3))) @ base_T_camera

@@ -78,11 +78,6 @@ class Camera:
     def distorted(self) -> bool:
         return any(v != 0.0 for v in self.distortion)
 
-    @property
-    def pinhole(self) -> "Camera":
-        """The same intrinsics without distortion."""
-        return Camera(self.fx, self.fy, self.cx, self.cy, self.width, self.height)
-
     def to_normalized(self, pixels: np.ndarray) -> np.ndarray:
         """Ideal pixels (n, 2) to normalized image coordinates x = K^-1 p, (n, 2)."""
         p = np.asarray(pixels, dtype=float)
@@ -144,13 +139,10 @@ class Camera:
         """The largest normalized radius the lens model is used to: 1.2 times the largest radius
         the image's border pixels undistort to, and never beyond the radius where the model's
         radial mapping stops growing (past it, it folds back towards the centre)."""
-        w, h = self.width - 1.0, self.height - 1.0
-        t = np.linspace(0.0, 1.0, 33)
-        zero, one = 0.0 * t, 0.0 * t + 1.0
-        border = np.vstack(
-            [np.column_stack([t, zero]), np.column_stack([t, one]), np.column_stack([zero, t])]
-            + [np.column_stack([one, t])]
-        ) * (w, h)
+        t = np.linspace(0.0, 1.0, 33)[:, None]
+        zero, one = np.zeros_like(t), np.ones_like(t)
+        edges = [np.hstack(e) for e in ((t, zero), (t, one), (zero, t), (one, t))]
+        border = np.vstack(edges) * (self.width - 1.0, self.height - 1.0)
         radius = np.linalg.norm(self.to_normalized(self.undistort_pixels(border)), axis=1)
         return min(1.2 * float(np.nanmax(radius)), self._monotonic_radius())
 
