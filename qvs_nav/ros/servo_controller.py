@@ -29,7 +29,7 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.law import limit_acceleration, saturate
-from qvs_nav.core.control.mounting import base_twist, diffdrive_command, mount_pose
+from qvs_nav.core.control.mounting import base_twist, diffdrive_twist, mount_pose
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -149,6 +149,8 @@ class ServoController(QvsNode):
         self.camera_cmd_pub = self.create_publisher(TwistStamped, "cmd_vel/camera", COMMAND_QOS)
         mount = mount_pose(self.p["camera_mount"])
         self.mount = (mount[:3, :3], mount[:3, 3])
+        base = self.p["command_frame"] == "base" or self.p["kinematics"] == "diffdrive"
+        self.command_frame = self.p["base_frame"] if base else self.p["camera_frame"]
         self.last_command = (np.zeros(6), None)  # the last velocity sent and its stamp (s)
         self.status_pub = self.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
         self.subscribe(PointCloud2, "path/sets", self.on_sets, LATCHED_QOS)
@@ -241,8 +243,7 @@ class ServoController(QvsNode):
             return False
         self.camera_cmd_pub.publish(self._stamped(velocity, self.p["camera_frame"], stamp))
         if self.p["kinematics"] == "diffdrive":  # (v, omega) of the base nearest the law's
-            v, omega = diffdrive_command(velocity, *self.mount)
-            velocity = np.array([v, 0.0, 0.0, 0.0, 0.0, omega])
+            velocity = diffdrive_twist(velocity, *self.mount)
         elif self.p["command_frame"] == "base":
             velocity = base_twist(velocity, *self.mount)
         velocity = saturate(velocity, self.params.limits.max_velocity)
@@ -260,10 +261,7 @@ class ServoController(QvsNode):
         """cmd_vel's message of a velocity: Twist, or TwistStamped in the command frame."""
         if self.twist_type is Twist:
             return twist_message(velocity)
-        frame = (
-            self.p["base_frame"] if self.p["command_frame"] == "base" else self.p["camera_frame"]
-        )
-        return self._stamped(velocity, frame, stamp)
+        return self._stamped(velocity, self.command_frame, stamp)
 
     def _stamped(self, velocity: np.ndarray, frame: str, stamp: float = None) -> TwistStamped:
         msg = TwistStamped(twist=twist_message(velocity))

@@ -363,14 +363,24 @@ def test_base_frame_commands_are_the_camera_twist_through_the_mounting(context, 
 
 def test_a_diffdrive_robot_is_sent_the_base_twist_nearest_the_laws(context, scenes, exp4_path):
     """kinematics diffdrive: cmd_vel carries only v (linear.x) and omega (angular.z) of
-    base_link, the least-squares fit through camera_mount of the law's camera twist on
-    cmd_vel/camera."""
+    base_link (stamped so, whatever command_frame says), the least-squares fit through
+    camera_mount of the law's camera twist on cmd_vel/camera."""
+    from geometry_msgs.msg import TwistStamped
+
     from qvs_nav.core.control.mounting import diffdrive_command, mount_rotation
 
     base, camera = commands_for(
-        context, scenes, exp4_path, 3, Twist, kinematics="diffdrive", camera_mount=MOUNT
+        context,
+        scenes,
+        exp4_path,
+        3,
+        TwistStamped,
+        kinematics="diffdrive",
+        camera_mount=MOUNT,
+        use_stamped=True,
     )
-    sent = [twist_array(m) for m in base if np.any(twist_array(m))]
+    assert base and all(m.header.frame_id == "base_link" for m in base)
+    sent = [twist_array(m.twist) for m in base if np.any(twist_array(m.twist))]
     assert sent and len(camera) >= len(sent)
     R, t = mount_rotation(*MOUNT[3:]), np.array(MOUNT[:3])
     for command, law in zip(sent, camera):
