@@ -30,6 +30,7 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-faiss-cpu-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>

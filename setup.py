@@ -24,6 +24,7 @@ RUNTIME = [
     "opencv-python-headless<5",
     "PyYAML",
     "scipy",
+    "numba",  # the tracker's compiled inner loops
     "scikit-image",  # the photographs used as textures ship inside it
     "pillow",  # reads the PNG ones
     "faiss-cpu",

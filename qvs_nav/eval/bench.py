@@ -30,8 +30,10 @@ TARGETS_MS = {
     "transfer_500": 1.0,
     "match_verify": 30.0,
     "control_law_200": 0.5,
+    "frame_pipeline": 1.0,
     "exp4_tracked_run": 10.0,
 }
+TRACKER_OVER_KLT = 1.5  # target of tracker_300 / klt_300, one run
 
 
 def _render(name):
@@ -68,6 +70,57 @@ def _tracker_300():
     tracker.add(points)
     frames = itertools.cycle([b, a])
     return lambda: tracker.track(next(frames))
+
+
+TRACKED_MOTION = {
+    # 100 frames of a smooth motion like a navigation segment: 0.25 m across, a few degrees
+    "planar": lambda k: (
+        [-0.45 + 0.0025 * k, -0.4 + 0.001 * k, -0.7 + 0.001 * k]
+        + [0.0005 * k, -0.0008 * k, 0.001 * k]
+    ),
+    "object": lambda k: [-0.2 + 0.002 * k, -0.25, -0.9 + 0.001 * k, 0.0, -0.0008 * k, 0.0005 * k],
+}
+
+
+def tracker_accuracy(name: str, frames: int = 100, count: int = 300) -> dict:
+    """The navigation's tracker against the renderer's ground truth: `count` corners of the
+    first frame of TRACKED_MOTION[name] followed over `frames` frames. The error of a point is
+    its distance to the exact projection of the surface point its corner images (truth.raycast);
+    a corner whose 10 px neighbourhood sees another surface (a depth edge) or lies within 25 px
+    of a free point's mark (a sprite) has none and is not counted. Returns the median and p95
+    error (px) over every tracked point of every frame, the share within 1 px, and the points
+    lost while their surface point stayed in view (5 px from the border) against those that
+    stayed."""
+    scene = load_scene(scene_path(name))
+    renderer, camera = Renderer(scene), scene.camera
+    poses = [pose_from_vector(TRACKED_MOTION[name](k)) for k in range(frames + 1)]
+    first = renderer.render(poses[0])
+    points = features.corners(first, maxCorners=count, qualityLevel=0.001, minDistance=5)[:count]
+    X, surface = truth.raycast(scene, camera, poses[0], points)
+    one_surface = surface >= 0
+    for offset in itertools.product((-5, 0, 5), repeat=2):
+        one_surface &= truth.raycast(scene, camera, poses[0], points + offset)[1] == surface
+    if len(scene.points):
+        sprites = truth.project(camera, poses[0], scene.points)[0]
+        one_surface &= np.linalg.norm(points[:, None] - sprites[None], axis=2).min(axis=1) > 25
+    tracker = PointTracker()
+    tracker.reset(first)
+    ids = tracker.add(points[one_surface])
+    X = X[one_surface]
+    errors = []
+    for pose in poses[1:]:
+        tracked, positions = tracker.track(renderer.render(pose))
+        exact = truth.project(camera, pose, X[tracked])[0]
+        errors.append(np.linalg.norm(exact - positions, axis=1))
+    errors = np.concatenate(errors)
+    stayed = truth.visible(scene, camera, poses[-1], X[ids], margin=5)
+    return {
+        "median_px": float(np.median(errors)),
+        "p95_px": float(np.percentile(errors, 95)),
+        "within_1px": float(np.mean(errors < 1.0)),
+        "stayed_in_view": int(stayed.sum()),
+        "lost_in_view": int((stayed & ~np.isin(ids, tracked)).sum()),
+    }
 
 
 def _transfer_setup():
@@ -147,7 +200,9 @@ def measure_run(
     path's sets; with tracked features, rendering the path images and matching them), then
     every iteration (rendering, observation, geometry, law, the robot's motion) timed. Returns
     the iterations' median and 95th percentile in milliseconds, the wall time and the setup
-    time in seconds, the iteration count and whether the goal was reached.
+    time in seconds, the iteration count and whether the goal was reached; with tracked
+    features also `pipeline_ms`, every frame's time from its tracked points to its command
+    (_Pipeline).
 
     period: start the iterations that many seconds apart, idle in between (`sleep`), as a
     camera's frames come, instead of back to back; the time of an iteration is still its own
@@ -163,6 +218,7 @@ def measure_run(
     begin = clock()
     episode = Episode(scenario, scene, ControlParams(), features=features)
     setup = clock() - begin
+    pipeline = _Pipeline(episode, clock) if features == "tracked" else None
     times, due = [], clock()
     while not episode.ended:
         if period is not None:
@@ -171,7 +227,7 @@ def measure_run(
         episode.tick()
         times.append(clock() - start)
         due = start + (period or 0.0)
-    return {
+    result = {
         "median_ms": float(np.median(times) * 1e3),
         "p95_ms": float(np.percentile(times, 95) * 1e3),
         "wall_s": clock() - begin,
@@ -179,6 +235,47 @@ def measure_run(
         "iterations": len(times),
         "success": episode.state == "done",
     }
+    if pipeline is not None:
+        result["pipeline_ms"] = pipeline.frames_ms()
+    return result
+
+
+class _Pipeline:
+    """The time of each frame from its tracked points to its command: the observation less the
+    tracking and the wait for the previous frame's preparation (the transfer of every set,
+    TrackedObserver.observe), plus the navigator's step (the interest set, the law, the
+    saturation). It times the episode's calls by wrapping them, over the frames of the first
+    plan (a re-plan makes a new observer)."""
+
+    def __init__(self, episode, clock):
+        self.clock, self.spans = clock, {}
+        observer = episode.route.tracked
+        for owner, name in [
+            (observer.tracker, "track"),
+            (observer, "prepare_next"),
+            (observer, "observe"),
+            (episode.navigator, "step"),
+        ]:
+            setattr(owner, name, self._timed(name, getattr(owner, name)))
+
+    def _timed(self, name: str, call):
+        spans = self.spans.setdefault(name, [])
+
+        def timed(*args, **kwargs):
+            start = self.clock()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                spans.append(self.clock() - start)
+
+        return timed
+
+    def frames_ms(self) -> list:
+        """Each frame's pipeline time, ms: one call of each per frame (observe() runs
+        prepare_next() first)."""
+        s = {name: np.array(spans) for name, spans in self.spans.items()}
+        frames = s["observe"] - s["prepare_next"] - s["track"] + s["step"]
+        return (1e3 * frames).tolist()
 
 
 def _localize_planar():
@@ -210,6 +307,22 @@ BENCHMARKS = {
     "control_law_200": _control_law_200,
     "localize_planar": _localize_planar,
 }
+PIPELINE_SCENARIOS = ("exp1", "exp3", "exp4")  # frame_pipeline's shipped plans, tracked
+
+
+def frame_pipeline(scenarios=PIPELINE_SCENARIOS) -> dict:
+    """Median and p95 (ms) of the frames' time from tracked points to command (_Pipeline) over
+    one tracked run of each scenario, and the median per scenario."""
+    frames = {name: measure_run("tracked", name)["pipeline_ms"] for name in scenarios}
+    every = np.concatenate(list(frames.values()))
+    return {
+        "median_ms": float(np.median(every)),
+        "p95_ms": float(np.percentile(every, 95)),
+        "frames": len(every),
+        "median_ms_by_scenario": {name: float(np.median(f)) for name, f in frames.items()},
+    }
+
+
 # Whole runs (measure_run's arguments): the per-iteration figures are over every iteration of
 # one run; exp4_tracked_paced's iterations start 1/30 s apart, as the live loop's frames.
 RUNS = {
@@ -217,6 +330,24 @@ RUNS = {
     "exp4_tracked_run": {"features": "tracked"},
     "exp4_tracked_paced": {"features": "tracked", "period": 1.0 / 30.0},
 }
+
+
+def _tracker_figures(results: dict, echo) -> None:
+    """Beside tracker_300's time: its ratio to klt_300's of the same run, and its accuracy
+    (tracker_accuracy) on the planar and object scenes."""
+    tracker = results["tracker_300"]
+    if "klt_300" in results:
+        tracker["over_klt_300"] = tracker["median_ms"] / results["klt_300"]["median_ms"]
+        echo(
+            f"{'':<20} tracker_300 / klt_300 = {tracker['over_klt_300']:.2f} "
+            f"(target {TRACKER_OVER_KLT})"
+        )
+    tracker["accuracy"] = {name: tracker_accuracy(name) for name in TRACKED_MOTION}
+    for name, a in tracker["accuracy"].items():
+        echo(
+            f"{'':<20} {name}: error median {a['median_px']:.3f} px, p95 {a['p95_px']:.3f} px; "
+            f"lost {a['lost_in_view']} of {a['stayed_in_view']} points that stayed in view"
+        )
 
 
 def measure(step, repeat: int, warmup: int = 3) -> dict:
@@ -251,20 +382,21 @@ def run(
     live_seconds: also run the live loop (live_bench.py) that long, its memory and logs in `cache`.
     replay: also time the replay of the reference navigation bag (bags/exp4_nav).
     """
-    names = [*BENCHMARKS, *RUNS] if names is None else names
-    unknown = set(names) - set(BENCHMARKS) - set(RUNS)
+    known = [*BENCHMARKS, "frame_pipeline", *RUNS]
+    names = known if names is None else names
+    unknown = set(names) - set(known)
     if unknown:
-        raise KeyError(
-            f"unknown benchmarks {sorted(unknown)}; known: {', '.join([*BENCHMARKS, *RUNS])}"
-        )
+        raise KeyError(f"unknown benchmarks {sorted(unknown)}; known: {', '.join(known)}")
     results = {}
     echo(f"{'benchmark':<20} {'median ms':>10} {'p95 ms':>10} {'target ms':>10}")
     for name in names:
-        results[name] = (
-            measure(BENCHMARKS[name](), repeat)
-            if name in BENCHMARKS
-            else measure_run(**RUNS[name])
-        )
+        if name in BENCHMARKS:
+            results[name] = measure(BENCHMARKS[name](), repeat)
+        elif name == "frame_pipeline":
+            results[name] = frame_pipeline()
+        else:
+            results[name] = measure_run(**RUNS[name])
+            results[name].pop("pipeline_ms", None)
         target = TARGETS_MS.get(name)
         echo(
             f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "
@@ -277,6 +409,8 @@ def run(
                 f"({r['setup_s']:.1f} s setup), "
                 f"{'goal reached' if r['success'] else 'goal not reached'}"
             )
+    if "tracker_300" in results:
+        _tracker_figures(results, echo)
     if memory_cache:
         from qvs_nav.eval import memory_bench
 

@@ -34,7 +34,15 @@ from qvs_nav.ros.processes import NODES, Observer, request_plan, start_nodes, st
 from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
 
-TARGETS = {"live_latency_median_ms": 10.0, "live_latency_p99_ms": 25.0, "live_frames_dropped": 0}
+TARGETS = {
+    "live_latency_median_ms": 10.0,
+    "live_latency_p99_ms": 25.0,
+    "live_frames_dropped": 0,
+    "live_idle_cpu_percent_tracker": 5.0,
+    "live_idle_cpu_percent_servo_controller": 5.0,
+}
+IDLE_S = 5.0  # seconds at the goal over which the idle CPU is measured
+LEG_S = 60.0  # seconds the last leg gets to reach its goal before the idle measurement
 FAILED = ("lost", "stalled")  # the controller's terminal states
 # seconds: a stop of the controller (or a wait for a plan's points) lasting longer is not transient
 STOPPED_FOR = 10.0
@@ -187,6 +195,7 @@ def _measure(
     wall = time.perf_counter() - start
     legs.append((leg_start, len(probe.commands)))
     cpu = {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
+    idle = _idle_cpu(probe, processes)
     latencies, dropped, parts = _latencies(probe, legs)
     if len(latencies) == 0:
         raise QvsNavError(f"no command came from any frame; see {log_dir}")
@@ -208,11 +217,25 @@ def _measure(
         "live_stops": stops["count"],
         "live_seconds": wall,
         **{f"live_cpu_percent_{n}": cpu[n] for n in NODES},
+        **{f"live_idle_cpu_percent_{n}": idle[n] for n in idle},
     }
     for name, value in results.items():
         target = TARGETS.get(name)
         echo(f"{name:<34} {value:>10.2f} {'' if target is None else f'{target:.1f}':>10}")
     return results
+
+
+def _idle_cpu(probe: Probe, processes: dict) -> dict:
+    """Each node's CPU, % of a core, over IDLE_S seconds after the last leg reached its goal
+    (given LEG_S to), the camera still running and no new plan; {} if it did not."""
+    if not probe.spin_until(lambda: probe.state() == "done", LEG_S):
+        return {}
+    probe.spin_until(lambda: False, 0.5)  # the tracker takes the status
+    cpu = {n: _cpu_seconds(p.pid) for n, p in processes.items()}
+    start = time.perf_counter()
+    probe.spin_until(lambda: False, IDLE_S)
+    wall = time.perf_counter() - start
+    return {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
 
 
 def _watch_stops(probe: Probe, stops: dict, log_dir: Path) -> None:

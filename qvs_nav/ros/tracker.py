@@ -11,13 +11,16 @@ transferred red, the free area I_free as a rectangle. The camera's intrinsics an
 from camera/camera_info (ros/camera_source.py), or the `camera` parameter's override; tracked
 points are undistorted before they are used. A frame before the camera is known, of another
 size than the camera's, or one it cannot read is dropped with the reason logged (the
-controller's watchdog then stops the robot).
+controller's watchdog then stops the robot). Once servo_controller's `status` says the plan
+ended (done, stalled, lost), frames are not tracked until a new plan comes (`idle_when_ended`):
+there is nothing to do.
 """
 
 import sys
 
 import cv2
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 from sensor_msgs.msg import Image, PointCloud2
 
@@ -26,6 +29,7 @@ from qvs_nav.core.path import transfer_models
 from qvs_nav.core.perception.observer import TrackedObserver
 from qvs_nav.ros.camera_source import CameraSource
 from qvs_nav.ros.common import (
+    COMMAND_QOS,
     LATCHED_QOS,
     LATEST_QOS,
     PATH_IMAGES_QOS,
@@ -61,8 +65,15 @@ PARAMETERS = {
     "debug_image": Param(
         True, "publish debug_image (drawn only while it has a subscriber)", dynamic=True
     ),
+    "idle_when_ended": Param(
+        True,
+        "stop tracking when servo_controller's status says done, stalled or lost, until a new "
+        "plan comes",
+        dynamic=True,
+    ),
     "camera": CAMERA,
 }
+ENDED_STATES = ("done", "stalled", "lost")  # servo_controller's states that end a plan
 
 
 class Tracker(QvsNode):
@@ -74,6 +85,7 @@ class Tracker(QvsNode):
         self.observer, self.path = None, None
         self.plan = {"path": None, "sets": None, "start": None, "goal": None}
         self.tracking = None  # the stamp of the plan tracked
+        self.ended = None  # the state that ended it, while idle
         self.path_images = {}  # {stamp: {frame_id: Image}} of path/images
         self.dropped = 0  # camera frames dropped for a reason logged
         self.points_pub = self.create_publisher(PointCloud2, "tracked_points", SENSOR_QOS)
@@ -89,6 +101,22 @@ class Tracker(QvsNode):
             )
         self.subscribe(Image, "path/images", self.on_path_image, PATH_IMAGES_QOS)
         self.subscribe(Image, "camera/image_raw", self.on_image, LATEST_QOS)
+        self.subscribe(DiagnosticArray, "status", self.on_status, COMMAND_QOS)
+
+    def on_status(self, msg: DiagnosticArray) -> None:
+        """Idle once the controller reports the tracked plan ended: a status stamped at or after
+        the plan (so about it, not about an older one) whose state is in ENDED_STATES."""
+        values = {kv.key: kv.value for status in msg.status for kv in status.values}
+        state = values.get("state")
+        if (
+            state in ENDED_STATES
+            and self.ended is None
+            and self.observer is not None
+            and self.p["idle_when_ended"]
+            and from_time(msg.header.stamp) >= self.tracking
+        ):
+            self.ended = state
+            self.get_logger().info(f"navigation {state}: not tracking until a new plan")
 
     def on_plan_part(self, part: str, msg) -> None:
         self.plan[part] = msg
@@ -137,7 +165,7 @@ class Tracker(QvsNode):
             + [image_array(goal, self.camera.shape)]
         )
         models = transfer_models(image_path, self.camera, self.p["threshold_px"])
-        self.path = image_path
+        self.path, self.ended = image_path, None
         self.observer = TrackedObserver(
             image_path, models, self.camera, views, self.p["threshold_px"]
         )
@@ -147,6 +175,8 @@ class Tracker(QvsNode):
         )
 
     def on_image(self, msg: Image) -> None:
+        if self.ended is not None:
+            return  # the plan ended: nothing to track
         if self.observer is None:
             if self.camera is None and self.plan["path"] is not None:
                 self.get_logger().warning(

@@ -5,15 +5,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from qvs_nav.core.geometry.pose import pose_from_vector
-from qvs_nav.core.perception import features
+from qvs_nav.core.perception import alignment, features
 from qvs_nav.core.perception.tracking import (
     AffineRefiner,
     PointTracker,
-    _compose_inverse,
     _identity_warps,
-    _standardize,
     start_klt,
     track_klt,
 )
@@ -190,15 +189,17 @@ def test_the_deformation_check_is_the_solve_and_the_svd():
 
 
 def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
-    """_compose_inverse(p, dp) maps x to W(p)(W(dp)^-1 x), here with W(dp)^-1 by the 3x3 matrix
-    inverse, for warps and steps as large as the refinement's first iterations."""
+    """alignment._compose_inverse(p, dp) maps x to W(p)(W(dp)^-1 x), here with W(dp)^-1 by the 3x3
+    matrix inverse, for warps and steps as large as the refinement's first iterations."""
     rng = np.random.default_rng(4)
     affine = np.concatenate(
         [np.eye(2) + rng.normal(0, 0.1, (20, 2, 2)), rng.uniform(0, 600, (20, 2, 1))], axis=2
     )
     dp = rng.normal(0, 0.05, (20, 6)) * [1, 1, 1, 1, 20, 20]
     x = np.array([3.0, -5.0, 1.0])
-    for warp, step, composed in zip(affine, dp, _compose_inverse(affine, dp)):
+    for warp, step in zip(affine, dp):
+        composed = warp.copy()
+        alignment._compose_inverse(composed, step)
         W_dp = np.array(
             [[1 + step[0], step[1], step[4]], [step[2], 1 + step[3], step[5]], [0, 0, 1]]
         )
@@ -209,8 +210,7 @@ def test_the_inverse_compositional_update_is_the_warp_after_the_inverse_step():
 def test_the_residual_is_the_rms_of_the_standardized_patch_and_template(renderers):
     """AffineRefiner.residual against its definition, by np.std: the RMS difference of the warped
     patch and the template, each at zero mean and unit deviation, for several warp sets sampled
-    together (each set's rows its own points'); zero for the templates' own warps, and a patch
-    standardized as np.std gives it bit for bit (the templates' are, _template_set)."""
+    together (each set's rows its own points'); zero for the templates' own warps."""
     image = renderers["planar"].render(pose_from_vector(MOTIONS["planar"](0)))
     points = features.corners(image)[:40]
     refiner = AffineRefiner()
@@ -222,11 +222,29 @@ def test_the_residual_is_the_rms_of_the_standardized_patch_and_template(renderer
     )
     own, shifted = refiner.residual(image, templates, at_points, moved)
     np.testing.assert_allclose(own[templates.usable], 0.0, atol=1e-5)
-    patch = refiner._sample(image, moved, refiner._grid)
+    patch = refiner._sample(image, moved, refiner.radius).astype(np.float64)
     standard = (patch - patch.mean(axis=1, keepdims=True)) / (
         patch.std(axis=1, keepdims=True) + 1e-6
     )
-    np.testing.assert_array_equal(_standardize(patch), standard)
     expected = np.sqrt(np.mean((standard - templates.standard) ** 2, axis=1))
     np.testing.assert_allclose(shifted, expected, rtol=1e-6)
     assert np.median(shifted) > 0.1  # a pixel and a half off: clearly not the template
+
+
+def test_patches_are_sampled_by_bilinear_interpolation_with_the_border_replicated(renderers):
+    """alignment.sample against scipy's order-1 spline (bilinear) with the nearest edge value
+    outside: warped patches inside the image, across its border and wholly outside it agree to
+    float32 rounding (1e-3 of a grey level)."""
+    image = renderers["planar"].render(pose_from_vector(MOTIONS["planar"](0)))
+    h, w = image.shape
+    rng = np.random.default_rng(5)
+    centres = np.vstack([rng.uniform(0, [w, h], (30, 2)), [[-3.2, 10.7], [w + 4.5, h - 0.3]]])
+    affine = _identity_warps(centres)
+    affine[:, :, :2] += rng.normal(0, 0.2, (len(centres), 2, 2))
+    refiner = AffineRefiner()
+    sampled = refiner._sample(image, affine, refiner.radius)
+    xy = affine[:, :, :2] @ refiner.u.T.astype(np.float64) + affine[:, :, 2:]
+    expected = ndimage.map_coordinates(
+        image.astype(np.float64), [xy[:, 1].ravel(), xy[:, 0].ravel()], order=1, mode="nearest"
+    ).reshape(sampled.shape)
+    np.testing.assert_allclose(sampled, expected, atol=1e-3)

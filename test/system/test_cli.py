@@ -356,3 +356,34 @@ def test_an_interrupted_campaign_keeps_the_rows_of_its_finished_runs(
         ("exp4", 1, False),
     ]
     assert not out.exists()
+
+
+def test_frame_pipeline_is_the_observation_less_tracking_and_waiting_plus_the_step():
+    """bench._Pipeline on an episode whose calls each advance a fake clock by a known time:
+    observe() 5 ms, of which its prepare_next() 1 ms and the tracker 2 ms, then the step 0.5 ms:
+    every frame's pipeline is 5 - 1 - 2 + 0.5 = 2.5 ms."""
+    from types import SimpleNamespace
+
+    now = [0.0]
+
+    def spend(ms):
+        now[0] += ms / 1e3
+
+    tracker = SimpleNamespace(track=lambda image: spend(2.0))
+    observer = SimpleNamespace(tracker=tracker, prepare_next=lambda: spend(1.0))
+
+    def observe(image):
+        observer.prepare_next()
+        observer.tracker.track(image)
+        spend(2.0)
+
+    observer.observe = observe
+    episode = SimpleNamespace(
+        route=SimpleNamespace(tracked=observer),
+        navigator=SimpleNamespace(step=lambda obs, t: spend(0.5)),
+    )
+    pipeline = bench._Pipeline(episode, lambda: now[0])
+    for k in range(4):
+        observer.observe(None)
+        episode.navigator.step(None, k)
+    np.testing.assert_allclose(pipeline.frames_ms(), [2.5] * 4)

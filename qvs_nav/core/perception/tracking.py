@@ -1,9 +1,8 @@
 """Point tracking (step 1 of the control loop, Fig. 3): pyramidal KLT plus affine-photometric
 refinement.
 
-One module for the tracker's three parts (LK prediction, the batched refinement, the point
-table) and their vectorized helpers: they share the patch layout, and the refinement's hot
-loop is best read beside the helpers it calls.
+One module for the tracker's three parts (LK prediction, the refinement, the point table):
+they share the patch layout. The refinement's per-pixel loops are compiled (alignment.py).
 
 Each frame, every tracked point is first followed from the previous frame by pyramidal
 Lucas-Kanade with a forward-backward check (OpenCV's lk_track): it must come back within
@@ -15,9 +14,9 @@ and an affine change of illumination, as in the tracker the paper cites for this
 positions do not drift with the frame-to-frame errors, and points leaving the image or hidden
 behind another surface are dropped rather than kept at a wrong position.
 
-The refinement is the inverse-compositional image alignment of Baker and Matthews (2004),
-batched over all points; illumination is compensated by matching the mean and standard
-deviation of the warped patch to the template's at each iteration.
+The refinement is the inverse-compositional image alignment of Baker and Matthews (2004), a
+compiled loop over the points (alignment.py); illumination is compensated by matching the mean
+and standard deviation of the warped patch to the template's at each iteration.
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -27,7 +26,7 @@ from functools import partial
 import cv2
 import numpy as np
 
-from qvs_nav.core.perception import workers
+from qvs_nav.core.perception import alignment, workers
 
 LK_PARAMS = dict(
     winSize=(11, 11),
@@ -142,14 +141,14 @@ class Templates:
     gain: np.ndarray  # (n, k, P) H^-1 SD^T: maps the patch error to the k warp parameters' step
     usable: np.ndarray  # (n,) enough texture for a well-posed alignment
     standard: np.ndarray  # (n, P) the values at zero mean and unit deviation (residual)
-    mean: np.ndarray  # (n, 1) the values' mean and
+    mean: np.ndarray  # (n,) the values' mean and
     deviation: (
         np.ndarray
-    )  # (n, 1) standard deviation + 1e-6, to which the warped patch's are matched
+    )  # (n,) standard deviation + 1e-6, to which the warped patch's are matched
 
 
 class AffineRefiner:
-    """Batched inverse-compositional alignment with gain and bias compensation.
+    """Inverse-compositional alignment with gain and bias compensation, for every point.
 
     model 'affine' (6 parameters) or 'similarity' (4: scale, rotation, translation), which
     cannot squeeze a partly occluded patch onto its visible part. A point stops iterating when
@@ -174,7 +173,6 @@ class AffineRefiner:
         r = np.arange(-radius, radius + 1, dtype=np.float32)
         uy, ux = np.meshgrid(r, r, indexing="ij")
         self.u = np.stack([ux.ravel(), uy.ravel()], axis=1)  # (P, 2) patch grid, template frame
-        self._grid = _homogeneous_grid(self.u)
 
     def empty(self) -> Templates:
         """No templates, to start a tracker with."""
@@ -184,41 +182,23 @@ class AffineRefiner:
         )
 
     @staticmethod
-    def _sample(image: np.ndarray, affine: np.ndarray, grid: np.ndarray) -> np.ndarray:
-        """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3); grid (3, P): the
-        offsets u in homogeneous form (_homogeneous_grid)."""
-        n = len(affine)
-        a = affine.astype(np.float32)
-        maps = (
-            np.concatenate([a[:, 0], a[:, 1]]) @ grid
-        )  # x rows of every warp, then y rows: one product
-        return cv2.remap(
-            image, maps[:n], maps[n:], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-        ).astype(np.float32)
+    def _sample(image: np.ndarray, affine: np.ndarray, radius: int) -> np.ndarray:
+        """Grey levels (n, P) at A u + c for each point's warp (n, 2, 3), u the square patch
+        grid of `radius`, as self.u for self.radius (alignment.sample: bilinear, the border
+        replicated)."""
+        return alignment.sample(_grey(image), np.ascontiguousarray(affine, np.float64), radius)
 
     def inside(self, image: np.ndarray, affine: np.ndarray) -> np.ndarray:
-        """Whether each warped patch lies in the image: its corners do (an affine map keeps the
-        patch a parallelogram)."""
-        r = self.radius
-        corners = np.array([[-r, -r, 1], [r, -r, 1], [r, r, 1], [-r, r, 1]], float)
-        mapped = affine @ corners.T  # (n, 2, 4)
+        """Whether each warped patch (n, 2, 3) lies in the image (alignment.inside)."""
         h, w = image.shape[:2]
-        return (
-            (mapped[:, 0] >= 0)
-            & (mapped[:, 0] <= w - 1)
-            & (mapped[:, 1] >= 0)
-            & (mapped[:, 1] <= h - 1)
-        ).all(axis=1)
+        return alignment.inside(np.ascontiguousarray(affine, np.float64), self.radius, w, h)
 
     def templates(self, image: np.ndarray, points: np.ndarray) -> Templates:
         """Template patches around (n, 2) points of `image`, and their steepest-descent images."""
         n = len(points)
-        grid = np.arange(-self.radius - 1, self.radius + 2, dtype=np.float32)
-        gy, gx = np.meshgrid(grid, grid, indexing="ij")
-        wide = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        affine = _identity_warps(points)
-        side = len(grid)
-        patch = self._sample(image, affine, _homogeneous_grid(wide)).reshape(n, side, side)
+        side = 2 * self.radius + 3  # one pixel more around, for the gradients
+        patch = self._sample(image, _identity_warps(points), self.radius + 1)
+        patch = patch.reshape(n, side, side)
         tx = 0.5 * (patch[:, 1:-1, 2:] - patch[:, 1:-1, :-2]).reshape(n, -1)
         ty = 0.5 * (patch[:, 2:, 1:-1] - patch[:, :-2, 1:-1]).reshape(n, -1)
         ux, uy = self.u[:, 0], self.u[:, 1]
@@ -234,38 +214,40 @@ class AffineRefiner:
         values = patch[:, 1:-1, 1:-1].reshape(n, -1)
         return _template_set(values, gain, usable)
 
-    def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> np.ndarray:
-        """Align each template in `image` from the warps (n, 2, 3): the aligned warps (n, 2, 3)."""
-        affine = affine.astype(np.float64).copy()
-        t_mean, t_std = templates.mean, templates.deviation
-        active = np.ones(len(affine), bool)
-        for _ in range(self.iterations):
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                break
-            if idx.size == len(active):
-                idx = slice(None)  # every point: views, not copies of the templates
-            warped = self._sample(image, affine[idx], self._grid)
-            centred, w_std = _centred(warped)
-            error = centred * (t_std[idx] / w_std) + t_mean[idx] - templates.values[idx]
-            dp = (templates.gain[idx] @ error[:, :, None])[:, :, 0].astype(np.float64)
-            if self.model == "similarity":
-                dp = np.column_stack([dp[:, 0], -dp[:, 1], dp[:, 1], dp[:, 0], dp[:, 2], dp[:, 3]])
-            affine[idx] = _compose_inverse(affine[idx], dp)
-            active[idx] = np.linalg.norm(dp[:, 4:], axis=1) > self.step_tolerance
-        return affine
+    def refine(self, image: np.ndarray, templates: Templates, affine: np.ndarray) -> tuple:
+        """Align each template in `image` from the warps (n, 2, 3): (the aligned warps (n, 2, 3),
+        their residuals (n,) as residual() gives them; alignment.refine)."""
+        return alignment.refine(
+            _grey(image),
+            np.array(affine, np.float64),
+            (
+                templates.values,
+                templates.gain,
+                templates.standard,
+                templates.mean,
+                templates.deviation,
+            ),
+            self.radius,
+            self.iterations,
+            self.step_tolerance,
+            self.model == "similarity",
+        )
 
     def residual(self, image: np.ndarray, templates: Templates, *affines: np.ndarray) -> list:
         """RMS difference of the zero-mean, unit-variance patch and template under each set of
-        warps (n, 2, 3) given: one (n,) array per set, their patches sampled together."""
-        warped = _standardize(self._sample(image, np.concatenate(affines), self._grid))
-        warped = warped.reshape(len(affines), len(templates.values), -1)
-        return list(np.sqrt(np.mean((warped - templates.standard) ** 2, axis=2)))
+        warps (n, 2, 3) given: one (n,) array per set (alignment.residual)."""
+        grey = _grey(image)
+        return [
+            alignment.residual(
+                grey, np.ascontiguousarray(a, np.float64), templates.standard, self.radius
+            )
+            for a in affines
+        ]
 
 
-def _homogeneous_grid(offsets: np.ndarray) -> np.ndarray:
-    """(3, P) float32 [u^T; 1] of (P, 2) patch offsets, the right factor of _sample's product."""
-    return np.vstack([offsets.T, np.ones((1, len(offsets)), np.float32)]).astype(np.float32)
+def _grey(image: np.ndarray) -> np.ndarray:
+    """The image as the compiled loops take it: C-contiguous, two-dimensional."""
+    return np.ascontiguousarray(image)
 
 
 def _identity_warps(points: np.ndarray) -> np.ndarray:
@@ -274,53 +256,6 @@ def _identity_warps(points: np.ndarray) -> np.ndarray:
     affine[:, 0, 0] = affine[:, 1, 1] = 1.0
     affine[:, :, 2] = points
     return affine
-
-
-def _centred(patches: np.ndarray) -> tuple:
-    """Each row less its mean, and its standard deviation + 1e-6 ((n, 1)) as np.std computes
-    it, from those centred values."""
-    centred = patches - patches.mean(axis=1, keepdims=True)
-    return centred, np.sqrt(
-        np.sum(centred * centred, axis=1, keepdims=True) / patches.shape[1]
-    ) + 1e-6
-
-
-def _standardize(patches: np.ndarray) -> np.ndarray:
-    """(patches - mean) / (std + 1e-6) per row."""
-    centred, deviation = _centred(patches)
-    return centred / deviation
-
-
-def _inverse_2x2(a, b, c, d) -> np.ndarray:
-    """(n, 2, 2) inverses of the matrices [[a, b], [c, d]] given by their (n,) entries."""
-    inverse = np.empty((len(a), 2, 2))
-    inverse[:, 0, 0], inverse[:, 0, 1], inverse[:, 1, 0], inverse[:, 1, 1] = d, -b, -c, a
-    inverse /= (a * d - b * c)[:, None, None]
-    return inverse
-
-
-def _entries(M: np.ndarray) -> tuple:
-    """The (n,) entries a, b, c, d of (n, 2, 2) matrices [[a, b], [c, d]]."""
-    return M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1]
-
-
-def _singular_values_2x2(M: np.ndarray) -> tuple:
-    """(largest, smallest) singular values of (n, 2, 2) matrices, in closed form: their squares
-    sum to the squared Frobenius norm and their product is |det M|."""
-    a, b, c, d = _entries(M)
-    frobenius2, det = a * a + b * b + c * c + d * d, np.abs(a * d - b * c)
-    root_sum, root_difference = (
-        np.sqrt(frobenius2 + 2.0 * det),
-        np.sqrt(np.maximum(frobenius2 - 2.0 * det, 0.0)),
-    )
-    return 0.5 * (root_sum + root_difference), 0.5 * (root_sum - root_difference)
-
-
-def _compose_inverse(affine: np.ndarray, dp: np.ndarray) -> np.ndarray:
-    """W(p) <- W(p) o W(dp)^-1 for batched 2x3 affine warps (the inverse-compositional update):
-    with W(p) x = A x + t and W(dp) x = D x + s, the composition is A D^-1 x + t - A D^-1 s."""
-    A = affine[:, :, :2] @ _inverse_2x2(1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3])
-    return np.concatenate([A, affine[:, :, 2:3] - A @ dp[:, 4:6, None]], axis=2)
 
 
 class PointTracker:
@@ -406,21 +341,21 @@ class PointTracker:
         affine = self._affine.copy()
         affine[:, :, 2] = predicted
         if self.refine and len(affine):
-            affine = self.refiner.refine(image, self._templates, affine)
+            affine, residual = self.refiner.refine(image, self._templates, affine)
             # a partly occluded patch can be fitted by squeezing the warp onto its visible part;
             # with the last frame's shape at the new position it no longer matches its template
             rigid = self._affine.copy()
             rigid[:, :, 2] = affine[:, :, 2]
-            residual, rigid_residual = self.refiner.residual(image, self._templates, affine, rigid)
+            (rigid_residual,) = self.refiner.residual(image, self._templates, rigid)
             correction = np.linalg.norm(affine[:, :, 2] - predicted, axis=1)
             kept = (
-                check()
-                & self.refiner.inside(image, affine)
+                self.refiner.inside(image, affine)
                 & (residual < self.max_residual)
                 & (rigid_residual < self.max_residual)
                 & (correction < self.max_correction)
+                & self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
+                & check()
             )
-            kept &= self._plausible_deformation(self._affine[:, :, :2], affine[:, :, :2])
         else:
             kept = check()
         self._keep(kept, affine)
@@ -434,10 +369,13 @@ class PointTracker:
 
     def _plausible_deformation(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
         """The patch's affine shape changed little since the last frame and stays
-        well-conditioned."""
-        change = np.linalg.norm(_inverse_2x2(*_entries(before)) @ after - np.eye(2), axis=(1, 2))
-        largest, smallest = _singular_values_2x2(after)
-        return (change < self.max_deformation) & (largest < self.max_anisotropy * smallest)
+        well-conditioned (alignment.plausible)."""
+        return alignment.plausible(
+            np.ascontiguousarray(before, np.float64),
+            np.ascontiguousarray(after, np.float64),
+            self.max_deformation,
+            self.max_anisotropy,
+        )
 
     def _keep(self, kept: np.ndarray, affine: np.ndarray) -> None:
         if kept.all():  # no copy of the templates
@@ -451,9 +389,10 @@ class PointTracker:
 
 def _template_set(values: np.ndarray, gain: np.ndarray, usable: np.ndarray) -> Templates:
     """Templates of these values, with what refine() and residual() compute from them once (the
-    standardized values as _standardize gives them, from the one mean and deviation)."""
-    mean, deviation = values.mean(axis=1, keepdims=True), values.std(axis=1, keepdims=True) + 1e-6
-    return Templates(values, gain, usable, (values - mean) / deviation, mean, deviation)
+    values at zero mean and unit deviation, np.std's + 1e-6)."""
+    mean, deviation = values.mean(axis=1), values.std(axis=1) + 1e-6
+    standard = (values - mean[:, None]) / deviation[:, None]
+    return Templates(values, gain, usable, standard, mean, deviation)
 
 
 def _select_templates(t: Templates, keep: np.ndarray) -> Templates:
