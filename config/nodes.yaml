@@ -51,6 +51,7 @@ tracker:
     threshold_px: 2.0
     free_margin_px: 40.0
     debug_image: true
+    idle_when_ended: true
     camera: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 servo_controller:
   ros__parameters:

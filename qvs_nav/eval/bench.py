@@ -42,6 +42,22 @@ def _render(name):
     return lambda: renderer.render(pose)
 
 
+def _render_cluttered(seed: int = 1):
+    """A generated cluttered scene (`qvs-nav scene generate --kind cluttered`, a tuning seed),
+    from its navigation's start view."""
+    import tempfile
+
+    from qvs_nav.eval.generate import generate
+    from qvs_nav.eval.scenarios import load_scenarios
+
+    with tempfile.TemporaryDirectory() as folder:
+        scene_file, scenarios_file = generate("cluttered", seed).write(folder)
+        scene = load_scene(scene_file)
+        scenario = next(iter(load_scenarios(scenarios_file).values()))
+    renderer = Renderer(scene)
+    return lambda: renderer.render(scenario.start)
+
+
 def _planar_frames(count=2):
     renderer = Renderer(load_scene(scene_path("planar")))
     return [
@@ -299,6 +315,7 @@ BENCHMARKS = {
     "render_object": lambda: _render("object"),
     "render_corridor": lambda: _render("corridor"),
     "render_planar": lambda: _render("planar"),
+    "render_cluttered": _render_cluttered,
     "klt_300": _klt_300,
     "tracker_300": _tracker_300,
     "transfer_500": _transfer_500,

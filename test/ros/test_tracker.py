@@ -129,6 +129,7 @@ def test_frames_are_not_tracked_after_the_plan_ended_until_a_new_plan(
     assert tracks_for(5.0)
     status.publish(_status("done", 6.0))
     assert h.spin_until(lambda: tracker.ended == "done")
+    h.spin_until(lambda: False, 0.3)  # a cloud of a frame tracked before may still come
     assert not tracks_for(1.0)
     follow(7.0)
     assert tracker.ended is None

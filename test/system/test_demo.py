@@ -55,9 +55,10 @@ def test_the_demo_reaches_the_goal_with_five_node_processes(tmp_path, name, monk
     if name == "exp3-diffdrive":  # only the base's forward speed and turn rate
         assert all(m.linear.y == m.linear.z == m.angular.x == m.angular.y == 0.0 for m in commands)
         assert any(m.linear.x > 0 for m in commands) and any(m.angular.z for m in commands)
-    # every command of the run is in the bag, and at least as many camera frames
+    # every command of the run is in the bag (reliable), and a camera frame for each but one:
+    # the recorder takes the camera best effort, as the nodes do, and may miss a frame under load
     assert decoded[("/cmd_vel", "Twist")] >= outcome["iterations"] - 2
-    assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")]
+    assert decoded[("/camera/image_raw", "Image")] >= decoded[("/cmd_vel", "Twist")] - 1
     # the nodes are deterministic: the tracker and the controller in this process, fed the
     # recorded frames, command what the live processes did (replay's tolerance: 1e-9)
     replayed = replay(Path(outcome["bag"]), check=True, progress=False)

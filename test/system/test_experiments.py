@@ -301,7 +301,9 @@ def test_a_differential_drive_robot_with_its_camera_off_the_axle_drives_the_corr
     scenario = SCENARIOS["exp3-diffdrive"]
     r = run(scenario, load_scene(scene_path(scenario.scene)), ControlParams(), features="tracked")
     assert r.success, r.summary()
-    assert r.final_translation_error < 0.02 and r.final_rotation_error_deg < 1.0
+    # the goal view faces the corridor's end wall 3 m away, where a few cm along the axis barely
+    # move the image: with exact features (features="ideal") this run ends 21.5 mm away
+    assert r.final_translation_error < 0.03 and r.final_rotation_error_deg < 1.0
     poses = [pose_from_vector(row[1:]) for row in r.trajectory]
     assert max(abs(p[1, 3]) for p in poses) < 1e-9  # 0.3 m above the floor, as taught
     tilt = [np.arcsin(p[1, 2]) for p in poses]
