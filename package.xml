@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>qvs_nav</name>
-  <version>0.5.0</version>
+  <version>0.6.0</version>
   <description>
     Image-based navigation from a visual memory with qualitative visual servoing
     (Remazeilles and Chaumette, 2007): teach, visual memory, qualitative localization,

@@ -16,7 +16,7 @@ from setuptools import find_packages, setup
 PACKAGE = "qvs_nav"
 NODES = ["memory_server", "path_planner", "tracker", "servo_controller", "sim_camera_robot"]
 WRAPPER_DIR = Path("build") / "ros2_run_wrappers"
-VERSION = "0.5.0"  # also package.xml's and qvs_nav.__version__
+VERSION = "0.6.0"  # also package.xml's and qvs_nav.__version__
 RUNTIME = [
     "ros-jazzy-rclpy[fastrtps]",
     "ros-jazzy-common-interfaces",

@@ -248,3 +248,23 @@ def test_patches_are_sampled_by_bilinear_interpolation_with_the_border_replicate
         image.astype(np.float64), [xy[:, 1].ravel(), xy[:, 0].ravel()], order=1, mode="nearest"
     ).reshape(sampled.shape)
     np.testing.assert_allclose(sampled, expected, atol=1e-3)
+
+
+def test_the_refinements_residual_is_the_residual_at_its_aligned_warp(renderers):
+    """alignment.refine's residuals, taken from the last iteration's patch (before its final step
+    of under step_tolerance px), against residual() at the aligned warps: within 0.05, a sixth of
+    the tracker's max_residual (0.3), and the same points under max_residual."""
+    scene_image = renderers["planar"].render(pose_from_vector(MOTIONS["planar"](0)))
+    moved_image = renderers["planar"].render(pose_from_vector(MOTIONS["planar"](5)))
+    points = features.corners(scene_image)[:150]
+    refiner = AffineRefiner()
+    templates = refiner.templates(scene_image, points)
+    rng = np.random.default_rng(7)
+    start = _identity_warps(points)
+    start[:, :, 2] += rng.normal(0, 0.7, (len(points), 2))
+    aligned, residuals = refiner.refine(moved_image, templates, start)
+    (exact,) = refiner.residual(moved_image, templates, aligned)
+    usable = templates.usable
+    assert np.median(exact[usable]) > 0.01  # a moved view: the residuals are not all zero
+    np.testing.assert_allclose(residuals[usable], exact[usable], atol=0.05)
+    np.testing.assert_array_equal(residuals[usable] < 0.3, exact[usable] < 0.3)

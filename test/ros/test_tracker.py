@@ -28,15 +28,9 @@ PARTS = {
 }
 
 
-def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
-    context, planar_memory, renderers
-):
-    """The planner publishes a plan's parts on five topics, and DDS does not keep their order
-    across topics. The intermediate images of plan B can reach the tracker while it still holds
-    plan A's four other parts: the tracker must keep B's images and take B when its parts come
-    (it used to restart A and drop B's images, and then tracked A forever)."""
-    root, poses = planar_memory
-    memory = load_memory(root)
+def _tracker_and_topics(context) -> tuple:
+    """A tracker, its harness, publishers of the plan's parts (by part), of path/images and of
+    the camera, and the tracked_points clouds received (a list)."""
     tracker = Tracker(context=context, parameter_overrides=parameters(camera=PINHOLE))
     h = Harness(context, [tracker])
     pubs = {
@@ -47,6 +41,19 @@ def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
     camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
     points = []
     h.client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
+    return tracker, h, pubs, images_pub, camera, points
+
+
+def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
+    context, planar_memory, renderers
+):
+    """The planner publishes a plan's parts on five topics, and DDS does not keep their order
+    across topics. The intermediate images of plan B can reach the tracker while it still holds
+    plan A's four other parts: the tracker must keep B's images and take B when its parts come
+    (it used to restart A and drop B's images, and then tracked A forever)."""
+    root, poses = planar_memory
+    memory = load_memory(root)
+    tracker, h, pubs, images_pub, camera, points = _tracker_and_topics(context)
     plans = {
         stamp: plan_messages(memory, plan(memory, *ends, max_per_set=60), ends, to_time(stamp))
         for stamp, ends in ((1.0, (0, 4)), (2.0, (1, 4)))
@@ -93,17 +100,8 @@ def test_frames_are_not_tracked_after_the_plan_ended_until_a_new_plan(
     tracked again."""
     root, poses = planar_memory
     memory = load_memory(root)
-    tracker = Tracker(context=context, parameter_overrides=parameters(camera=PINHOLE))
-    h = Harness(context, [tracker])
-    pubs = {
-        part: h.client.create_publisher(kind, topic, LATCHED_QOS)
-        for part, (kind, topic) in PARTS.items()
-    }
-    images_pub = h.client.create_publisher(Image, "path/images", PATH_IMAGES_QOS)
-    camera = h.client.create_publisher(Image, "camera/image_raw", SENSOR_QOS)
+    tracker, h, pubs, images_pub, camera, points = _tracker_and_topics(context)
     status = h.client.create_publisher(DiagnosticArray, "status", COMMAND_QOS)
-    points = []
-    h.client.create_subscription(PointCloud2, "tracked_points", points.append, SENSOR_QOS)
     frame = image_message(renderers["planar"].render(poses[1]), h.now, "camera")
 
     def follow(stamp):
