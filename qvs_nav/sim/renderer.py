@@ -92,6 +92,48 @@ def _in_front(layer, alpha: np.ndarray, drawn: np.ndarray) -> np.ndarray:
     return alpha
 
 
+class _Culling:
+    """Which planes can show in a view, for all planes at once: those the camera sees from a
+    side it can (not edge-on: their homography is singular; not the back of a one-sided face),
+    and whose corners are not all beyond one bound of the view's frustum. The bounds, in the
+    camera frame (X, Y, Z), are the near plane Z = NEAR and the four planes through the centre
+    and the image's sides moved out by MARGIN_PX (u = -MARGIN_PX is fx X + (cx + MARGIN_PX) Z =
+    0): a convex polygon whose corners are all beyond one of them covers no pixel of the image,
+    not even by its anti-aliased rim, so culling it changes no pixel."""
+
+    MARGIN_PX = 2.0
+
+    def __init__(self, planes, camera: Camera):
+        self.corners = np.array([p.corners for p in planes]).reshape(-1, 4, 3)
+        self.origins = np.array([p.origin for p in planes]).reshape(-1, 3)
+        self.normals = np.array([p.normal for p in planes]).reshape(-1, 3)
+        self.two_sided = np.array([p.two_sided for p in planes], bool)
+        m, fx, fy, cx, cy = self.MARGIN_PX, camera.fx, camera.fy, camera.cx, camera.cy
+        w, h = camera.width, camera.height
+        # rows (a, b, c): a corner is beyond the bound where a X + b Y + c Z < 0
+        self.bounds = np.array(
+            [
+                [0.0, 0.0, 1.0],  # Z >= NEAR, tested on its own
+                [fx, 0.0, cx + m],  # u >= -m
+                [-fx, 0.0, w - 1.0 + m - cx],  # u <= w - 1 + m
+                [0.0, fy, cy + m],  # v >= -m
+                [0.0, -fy, h - 1.0 + m - cy],  # v <= h - 1 + m
+            ]
+        )
+
+    def candidates(self, R: np.ndarray, t: np.ndarray):
+        """(index, its corners in the camera frame (4, 3)) of each plane that can show."""
+        centre = -R.T @ t
+        side = np.einsum("ij,ij->i", self.normals, centre - self.origins)
+        seen = np.where(self.two_sided, np.abs(side), side) > EDGE_ON_M
+        index = np.flatnonzero(seen)
+        camera_corners = self.corners[index] @ R.T + t  # (k, 4, 3)
+        beyond = camera_corners @ self.bounds.T  # (k, 4, 5)
+        beyond[:, :, 0] -= NEAR
+        shows = ~(beyond < 0).all(axis=1).any(axis=1)
+        return zip(index[shows].tolist(), camera_corners[shows])
+
+
 @dataclass
 class _Layer:
     """One plane or point to draw: its texture (the mip level's) warped by H (texture level 0 ->
@@ -134,6 +176,7 @@ class Renderer:
         self._planes = [
             (p.corners, p.origin, p.axis_u, p.axis_v, p.normal, p.two_sided) for p in scene.planes
         ]
+        self._cull = _Culling(scene.planes, self._canvas)
         self._checker = self._point_sprite()
 
     def _with_alpha(self, bgr: np.ndarray) -> np.ndarray:
@@ -188,14 +231,7 @@ class Renderer:
         """A _Layer for each plane and point in front of the camera whose footprint meets the
         image."""
         R, t = cam_T_scene[:3, :3], cam_T_scene[:3, 3]
-        centre = -R.T @ t
-        for index, (corners, origin, _, _, normal, two_sided) in enumerate(self._planes):
-            # the camera's distance to the plane, signed: on the plane it sees it edge-on (its
-            # homography is singular), behind a one-sided face it does not see it
-            side = float(normal @ (centre - origin))
-            if (abs(side) if two_sided else side) <= EDGE_ON_M:
-                continue
-            camera_corners = corners @ R.T + t
+        for index, camera_corners in self._cull.candidates(R, t):
             polygon = clip_polygon_near(camera_corners)
             if len(polygon) >= 3:
                 layer = self._plane_layer(

@@ -365,3 +365,34 @@ def test_the_renderer_draws_the_nearest_plane_as_the_ray_casting_does(monkeypatc
         for pose, (index, inside) in zip(poses, truths)
     )
     assert by_order > 1000, by_order
+
+
+def test_culling_the_planes_out_of_view_changes_no_pixel(tmp_path):
+    """A generated cluttered scene's route, and poses around it: the renderer that draws only
+    the planes its frustum test keeps (renderer._Culling) gives the image, pixel for pixel, of
+    one that goes through every plane seen from its front, and the test keeps a minority."""
+    from qvs_nav.eval.generate import generate
+    from qvs_nav.eval.scenarios import load_scenarios
+
+    scene_file, scenarios_file = generate("cluttered", 5).write(tmp_path)
+    scene = load_scene(str(scene_file))
+    scenario = next(iter(load_scenarios(scenarios_file).values()))
+    rng = np.random.default_rng(3)
+    poses = [
+        pose @ pose_from_vector(np.concatenate([rng.normal(0, 0.1, 3), rng.normal(0, 0.3, 3)]))
+        for pose in scenario.path
+    ]
+    culled, every = Renderer(scene), Renderer(scene)
+    kept = []
+
+    def keep(cull, R, t):
+        shown = list(cull(R, t))
+        kept.append(len(shown))
+        return iter(shown)
+
+    every._cull.bounds = np.array([[0.0, 0.0, 1.0]])  # the near plane only
+    shown_by = culled._cull.candidates
+    culled._cull.candidates = lambda R, t: keep(shown_by, R, t)
+    for pose in poses:
+        np.testing.assert_array_equal(culled.render(pose), every.render(pose))
+    assert np.median(kept) < 0.5 * len(scene.planes)
