@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qvs_nav.core.control.mounting import diffdrive_twist
+from qvs_nav.core.control.mounting import diffdrive_jacobian, diffdrive_twist
 from qvs_nav.core.control.navigator import Command, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -134,7 +134,7 @@ class Episode:
             scenario, scene, self.settings, features, memory, self.sim.renderer
         )  # one renderer
         self.mask = dof_mask(scenario.kinematics)
-        self.navigator = Navigator(self.route.path, scene.camera, self.mask, params)
+        self.navigator = self._navigator()
         self.rng = np.random.default_rng(c.seed)
         self.frame = self.sim.frame()
         self.trajectory, self.length = [], 0.0
@@ -225,9 +225,13 @@ class Episode:
             return
         self.replanning.succeeded()
         self._keep_history()
-        self.navigator = Navigator(
-            self.route.path, self.route.scene.camera, self.mask, self.params
-        )
+        self.navigator = self._navigator()
+
+    def _navigator(self) -> Navigator:
+        """The navigator of the route's path; a differential drive's solves on its Jacobian."""
+        mount = self.sim.mount
+        basis = None if mount is None else diffdrive_jacobian(mount[:3, :3], mount[:3, 3])
+        return Navigator(self.route.path, self.route.scene.camera, self.mask, self.params, basis)
 
     def _keep_history(self):
         self.switches += [round(s / self.settings.dt) for s in self.navigator.switches]

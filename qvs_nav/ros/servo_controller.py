@@ -5,9 +5,10 @@ with core/control/navigator.py and publishes it on cmd_vel: geometry_msgs/Twist,
 (`use_stamped`), in the camera's optical frame or the robot's base frame (`command_frame`, through
 `camera_mount`: core/control/mounting.py), saturated there to max_linear_speed and
 max_angular_speed per axis and to the acceleration limits; the camera-frame twist goes out on
-cmd_vel/camera (TwistStamped) too. A `diffdrive` robot is sent the base_link twist (v, 0, 0, 0, 0,
-omega) whose camera twist through camera_mount comes nearest the law's (least squares). With each
-command, a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
+cmd_vel/camera (TwistStamped) too. For a `diffdrive` robot the laws solve on the camera twists
+its base makes through camera_mount (its Jacobian, law.solve), and it is sent the base_link twist
+(v, 0, 0, 0, 0, omega) of theirs (or, for the polar approach's, the nearest: least squares). With
+each command, a `status` (diagnostic_msgs/DiagnosticArray: state, interest set, visible points,
 objective values). The camera (the image bounds of the law's intervals) comes from
 camera/camera_info, or the `camera` parameter's override; a path waits for it. It stops with a zero
 Twist when the goal is reached, when the law cannot compute a velocity, when any callback fails
@@ -29,7 +30,12 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import PointCloud2
 
 from qvs_nav.core.control.law import limit_acceleration, saturate
-from qvs_nav.core.control.mounting import base_twist, diffdrive_twist, mount_pose
+from qvs_nav.core.control.mounting import (
+    base_twist,
+    diffdrive_jacobian,
+    diffdrive_twist,
+    mount_pose,
+)
 from qvs_nav.core.control.navigator import METHODS, ControlParams, Navigator
 from qvs_nav.core.control.replanning import Replan, ReplanPolicy
 from qvs_nav.core.errors import QvsNavError
@@ -192,7 +198,8 @@ class ServoController(QvsNode):
                 self.status("waiting", "new path: waiting for camera/camera_info")
             return
         (path, stamp), self.pending = self.pending, None
-        self.navigator = Navigator(path, self.lens.camera, self.mask, self.params)
+        basis = diffdrive_jacobian(*self.mount) if self.p["kinematics"] == "diffdrive" else None
+        self.navigator = Navigator(path, self.lens.camera, self.mask, self.params, basis)
         if self.replanning.pending:
             self.replanning.succeeded()
         else:  # a new request, not this node's own re-plan: its re-plans are all there

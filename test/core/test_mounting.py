@@ -119,3 +119,31 @@ def test_the_diffdrive_command_is_the_least_squares_fit_of_the_camera_twist():
     np.testing.assert_allclose(J.T @ (J @ v - wanted), 0.0, atol=1e-12)
     reachable = J @ np.array([0.2, -0.5])
     np.testing.assert_allclose(diffdrive_command(reachable, R, t), [0.2, -0.5], atol=1e-12)
+
+
+def test_the_law_solved_on_a_diffdrive_jacobian_gives_what_the_base_can_do():
+    """law.solve on the basis B of a differential drive (camera 0.2 m ahead, 0.3 m up, pitched
+    10 deg): for an image error that a base motion u* makes (e = -L B u* / lambda) it returns
+    B u* exactly, which the base drives with no remainder; for any error, its image motion L v
+    is nearer -lambda e than that of the planar law's twist mapped to the base afterwards (the
+    least squares of diffdrive_command, which ignores that a turn moves the camera sideways)."""
+    from qvs_nav.core.control.law import solve
+    from qvs_nav.core.control.objectives import Term, point_interaction
+
+    R, t = mount_rotation(0.0, np.radians(10.0), 0.0), np.array([0.2, 0.0, 0.3])
+    B = diffdrive_jacobian(R, t)
+    rng = np.random.default_rng(8)
+    L = point_interaction(rng.uniform(-0.5, 0.5, (40, 2)), rng.uniform(0.3, 1.0, 40))
+    gain = 0.5
+    u_star = np.array([0.3, -0.4])
+    exact = solve([Term(0.0, -L @ B @ u_star / gain, L)], gain, B)
+    np.testing.assert_allclose(exact, B @ u_star, atol=1e-12)
+    np.testing.assert_allclose(diffdrive_command(exact, R, t), u_star, atol=1e-12)
+    planar = np.array([0, 0, 1, 0, 1, 0], bool)
+    for _ in range(20):
+        term = Term(0.0, rng.normal(0, 0.05, 80), L)
+        on_base = solve([term], gain, B)
+        mapped = B @ diffdrive_command(solve([term], gain, planar), R, t)
+        assert np.linalg.norm(L @ on_base + gain * term.error) <= np.linalg.norm(
+            L @ mapped + gain * term.error
+        ) + 1e-12

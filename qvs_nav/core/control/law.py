@@ -7,19 +7,25 @@ from qvs_nav.core.control.objectives import Term, point_interaction
 from qvs_nav.core.geometry.rotation import thetau_from_rotation
 
 
-def solve(terms: list, gain: float, dof_mask: np.ndarray) -> np.ndarray:
+def solve(terms: list, gain: float, dof: np.ndarray) -> np.ndarray:
     """v = -lambda L+ e with L and e the stacks of the terms' matrices and errors (eq. 7, section
-    2.3.5).
+    2.3.5), on the robot's degrees of freedom `dof`: a mask over (v, w) of the controlled
+    components, or a basis B (6, k) of the camera twists the robot can make (a differential
+    drive's Jacobian, mounting.diffdrive_jacobian), for which v = B u with u = -lambda (L B)+ e.
 
-    Only the columns of the controlled degrees of freedom enter the pseudo-inverse; the other
-    components of v are exactly zero. L+ e is computed as pseudo_solve does, without L+ itself.
+    With a mask only its columns enter the pseudo-inverse and the other components of v are
+    exactly zero (B the identity's columns: L B is L's columns, exactly). L+ e is computed as
+    pseudo_solve does, without L+ itself.
     """
     L = np.vstack([t.L for t in terms])
     e = np.concatenate([t.error for t in terms])
-    mask = np.asarray(dof_mask, bool)
-    v = np.zeros(6)
-    v[mask] = -gain * pseudo_solve(L[:, mask], e)
-    return v
+    B = np.asarray(dof)
+    if B.ndim == 1:
+        mask = B.astype(bool)
+        v = np.zeros(6)
+        v[mask] = -gain * pseudo_solve(L[:, mask], e)
+        return v
+    return B @ (-gain * pseudo_solve(L @ B, e))
 
 
 def pseudo_solve(L: np.ndarray, e: np.ndarray) -> np.ndarray:

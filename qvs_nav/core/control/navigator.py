@@ -36,10 +36,22 @@ __all__ = ["METHODS", "Command", "ControlParams", "Navigator", "State"]
 class Navigator:
     """The control side of the loop for one image path."""
 
-    def __init__(self, path: ImagePath, camera: Camera, dof_mask, params: ControlParams = None):
+    def __init__(
+        self,
+        path: ImagePath,
+        camera: Camera,
+        dof_mask,
+        params: ControlParams = None,
+        basis: np.ndarray = None,
+    ):
+        """dof_mask: the camera twist's controlled components; basis (6, k): the camera twists
+        the robot makes when they are not axes of the camera (a differential drive's camera off
+        its axle: mounting.diffdrive_jacobian), for the laws to solve on (law.solve); the
+        mask then names the law's planar robot, for the final approach's choices."""
         self.path = path
         self.camera = camera
         self.dof_mask = np.asarray(dof_mask, bool)
+        self.dof = self.dof_mask if basis is None else np.asarray(basis, float)
         self.params = params or ControlParams()
         self.target = 1  # a baseline's psi_j
         self.state = State.QUALITATIVE if self.params.method == "qualitative" else State.IBVS
@@ -136,7 +148,7 @@ class Navigator:
         ):
             self.state = State.FINAL
             return self._ibvs(obs, last, State.FINAL, True, t)
-        v = solve(terms, law.gain, self.dof_mask)
+        v = solve(terms, law.gain, self.dof)
         if interest.watch_stall(v, t):
             self.state = State.FINAL
         return Command(v, self.state, i, counts[i], objectives)
@@ -213,7 +225,7 @@ class Navigator:
                 solve([term], law.gain, np.ones(6, bool)), t, p.limits.max_velocity
             )
         else:
-            v = solve([term], law.gain, self.dof_mask)
+            v = solve([term], law.gain, self.dof)
         distances = np.linalg.norm(term.error.reshape(-1, 2), axis=1)
         errors = {
             "rms": float(np.sqrt(np.mean(distances**2) / 2)),
