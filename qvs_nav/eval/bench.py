@@ -34,6 +34,7 @@ TARGETS_MS = {
     "exp4_tracked_run": 10.0,
 }
 TRACKER_OVER_KLT = 1.5  # target of tracker_300 / klt_300, one run
+LIVE_OVER_PARTS = 1.2  # target of the live latency over floor + tracker_300 + frame_pipeline
 
 
 def _render(name):
@@ -367,6 +368,19 @@ def _tracker_figures(results: dict, echo) -> None:
         )
 
 
+def _live_over_parts(results: dict, echo) -> None:
+    """The live latency over what its parts cost in the same run: the floor (two relay processes)
+    plus tracker_300 plus exp4's frame_pipeline (the live loop navigates exp4), medians (target
+    LIVE_OVER_PARTS)."""
+    parts = ("live_floor_median_ms", "tracker_300", "frame_pipeline")
+    if "live_latency_median_ms" not in results or any(p not in results for p in parts):
+        return
+    pipeline = results["frame_pipeline"]["median_ms_by_scenario"]["exp4"]
+    total = results["live_floor_median_ms"] + results["tracker_300"]["median_ms"] + pipeline
+    results["live_over_parts"] = results["live_latency_median_ms"] / total
+    echo(f"{'live_over_parts':<34} {results['live_over_parts']:>10.2f} {LIVE_OVER_PARTS:>10.1f}")
+
+
 def measure(step, repeat: int, warmup: int = 3) -> dict:
     """Median and 95th percentile, in milliseconds, of `repeat` timed calls."""
     for _ in range(warmup):
@@ -436,6 +450,7 @@ def run(
         from qvs_nav.eval import live_bench
 
         results.update(live_bench.run(Path(cache), live_seconds, per_set=live_per_set, echo=echo))
+        _live_over_parts(results, echo)
     if replay:
         from qvs_nav.eval import live_bench
 

@@ -10,15 +10,20 @@ the tracked points, which splits it into the tracker's part and the controller's
 back and
 forth between the exp4 start and goal views (a new goal image and a plan_path call at each end),
 so the loop is measured while it navigates. CPU use per node is read from /proc for each node's
-process group. `replay_speed` times the replay of the reference navigation bag.
+process group. At the last goal the loop rests for IDLE_S: the nodes' CPU then, and the floor of
+the latency, from an image to a status through two plain relay processes (relay.py) with the
+nodes' QoS. `replay_speed` times the replay of the reference navigation bag.
 """
 
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Image, PointCloud2
 from tqdm import tqdm
 
@@ -28,7 +33,7 @@ from qvs_nav.core.memory.store import is_current
 from qvs_nav.eval.scenarios import pick
 from qvs_nav.eval.teach import teach_scenario
 from qvs_nav.resources import scene_path
-from qvs_nav.ros.common import LATCHED_QOS, SENSOR_QOS
+from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import from_time, image_message
 from qvs_nav.ros.processes import NODES, Observer, request_plan, start_nodes, stop_nodes
 from qvs_nav.sim.renderer import Renderer
@@ -82,6 +87,13 @@ class Probe(Observer):
     def __init__(self, context):
         super().__init__(context)
         self.image_wall, self.points_wall, self.commands, self.plan_points = {}, {}, [], []
+        self.floor_wall = {}  # the relays' status of each image (relay.py)
+        self.node.create_subscription(
+            DiagnosticArray,
+            "floor/status",
+            lambda m: self.floor_wall.setdefault(from_time(m.header.stamp), time.perf_counter()),
+            COMMAND_QOS,
+        )
         self.node.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
         self.node.create_subscription(
             PointCloud2,
@@ -195,7 +207,7 @@ def _measure(
     wall = time.perf_counter() - start
     legs.append((leg_start, len(probe.commands)))
     cpu = {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
-    idle = _idle_cpu(probe, processes)
+    at_goal = _at_the_goal(probe, processes, log_dir)
     latencies, dropped, parts = _latencies(probe, legs)
     if len(latencies) == 0:
         raise QvsNavError(f"no command came from any frame; see {log_dir}")
@@ -217,7 +229,7 @@ def _measure(
         "live_stops": stops["count"],
         "live_seconds": wall,
         **{f"live_cpu_percent_{n}": cpu[n] for n in NODES},
-        **{f"live_idle_cpu_percent_{n}": idle[n] for n in idle},
+        **at_goal,
     }
     for name, value in results.items():
         target = TARGETS.get(name)
@@ -225,17 +237,40 @@ def _measure(
     return results
 
 
-def _idle_cpu(probe: Probe, processes: dict) -> dict:
-    """Each node's CPU, % of a core, over IDLE_S seconds after the last leg reached its goal
-    (given LEG_S to), the camera still running and no new plan; {} if it did not."""
+def _at_the_goal(probe: Probe, processes: dict, log_dir: Path) -> dict:
+    """Once the last leg reached its goal (given LEG_S to), the camera still running and no new
+    plan: each node's CPU, % of a core, over IDLE_S, and meanwhile the floor (the relays'
+    latency, median and p99, ms); {} if the leg did not end."""
     if not probe.spin_until(lambda: probe.state() == "done", LEG_S):
         return {}
-    probe.spin_until(lambda: False, 0.5)  # the tracker takes the status
-    cpu = {n: _cpu_seconds(p.pid) for n, p in processes.items()}
-    start = time.perf_counter()
-    probe.spin_until(lambda: False, IDLE_S)
-    wall = time.perf_counter() - start
-    return {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
+    relays = {
+        stage: subprocess.Popen(
+            [sys.executable, "-m", "qvs_nav.eval.relay", stage],
+            stdout=open(log_dir / f"relay_{stage}.log", "w"),
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        for stage in ("image", "status")
+    }
+    try:
+        probe.spin_until(lambda: len(probe.floor_wall) >= 10, 20.0)  # discovered
+        cpu = {n: _cpu_seconds(p.pid) for n, p in processes.items()}
+        start = time.perf_counter()
+        probe.spin_until(lambda: False, IDLE_S)
+        wall = time.perf_counter() - start
+        idle = {n: (_cpu_seconds(p.pid) - cpu[n]) / wall * 100 for n, p in processes.items()}
+    finally:
+        stop_nodes(relays)
+    floor = [
+        (probe.floor_wall[s] - probe.image_wall[s]) * 1e3
+        for s, w in probe.image_wall.items()
+        if w >= start and s in probe.floor_wall
+    ]
+    results = {f"live_idle_cpu_percent_{n}": idle[n] for n in idle}
+    if floor:
+        results["live_floor_median_ms"] = float(np.median(floor))
+        results["live_floor_p99_ms"] = float(np.percentile(floor, 99))
+    return results
 
 
 def _watch_stops(probe: Probe, stops: dict, log_dir: Path) -> None:

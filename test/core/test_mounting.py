@@ -144,6 +144,7 @@ def test_the_law_solved_on_a_diffdrive_jacobian_gives_what_the_base_can_do():
         term = Term(0.0, rng.normal(0, 0.05, 80), L)
         on_base = solve([term], gain, B)
         mapped = B @ diffdrive_command(solve([term], gain, planar), R, t)
-        assert np.linalg.norm(L @ on_base + gain * term.error) <= np.linalg.norm(
-            L @ mapped + gain * term.error
-        ) + 1e-12
+        assert (
+            np.linalg.norm(L @ on_base + gain * term.error)
+            <= np.linalg.norm(L @ mapped + gain * term.error) + 1e-12
+        )
