@@ -245,7 +245,32 @@ def bench_table(bench: dict) -> list:
         for name, r in bench.items()
         if "median_ms" in r
     ]
-    return _table(["benchmark", "median ms", "p95 ms", "target ms"], rows)
+    return _table(["benchmark", "median ms", "p95 ms", "target ms"], rows) + bench_notes(bench)
+
+
+def bench_notes(bench: dict) -> list:
+    """Below the table: the tracker's ratio to raw KLT and its accuracy, and frame_pipeline per
+    scenario (bench._tracker_figures, bench.frame_pipeline)."""
+    from qvs_nav.eval.bench import TRACKER_OVER_KLT
+
+    lines = []
+    tracker = bench.get("tracker_300", {})
+    if "over_klt_300" in tracker:
+        lines.append(
+            f"- tracker_300 / klt_300 = {tracker['over_klt_300']:.2f} in this run "
+            f"(target {TRACKER_OVER_KLT})."
+        )
+    for name, a in tracker.get("accuracy", {}).items():
+        lines.append(
+            f"- The tracker on 100 frames of the {name} scene: error against the exact "
+            f"projections median {a['median_px']:.3f} px, p95 {a['p95_px']:.3f} px; "
+            f"{a['lost_in_view']} of the {a['stayed_in_view']} points that stayed in view lost."
+        )
+    by_scenario = bench.get("frame_pipeline", {}).get("median_ms_by_scenario", {})
+    if by_scenario:
+        medians = ", ".join(f"{name} {ms:.3f} ms" for name, ms in by_scenario.items())
+        lines.append(f"- frame_pipeline, median per scenario: {medians}.")
+    return [""] + lines if lines else []
 
 
 def plots(runs: list, img: Path) -> dict:

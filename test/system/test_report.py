@@ -58,3 +58,36 @@ def test_a_part_measured_at_another_commit_is_named_with_its_commit(tmp_path, mo
     lines = report.write(data, tmp_path / "results.md")
     (line,) = [x for x in lines if x.startswith("Measured at an earlier commit")]
     assert "bench at abc1234 2026-01-02" in line and "generalization" not in line
+
+
+def test_the_benchmark_section_gives_the_tracker_ratio_accuracy_and_pipeline_per_scenario():
+    bench = {
+        "klt_300": {"median_ms": 2.0, "p95_ms": 2.5},
+        "tracker_300": {
+            "median_ms": 2.6,
+            "p95_ms": 3.0,
+            "over_klt_300": 1.3,
+            "accuracy": {
+                "planar": {
+                    "median_px": 0.027,
+                    "p95_px": 0.11,
+                    "lost_in_view": 3,
+                    "stayed_in_view": 173,
+                }
+            },
+        },
+        "frame_pipeline": {
+            "median_ms": 7.0,
+            "p95_ms": 16.0,
+            "median_ms_by_scenario": {"exp1": 7.9, "exp4": 1.87},
+        },
+    }
+    lines = report.bench_table(bench)
+    assert "| tracker_300 | 2.600 | 3.000 |  |" in lines
+    assert "| frame_pipeline | 7.000 | 16.000 | 1.0 |" in lines
+    assert "- tracker_300 / klt_300 = 1.30 in this run (target 1.5)." in lines
+    assert any(
+        "planar scene" in line and "median 0.027 px" in line and "3 of the 173" in line
+        for line in lines
+    )
+    assert "- frame_pipeline, median per scenario: exp1 7.900 ms, exp4 1.870 ms." in lines
