@@ -55,11 +55,21 @@ def _ros_args(values: dict) -> list:
 
 
 def start_nodes(
-    scenario, memory: Path, method: str, log_dir: Path, overrides: dict = None
+    scenario,
+    memory: Path,
+    method: str,
+    log_dir: Path,
+    overrides: dict = None,
+    nodes=NODES,
+    namespace: str = "",
 ) -> dict:
-    """The five node processes, each in its own process group, logging to log_dir/<node>.log.
+    """The five node processes (or those of `nodes`), each in its own process group, logging to
+    log_dir/<node>.log.
 
-    overrides: {node: {parameter: value}} over the demo's parameters (lockstep simulation)."""
+    overrides: {node: {parameter: value}} over the demo's parameters (lockstep simulation).
+    namespace: one robot's, for every node started (`-r __ns:=`); its simulated clock is its
+    own (/clock remapped into it), and its planner takes the one memory_server's summary
+    (/memory/summary), which runs outside any robot's namespace."""
     parameters = {
         "sim_camera_robot": {
             "scene": scenario.scene,
@@ -83,15 +93,29 @@ def start_nodes(
         values["use_sim_time"] = True  # every node on the simulator's /clock
     log_dir.mkdir(parents=True, exist_ok=True)
     processes = {}
-    for node in NODES:
+    for node in nodes:
         log = open(log_dir / f"{node}.log", "w")
         processes[node] = subprocess.Popen(
-            node_command(node) + _ros_args(parameters[node]),
+            node_command(node) + _ros_args(parameters[node]) + _namespaced(namespace),
             stdout=log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
         )
     return processes
+
+
+def _namespaced(namespace: str) -> list:
+    """The remapping arguments that put a node in a robot's namespace (start_nodes)."""
+    if not namespace:
+        return []
+    return [
+        "-r",
+        f"__ns:={namespace}",
+        "-r",
+        f"/clock:={namespace}/clock",
+        "-r",
+        "memory/summary:=/memory/summary",
+    ]
 
 
 def stop_nodes(processes: dict, grace: float = 10.0) -> dict:
@@ -112,8 +136,8 @@ def stop_nodes(processes: dict, grace: float = 10.0) -> dict:
 class Observer:
     """The demo's own node: sends the goal view, asks for the path, watches the run."""
 
-    def __init__(self, context):
-        self.node = rclpy.create_node("qvs_nav_demo", context=context)
+    def __init__(self, context, namespace: str = ""):
+        self.node = rclpy.create_node("qvs_nav_demo", namespace=namespace, context=context)
         self.truth, self.status, self.last_twist = [], [], np.zeros(6)
         self.node.create_subscription(
             PoseStamped,
