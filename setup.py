@@ -40,7 +40,10 @@ TEST = [
     "matplotlib",
     "mcap",
     "mcap-ros2-support",
+    "dask",
+    "distributed",
 ]
+DISTRIBUTED = ["dask", "distributed"]  # `memory build --dask`: verification on a Dask cluster
 
 
 def ros2_run_wrappers():
@@ -78,7 +81,7 @@ setup(
     python_requires=">=3.11,<3.13",
     # what qvs_nav imports at run time; requirements.txt pins the versions tested
     install_requires=RUNTIME,
-    extras_require={"plots": ["matplotlib"], "test": TEST},
+    extras_require={"plots": ["matplotlib"], "distributed": DISTRIBUTED, "test": TEST},
     zip_safe=False,
     maintainer="qvs_nav developers",
     maintainer_email="qvs_nav@users.noreply.github.com",

@@ -81,6 +81,23 @@ def memory_build_arguments(parser) -> None:
     )
     parser.add_argument("--vocabulary-size", type=int, default=2048, help="visual words (at most)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--jobs", type=int, help="processes verifying the image pairs (default: every core)"
+    )
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="verify the pairs on the Dask cluster whose scheduler is there (tcp://host:8786; "
+        "pip install 'qvs_nav[distributed]'): the same memory, bit for bit",
+    )
+
+
+def build_mapper(args):
+    """The mapper of memory_build_arguments' --jobs and --dask (core/memory/parallel.py), a
+    context manager."""
+    from qvs_nav.core.memory import parallel
+
+    return parallel.dask(args.dask) if args.dask else parallel.local(args.jobs)
 
 
 def build_params(args):

@@ -8,9 +8,10 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from qvs_nav.cli.common import build_params, memory_build_arguments, print_memory
+from qvs_nav.cli.common import build_mapper, build_params, memory_build_arguments, print_memory
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import pose_to_vector
+from qvs_nav.core.memory import parallel
 from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.planning import localize, plan
 from qvs_nav.core.memory.store import load_memory
@@ -27,9 +28,11 @@ def build_from_bag(
     every_m: float = None,
     every_px: float = None,
     progress: bool = True,
+    mapper=parallel.serial,
 ):
     """A memory from the images of a recorded teach run, subsampled by time (every_s), by the
-    distance the recorded /ground_truth/pose travelled (every_m) or by image motion (every_px)."""
+    distance the recorded /ground_truth/pose travelled (every_m) or by image motion (every_px);
+    its pairs verified by `mapper` (core/memory/parallel.py)."""
     from qvs_nav.core.memory import keyframes
     from qvs_nav.ros.bags import BagError, messages
     from qvs_nav.ros.convert import MessageError, from_time, image_array, pose_array
@@ -73,6 +76,7 @@ def build_from_bag(
         camera,
         params,
         progress_bars(progress),
+        mapper,
     )
 
 
@@ -84,7 +88,13 @@ def read_image(path: Path) -> np.ndarray:
 
 
 def build_from_images(
-    folder: Path, out: Path, camera, params: BuildParams, period: float, progress: bool = True
+    folder: Path,
+    out: Path,
+    camera,
+    params: BuildParams,
+    period: float,
+    progress: bool = True,
+    mapper=parallel.serial,
 ):
     """A memory from the PNG/JPEG images of a folder in name order, stamped i * period seconds."""
     files = sorted(
@@ -99,6 +109,7 @@ def build_from_images(
         camera,
         params,
         progress_bars(progress),
+        mapper,
     )
 
 
@@ -236,24 +247,20 @@ def run_build(args) -> int:
     camera, params = scene.camera, build_params(args)
     if params.verification is None and scene.trajectories:  # the scene's model, as teach takes it
         params = replace(params, verification=next(iter(scene.trajectories.values())).verification)
-    if args.bag:
-        if sum(v is not None for v in (args.every_s, args.every_m, args.every_px)) != 1:
-            raise QvsNavError(
-                "--bag needs one of --every-s, --every-m or --every-px (how frames are chosen)"
-            )
-        build_from_bag(
-            args.bag,
-            args.topic,
-            args.out,
-            camera,
-            params,
-            args.every_s,
-            args.every_m,
-            args.every_px,
-            not args.quiet,
+    if args.bag and sum(v is not None for v in (args.every_s, args.every_m, args.every_px)) != 1:
+        raise QvsNavError(
+            "--bag needs one of --every-s, --every-m or --every-px (how frames are chosen)"
         )
-    else:
-        build_from_images(args.images, args.out, camera, params, args.period, not args.quiet)
+    with build_mapper(args) as mapper:
+        if args.bag:
+            every = (args.every_s, args.every_m, args.every_px)
+            build_from_bag(
+                args.bag, args.topic, args.out, camera, params, *every, not args.quiet, mapper
+            )
+        else:
+            build_from_images(
+                args.images, args.out, camera, params, args.period, not args.quiet, mapper
+            )
     return print_memory(args.out)
 
 

@@ -4,6 +4,7 @@ scenario's route), its memory built."""
 from pathlib import Path
 
 from qvs_nav.cli.common import (
+    build_mapper,
     build_params,
     memory_build_arguments,
     print_memory,
@@ -43,11 +44,12 @@ def run(args) -> int:
             raise QvsNavError(
                 "--bag records a scene's teach trajectory: give --scene, not --scenario"
             )
-        teach_scenario(
-            pick(args.scenario, args.scenarios), args.out, build_params(args), not args.quiet
-        )
+        with build_mapper(args) as mapper:
+            scenario = pick(args.scenario, args.scenarios)
+            teach_scenario(scenario, args.out, build_params(args), not args.quiet, mapper)
         return print_memory(args.out)
-    teach(args.scene, args.trajectory, args.out, build_params(args), not args.quiet)
+    with build_mapper(args) as mapper:
+        teach(args.scene, args.trajectory, args.out, build_params(args), not args.quiet, mapper)
     if args.bag:
         count = record_teach_bag(
             args.scene, args.trajectory, args.bag, args.bag_step, progress=not args.quiet

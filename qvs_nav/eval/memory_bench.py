@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from qvs_nav.core.geometry.pose import make_pose, pose_to_vector
 from qvs_nav.core.geometry.rotation import rotation_from_thetau
+from qvs_nav.core.memory import parallel
 from qvs_nav.core.memory.build import BuildParams, build_memory, build_memory_dir
 from qvs_nav.core.memory.store import is_current, load_memory
 from qvs_nav.core.perception import features
@@ -46,15 +47,17 @@ def views(count: int, seed: int = 1):
 
 def graph_build_seconds(count: int) -> float:
     """Wall time of build_memory (features, vocabulary, index, verified graph) on `count` images
-    rendered beforehand (rendering is not timed)."""
+    rendered beforehand (rendering is not timed), the pairs verified on every core."""
     frames = list(tqdm(views(count, seed=count), total=count, desc=f"render {count}", leave=False))
     start = time.perf_counter()
-    build_memory(
-        frames,
-        load_scene(scene_path("planar")).camera,
-        BuildParams(),
-        progress=progress_bars(True),
-    )
+    with parallel.local() as mapper:
+        build_memory(
+            frames,
+            load_scene(scene_path("planar")).camera,
+            BuildParams(),
+            progress=progress_bars(True),
+            mapper=mapper,
+        )
     return time.perf_counter() - start
 
 
@@ -62,13 +65,15 @@ def memory_10k(cache: Path, count: int = 10_000) -> Path:
     """The cached 10,000-image memory, built on first use (several minutes)."""
     root = Path(cache) / f"memory_{count}"
     if not is_current(root):
-        build_memory_dir(
-            root,
-            tqdm(views(count), total=count, desc="render 10k", leave=False, mininterval=1.0),
-            load_scene(scene_path("planar")).camera,
-            BuildParams(vocabulary_size=8192),
-            progress=progress_bars(True),
-        )
+        with parallel.local() as mapper:
+            build_memory_dir(
+                root,
+                tqdm(views(count), total=count, desc="render 10k", leave=False, mininterval=1.0),
+                load_scene(scene_path("planar")).camera,
+                BuildParams(vocabulary_size=8192),
+                progress=progress_bars(True),
+                mapper=mapper,
+            )
     return root
 
 

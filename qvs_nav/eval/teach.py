@@ -8,6 +8,7 @@ from tqdm import tqdm
 
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.geometry.pose import between, pose_to_vector
+from qvs_nav.core.memory import parallel
 from qvs_nav.core.memory.build import BuildParams, build_memory_dir
 from qvs_nav.core.memory.keyframes import linked_poses
 from qvs_nav.resources import scene_path
@@ -37,27 +38,43 @@ def _route(scene_name: str, trajectory: str) -> tuple:
     return scene, scene.trajectories[name]
 
 
-def teach(scene_name: str, trajectory: str, out: Path, params: BuildParams, progress: bool = True):
+def teach(
+    scene_name: str,
+    trajectory: str,
+    out: Path,
+    params: BuildParams,
+    progress: bool = True,
+    mapper=parallel.serial,
+):
     """Drive the simulated robot along a teach trajectory of the scene and build the memory in
-    `out`.
+    `out` (its pairs verified by `mapper`, core/memory/parallel.py).
 
     `params.verification` None takes the trajectory's."""
     scene, route = _route(scene_name, trajectory)
     params = replace(params, verification=params.verification or route.verification)
-    return teach_poses(scene, route.poses(), out, params, progress)
+    return teach_poses(scene, route.poses(), out, params, progress, mapper)
 
 
-def teach_scenario(scenario, out: Path, params: BuildParams, progress: bool = True):
+def teach_scenario(
+    scenario, out: Path, params: BuildParams, progress: bool = True, mapper=parallel.serial
+):
     """The memory of a scenario: taught along its route when it has one, else along its scene's
     first teach trajectory."""
     if not scenario.routed:
-        return teach(scenario.scene, None, out, params, progress)
+        return teach(scenario.scene, None, out, params, progress, mapper)
     params = replace(params, verification=params.verification or scenario.verification)
     scene = load_scene(scene_path(scenario.scene))
-    return teach_poses(scene, scenario.path, out, params, progress)
+    return teach_poses(scene, scenario.path, out, params, progress, mapper)
 
 
-def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bool = True):
+def teach_poses(
+    scene,
+    poses: list,
+    out: Path,
+    params: BuildParams,
+    progress: bool = True,
+    mapper=parallel.serial,
+):
     """A memory of the scene's views at `poses`, with views added where consecutive ones share
     no edge (linked_poses), built into `out`."""
     views = linked_poses(poses, Renderer(scene).render, params, scene.camera)
@@ -68,6 +85,7 @@ def teach_poses(scene, poses: list, out: Path, params: BuildParams, progress: bo
         scene.camera,
         params,
         progress_bars(progress),
+        mapper,
     )
 
 

@@ -627,3 +627,34 @@ def test_a_memory_is_not_written_into_a_directory_of_other_files(scenes, rendere
     empty.mkdir()
     build_memory_dir(empty, frames, scenes["planar"].camera)  # an empty folder is fine
     assert len(load_memory(empty)) == 2
+
+
+def test_a_memory_built_on_other_cores_or_a_dask_cluster_is_the_one_built_here(
+    scenes, renderers, monkeypatch
+):
+    """The planar teach run's graph verified here, on two spawned processes
+    (parallel.local) and on a local Dask cluster of two worker processes (parallel.dask, the
+    path a cluster of machines takes): the same links, matches, weights and matrices, bit for
+    bit, in the same order."""
+    from distributed import LocalCluster
+
+    from qvs_nav.core.memory import parallel
+
+    monkeypatch.setattr(parallel, "LOCAL_FROM", 1)  # this small memory's pairs go out too
+    poses = scenes["planar"].trajectories["teach"].poses()
+    frames = [(renderers["planar"].render(p), float(i), None) for i, p in enumerate(poses)]
+    camera, params = scenes["planar"].camera, BuildParams(verification="homography")
+    here = build_memory(frames, camera, params).graph.links
+    with parallel.local(2) as mapper:
+        cores = build_memory(frames, camera, params, mapper=mapper).graph.links
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        with parallel.dask(cluster.scheduler_address) as mapper:
+            cluster_links = build_memory(frames, camera, params, mapper=mapper).graph.links
+    assert len(here) > 10
+    for links in (cores, cluster_links):
+        assert [(e.a, e.b) for e in links] == [(e.a, e.b) for e in here]
+        for mine, theirs in zip(links, here):
+            np.testing.assert_array_equal(mine.in_a, theirs.in_a)
+            np.testing.assert_array_equal(mine.in_b, theirs.in_b)
+            np.testing.assert_array_equal(mine.model, theirs.model)
+            assert mine.weight == theirs.weight

@@ -3,6 +3,8 @@
 Per image: Harris-ranked ORB points and descriptors. Then a vocabulary trained on all the
 descriptors, the tf-idf retrieval index, and the topological graph: each image is verified
 against its `candidates` best-scoring other images only, so the build grows with n k, not n^2.
+The verifications run where the caller's mapper runs them (parallel.py: here, on every core, on
+a Dask cluster), with the same result.
 """
 
 from dataclasses import dataclass
@@ -10,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qvs_nav.core.geometry.camera import Camera
+from qvs_nav.core.memory import parallel
 from qvs_nav.core.memory.graph import Graph, against_the_sequence, link
 from qvs_nav.core.memory.retrieval import RetrievalIndex
 from qvs_nav.core.memory.store import MemoryWriter
@@ -49,11 +52,22 @@ def candidate_pairs(index: RetrievalIndex, image_words: list, k: int, sequence: 
     return sorted(pairs)
 
 
+def _verify(task) -> object:
+    """graph.link of one candidate pair, its arguments in a tuple (a mapper's task)."""
+    return link(*task)
+
+
 def build_memory(
-    frames, camera: Camera, params: BuildParams = None, store=None, progress=_quiet
+    frames,
+    camera: Camera,
+    params: BuildParams = None,
+    store=None,
+    progress=_quiet,
+    mapper=parallel.serial,
 ) -> VisualMemory:
     """A VisualMemory from frames (image, stamp, pose-or-None); store(id, image) -> file name keeps
-    each image (on disk, for instance) so that the memory itself holds features only."""
+    each image (on disk, for instance) so that the memory itself holds features only. mapper:
+    where the candidate pairs are verified (parallel.py)."""
     params = params or BuildParams()
     model = params.verification or "fundamental"
     images, found = [], []
@@ -69,15 +83,13 @@ def build_memory(
     vocabulary = train_vocabulary(descriptors, params.vocabulary_size)
     image_words = [vocabulary.quantize(f.descriptors) for f in found]
     index = RetrievalIndex.build(image_words, len(vocabulary))
-    links = []
-    for a, b in progress(
-        candidate_pairs(index, image_words, params.candidates, params.sequence),
-        desc="graph",
-        unit="pair",
-    ):
-        edge = link(found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
-        if edge is not None:
-            links.append(edge)
+    pairs = candidate_pairs(index, image_words, params.candidates, params.sequence)
+    tasks = (
+        (found[a], found[b], a, b, model, params.min_matches, params.threshold_px)
+        for a, b in pairs
+    )
+    verified = progress(mapper(_verify, tasks), desc="graph", unit="pair", total=len(pairs))
+    links = [edge for edge in verified if edge is not None]
     if model == "homography":
         links = against_the_sequence(
             links, [f.points for f in found], params.chain_tolerance * camera.width
@@ -98,10 +110,15 @@ def build_memory(
 
 
 def build_memory_dir(
-    root, frames, camera: Camera, params: BuildParams = None, progress=_quiet
+    root,
+    frames,
+    camera: Camera,
+    params: BuildParams = None,
+    progress=_quiet,
+    mapper=parallel.serial,
 ) -> VisualMemory:
     """Build a memory from frames straight into the directory `root`, atomically (store.py)."""
     with MemoryWriter(root) as writer:
-        memory = build_memory(frames, camera, params, writer.store_image, progress)
+        memory = build_memory(frames, camera, params, writer.store_image, progress, mapper)
         writer.commit(memory)
     return memory
