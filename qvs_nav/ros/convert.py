@@ -161,9 +161,12 @@ def pose_array(msg) -> np.ndarray:
 
 
 def camera_info_message(camera: Camera, stamp, frame_id: str) -> CameraInfo:
-    """The camera_info of a Camera: K, and D with its distortion model (a monocular camera:
-    R the identity, P = [K | 0])."""
-    msg = CameraInfo(width=camera.width, height=camera.height, distortion_model=camera.model)
+    """The camera_info of a Camera: K, and D with its distortion model (rational_polynomial
+    for plumb_bob's 8 coefficients, as ROS names them; a monocular camera: R the identity,
+    P = [K | 0])."""
+    rational = camera.model == "plumb_bob" and len(camera.distortion) == 8
+    model = "rational_polynomial" if rational else camera.model
+    msg = CameraInfo(width=camera.width, height=camera.height, distortion_model=model)
     msg.header.stamp, msg.header.frame_id = _time(stamp), frame_id
     size = 4 if camera.model == "equidistant" else 5
     msg.d = [float(v) for v in camera.distortion] if camera.distorted else [0.0] * size

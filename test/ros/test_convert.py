@@ -178,3 +178,36 @@ def test_tracked_points_round_trip_and_another_plans_are_refused_naming_the_set(
     visible[1][3], positions[2][0] = False, np.inf
     with pytest.raises(MessageError, match="M_2: positions infinite"):
         observation_from_message(observation_message(obs, path, 1.5, "camera"), path)
+
+
+@pytest.mark.parametrize(
+    "distortion, model, info_model",
+    [
+        ([], "plumb_bob", "plumb_bob"),
+        ([-0.28, 0.09, 0.001, -0.002, 0.0], "plumb_bob", "plumb_bob"),
+        ([-0.3, 0.1, 0.001, 0.0, 0.01, 0.02, 0.003, -0.001], "plumb_bob", "rational_polynomial"),
+        ([0.05, -0.01, 0.002, 0.0], "equidistant", "equidistant"),
+    ],
+)
+def test_a_camera_round_trips_through_camera_info_under_the_ros_model_name(
+    distortion, model, info_model
+):
+    """camera_info_message names the model as ROS does (8 plumb_bob coefficients are
+    rational_polynomial) and camera_from_info reads back the same camera."""
+    from qvs_nav.core.geometry.camera import Camera
+    from qvs_nav.ros.convert import camera_from_info, camera_info_message
+
+    camera = Camera(510.0, 505.0, 321.0, 238.5, 640, 480, distortion=distortion, model=model)
+    msg = camera_info_message(camera, 1.5, "camera_optical_frame")
+    assert msg.distortion_model == info_model
+    back = camera_from_info(msg)
+    assert (back.fx, back.fy, back.cx, back.cy, back.width, back.height) == (
+        510.0,
+        505.0,
+        321.0,
+        238.5,
+        640,
+        480,
+    )
+    assert back.model == model
+    np.testing.assert_allclose(back.distortion if back.distorted else [], distortion or [])
