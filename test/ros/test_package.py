@@ -147,7 +147,8 @@ def _imported_modules() -> dict:
 
 def test_setup_and_package_xml_declare_every_dependency_qvs_nav_imports():
     """pip install . alone gives a working package: each third-party module imported is in
-    setup.py's install_requires, but for the fuzzing and plotting extras; package.xml lists
+    setup.py's install_requires, but for the fuzzing, plotting and distributed extras;
+    package.xml lists
     each ROS package imported."""
     import ast
 
@@ -168,7 +169,11 @@ def test_setup_and_package_xml_declare_every_dependency_qvs_nav_imports():
         "skimage": "scikit-image",
         "PIL": "pillow",
     }
-    extras = {"hypothesis": "eval/fuzz", "matplotlib": "eval/plots"}
+    extras = {
+        "hypothesis": "eval/fuzz",
+        "matplotlib": "eval/plots",
+        "distributed": "core/memory/parallel",  # qvs_nav[distributed]
+    }
     xml = ET.parse(repo / "package.xml").getroot()
     depends = {d.text for d in xml.iter("exec_depend")}
     for module, files in _imported_modules().items():
