@@ -102,9 +102,9 @@ TRACKED_MOTION = {
 def tracker_accuracy(name: str, frames: int = 100, count: int = 300) -> dict:
     """The navigation's tracker against the renderer's ground truth: `count` corners of the
     first frame of TRACKED_MOTION[name] followed over `frames` frames. The error of a point is
-    its distance to the exact projection of the surface point its corner images (truth.raycast);
-    a corner whose 10 px neighbourhood sees another surface (a depth edge) or lies within 25 px
-    of a free point's mark (a sprite) has none and is not counted. Returns the median and p95
+    its distance to the exact projection of the surface point its corner images; a corner that
+    images no single surface point (truth.single_surface: a depth edge, a sprite) is not
+    counted. Returns the median and p95
     error (px) over every tracked point of every frame, the share within 1 px, and the points
     lost while their surface point stayed in view (5 px from the border) against those that
     stayed."""
@@ -113,13 +113,7 @@ def tracker_accuracy(name: str, frames: int = 100, count: int = 300) -> dict:
     poses = [pose_from_vector(TRACKED_MOTION[name](k)) for k in range(frames + 1)]
     first = renderer.render(poses[0])
     points = features.corners(first, maxCorners=count, qualityLevel=0.001, minDistance=5)[:count]
-    X, surface = truth.raycast(scene, camera, poses[0], points)
-    one_surface = surface >= 0
-    for offset in itertools.product((-5, 0, 5), repeat=2):
-        one_surface &= truth.raycast(scene, camera, poses[0], points + offset)[1] == surface
-    if len(scene.points):
-        sprites = truth.project(camera, poses[0], scene.points)[0]
-        one_surface &= np.linalg.norm(points[:, None] - sprites[None], axis=2).min(axis=1) > 25
+    X, one_surface = truth.single_surface(scene, camera, poses[0], points)
     tracker = PointTracker()
     tracker.reset(first)
     ids = tracker.add(points[one_surface])
@@ -212,14 +206,15 @@ def measure_run(
     period: float = None,
     sleep=time.sleep,
     clock=time.perf_counter,
+    pipeline: bool = False,
 ) -> dict:
     """One closed-loop run of the scenario end to end, from psi_0 to its end: the setup (the
     path's sets; with tracked features, rendering the path images and matching them), then
     every iteration (rendering, observation, geometry, law, the robot's motion) timed. Returns
     the iterations' median and 95th percentile in milliseconds, the wall time and the setup
-    time in seconds, the iteration count and whether the goal was reached; with tracked
-    features also `pipeline_ms`, every frame's time from its tracked points to its command
-    (_Pipeline).
+    time in seconds, the iteration count and whether the goal was reached; with `pipeline`
+    (tracked features) also `pipeline_ms`, every frame's time from its tracked points to its
+    command (_Pipeline).
 
     period: start the iterations that many seconds apart, idle in between (`sleep`), as a
     camera's frames come, instead of back to back; the time of an iteration is still its own
@@ -235,7 +230,7 @@ def measure_run(
     begin = clock()
     episode = Episode(scenario, scene, ControlParams(), features=features)
     setup = clock() - begin
-    pipeline = _Pipeline(episode, clock) if features == "tracked" else None
+    pipeline = _Pipeline(episode, clock) if pipeline else None
     times, due = [], clock()
     while not episode.ended:
         if period is not None:
@@ -331,7 +326,9 @@ PIPELINE_SCENARIOS = ("exp1", "exp3", "exp4")  # frame_pipeline's shipped plans,
 def frame_pipeline(scenarios=PIPELINE_SCENARIOS) -> dict:
     """Median and p95 (ms) of the frames' time from tracked points to command (_Pipeline) over
     one tracked run of each scenario, and the median per scenario."""
-    frames = {name: measure_run("tracked", name)["pipeline_ms"] for name in scenarios}
+    frames = {
+        name: measure_run("tracked", name, pipeline=True)["pipeline_ms"] for name in scenarios
+    }
     every = np.concatenate(list(frames.values()))
     return {
         "median_ms": float(np.median(every)),
@@ -427,7 +424,6 @@ def run(
             results[name] = frame_pipeline()
         else:
             results[name] = measure_run(**RUNS[name])
-            results[name].pop("pipeline_ms", None)
         target = TARGETS_MS.get(name)
         echo(
             f"{name:<20} {results[name]['median_ms']:>10.3f} {results[name]['p95_ms']:>10.3f} "

@@ -16,7 +16,6 @@ nodes' QoS. `replay_speed` times the replay of the reference navigation bag.
 """
 
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,7 +34,14 @@ from qvs_nav.eval.teach import teach_scenario
 from qvs_nav.resources import scene_path
 from qvs_nav.ros.common import COMMAND_QOS, LATCHED_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import from_time, image_message
-from qvs_nav.ros.processes import NODES, Observer, request_plan, start_nodes, stop_nodes
+from qvs_nav.ros.processes import (
+    NODES,
+    Observer,
+    request_plan,
+    spawn,
+    start_nodes,
+    stop_nodes,
+)
 from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import load_scene
 
@@ -244,11 +250,8 @@ def _at_the_goal(probe: Probe, processes: dict, log_dir: Path) -> dict:
     if not probe.spin_until(lambda: probe.state() == "done", LEG_S):
         return {}
     relays = {
-        stage: subprocess.Popen(
-            [sys.executable, "-m", "qvs_nav.eval.relay", stage],
-            stdout=open(log_dir / f"relay_{stage}.log", "w"),
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
+        stage: spawn(
+            [sys.executable, "-m", "qvs_nav.eval.relay", stage], log_dir / f"relay_{stage}.log"
         )
         for stage in ("image", "status")
     }

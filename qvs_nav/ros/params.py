@@ -141,6 +141,14 @@ def vector_problem(size: int, low: float, high: float):
     return problem
 
 
+def camera_mount(description: str) -> Param:
+    """The camera link in the robot's base frame, x, y, z (m) roll, pitch, yaw (rad), as both
+    ends of cmd_vel take it (servo_controller, sim_camera_robot)."""
+    return Param(
+        [0.0] * 6, description, check=vector_problem(6, -100.0, 100.0), constraint="6 numbers"
+    )
+
+
 CAMERA = Param(
     [0.0] * 6,
     "fx, fy, cx, cy, width, height of a pinhole camera (pixels), overriding camera/camera_info; "

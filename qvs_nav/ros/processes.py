@@ -92,16 +92,20 @@ def start_nodes(
     for values in parameters.values():
         values["use_sim_time"] = True  # every node on the simulator's /clock
     log_dir.mkdir(parents=True, exist_ok=True)
-    processes = {}
-    for node in nodes:
-        log = open(log_dir / f"{node}.log", "w")
-        processes[node] = subprocess.Popen(
+    return {
+        node: spawn(
             node_command(node) + _ros_args(parameters[node]) + _namespaced(namespace),
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
+            log_dir / f"{node}.log",
         )
-    return processes
+        for node in nodes
+    }
+
+
+def spawn(command: list, log: Path) -> subprocess.Popen:
+    """A process in its own process group (stop_nodes signals the group), its output in `log`."""
+    return subprocess.Popen(
+        command, stdout=open(log, "w"), stderr=subprocess.STDOUT, start_new_session=True
+    )
 
 
 def _namespaced(namespace: str) -> list:

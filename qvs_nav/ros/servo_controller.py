@@ -50,7 +50,7 @@ from qvs_nav.ros.convert import (
     to_time,
     twist_message,
 )
-from qvs_nav.ros.params import CAMERA, Param, vector_problem
+from qvs_nav.ros.params import CAMERA, Param, camera_mount
 from qvs_nav.sim.robot import KINEMATICS, dof_mask
 
 ROLE = (
@@ -94,12 +94,9 @@ PARAMETERS = {
         "arm's camera-velocity interface take) or base (base_frame, through camera_mount)",
         choices=("camera", "base"),
     ),
-    "camera_mount": Param(
-        [0.0] * 6,
+    "camera_mount": camera_mount(
         "the camera link in base_frame: x, y, z (m), roll, pitch, yaw (rad), as the robot's URDF "
-        "static transform (REP 103); its optical frame is x right, y down, z forward",
-        check=vector_problem(6, -100.0, 100.0),
-        constraint="6 numbers",
+        "static transform (REP 103); its optical frame is x right, y down, z forward"
     ),
     "base_frame": Param("base_link", "frame_id of base-frame commands"),
     "camera_frame": Param("camera_optical_frame", "frame_id of camera-frame commands"),

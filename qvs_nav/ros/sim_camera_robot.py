@@ -42,7 +42,7 @@ from qvs_nav.ros.convert import (
     to_time,
     twist_array,
 )
-from qvs_nav.ros.params import Param, vector_problem
+from qvs_nav.ros.params import Param, camera_mount, vector_problem
 from qvs_nav.sim.collision import Body, collision
 from qvs_nav.sim.faults import Faults, draw_delay
 from qvs_nav.sim.robot import KINEMATICS
@@ -59,12 +59,9 @@ PARAMETERS = {
         "diffdrive (a base driven by v_x and omega_z of base_link, the camera on camera_mount)",
         choices=tuple(KINEMATICS),
     ),
-    "camera_mount": Param(
-        [0.0] * 6,
+    "camera_mount": camera_mount(
         "diffdrive: the camera link in base_link, x y z (m) roll pitch yaw (rad); start_pose is "
-        "then the camera's",
-        check=vector_problem(6, -100.0, 100.0),
-        constraint="6 numbers",
+        "then the camera's"
     ),
     "start_pose": Param(
         [-0.6, -0.4, -0.8, 0.0, 0.0, 0.0],

@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 from sensor_msgs.msg import Image, PointCloud2
 
+from qvs_nav.core.control.types import ENDED, State
 from qvs_nav.core.errors import QvsNavError
 from qvs_nav.core.path import transfer_models
 from qvs_nav.core.perception.observer import TrackedObserver
@@ -73,7 +74,7 @@ PARAMETERS = {
     ),
     "camera": CAMERA,
 }
-ENDED_STATES = ("done", "stalled", "lost")  # servo_controller's states that end a plan
+ENDED_STATES = (*ENDED, State.LOST)  # servo_controller's states that end a plan
 
 
 class Tracker(QvsNode):

@@ -171,11 +171,8 @@ class Renderer:
         self._pyramids = [mip_pyramid(self._with_alpha(p.texture)) for p in scene.planes]
         self._canvas, self._lens = _canvas(self.camera)  # what is drawn; its raw pixels' maps
         self._K = self._canvas.K
-        # what _layers needs of each plane, computed once: corners, origin, texel axes, unit
-        # normal, and whether it is seen from both sides
-        self._planes = [
-            (p.corners, p.origin, p.axis_u, p.axis_v, p.normal, p.two_sided) for p in scene.planes
-        ]
+        # what _plane_layer needs of each plane, computed once: origin, texel axes, unit normal
+        self._planes = [(p.origin, p.axis_u, p.axis_v, p.normal) for p in scene.planes]
         self._cull = _Culling(scene.planes, self._canvas)
         self._checker = self._point_sprite()
 
@@ -247,7 +244,7 @@ class Renderer:
                     yield layer
 
     def _plane_layer(self, index, R, t, polygon, clipped):
-        _, origin, axis_u, axis_v, _, _ = self._planes[index]
+        origin, axis_u, axis_v, plane_normal = self._planes[index]
         image_polygon = self._canvas.project(polygon)[0]
         box = self._box(image_polygon)
         if box is None:
@@ -255,7 +252,7 @@ class Renderer:
         H = self._K @ np.column_stack([R @ axis_u, R @ axis_v, R @ origin + t])
         level = self._mip_level(H, image_polygon, len(self._pyramids[index]))
         # the plane n . X = n . o in the camera frame: 1/Z = n^T K^-1 (u, v, 1) / (n . o)
-        normal, point = R @ self._planes[index][4], R @ origin + t
+        normal, point = R @ plane_normal, R @ origin + t
         inverse_depth = tuple((normal @ self._canvas.K_inv / float(normal @ point)).tolist())
         return _Layer(
             float(polygon[:, 2].mean()),

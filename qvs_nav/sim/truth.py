@@ -79,6 +79,24 @@ def raycast(scene: Scene, camera: Camera, pose: np.ndarray, pixels: np.ndarray) 
     return points, index
 
 
+def single_surface(
+    scene: Scene, camera: Camera, pose: np.ndarray, pixels: np.ndarray, radius: int = 5
+) -> tuple:
+    """(the scene point seen at each pixel (n, 3), whether it is the image of one surface point):
+    the ray hits a plane, the pixels `radius` px around it see that plane too (not a depth edge:
+    a silhouette, a T-junction), and it is over 25 px from a free point's mark (a sprite). A
+    corner there has no single 3-D point to be tracked against."""
+    X, index = raycast(scene, camera, pose, pixels)
+    keep = index >= 0
+    for dx in (-radius, 0, radius):
+        for dy in (-radius, 0, radius):
+            keep &= raycast(scene, camera, pose, pixels + [dx, dy])[1] == index
+    if len(scene.points):
+        sprites, _ = project(camera, pose, scene.points)
+        keep &= np.min(np.linalg.norm(pixels[:, None] - sprites[None], axis=2), axis=1) > 25
+    return X, keep
+
+
 def plane_in_camera(plane, pose: np.ndarray) -> tuple:
     """(n, d) of a scene plane in a camera frame: n^T X = d for its points, with d > 0."""
     cam = to_camera(pose, plane.corners)

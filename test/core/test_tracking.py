@@ -16,43 +16,21 @@ from qvs_nav.core.perception.tracking import (
     start_klt,
     track_klt,
 )
+from qvs_nav.eval.bench import TRACKED_MOTION
 from qvs_nav.sim import truth
 from qvs_nav.sim.renderer import Renderer
 from qvs_nav.sim.scene import parse_scene
 
 
-def surface_corners(scene, pose, image, radius=5):
-    """Harris corners that are images of one 3-D surface point: not on a depth edge, not on a
-    sprite.
-
-    A corner whose neighbourhood sees two surfaces (a silhouette, a T-junction) or a free point's
-    mark has no single 3-D point to be tracked against; the ground truth excludes them.
-    """
+def surface_corners(scene, pose, image):
+    """Harris corners that are images of one 3-D surface point (truth.single_surface: not on a
+    depth edge, not on a sprite), and those points."""
     pts = features.corners(image)
-    X, index = truth.raycast(scene, scene.camera, pose, pts)
-    keep = index >= 0
-    for dx in (-radius, 0, radius):
-        for dy in (-radius, 0, radius):
-            keep &= truth.raycast(scene, scene.camera, pose, pts + [dx, dy])[1] == index
-    if len(scene.points):
-        sprites, _ = truth.project(scene.camera, pose, scene.points)
-        keep &= np.min(np.linalg.norm(pts[:, None] - sprites[None], axis=2), axis=1) > 25
+    X, keep = truth.single_surface(scene, scene.camera, pose, pts)
     return pts[keep], X[keep]
 
 
-MOTIONS = {
-    # a smooth 100-frame motion like a navigation segment: 0.25 m across, rotations of a few
-    # degrees
-    "planar": lambda k: [
-        -0.45 + 0.0025 * k,
-        -0.4 + 0.001 * k,
-        -0.7 + 0.001 * k,
-        0.0005 * k,
-        -0.0008 * k,
-        0.001 * k,
-    ],
-    "object": lambda k: [-0.2 + 0.002 * k, -0.25, -0.9 + 0.001 * k, 0.0, -0.0008 * k, 0.0005 * k],
-}
+MOTIONS = TRACKED_MOTION  # the bench's tracker_accuracy follows the same motions
 
 
 @pytest.mark.parametrize("name", sorted(MOTIONS))

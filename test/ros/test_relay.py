@@ -1,7 +1,6 @@
 """The live bench's floor (eval/relay.py): two relay processes pass an image on to a status
 stamped as the image, and go down on SIGINT."""
 
-import subprocess
 import sys
 
 import numpy as np
@@ -11,17 +10,12 @@ from sensor_msgs.msg import Image
 
 from qvs_nav.ros.common import COMMAND_QOS, SENSOR_QOS
 from qvs_nav.ros.convert import from_time, image_message
-from qvs_nav.ros.processes import stop_nodes
+from qvs_nav.ros.processes import spawn, stop_nodes
 
 
-def test_two_relays_turn_each_image_into_a_status_stamped_as_it(context):
+def test_two_relays_turn_each_image_into_a_status_stamped_as_it(context, tmp_path):
     relays = {
-        stage: subprocess.Popen(
-            [sys.executable, "-m", "qvs_nav.eval.relay", stage],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
+        stage: spawn([sys.executable, "-m", "qvs_nav.eval.relay", stage], tmp_path / stage)
         for stage in ("image", "status")
     }
     h = Harness(context, [])

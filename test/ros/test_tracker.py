@@ -50,7 +50,7 @@ def test_a_new_plan_whose_images_come_before_its_other_parts_is_tracked(
     """The planner publishes a plan's parts on five topics, and DDS does not keep their order
     across topics. The intermediate images of plan B can reach the tracker while it still holds
     plan A's four other parts: the tracker must keep B's images and take B when its parts come
-    (it used to restart A and drop B's images, and then tracked A forever)."""
+    (a tracker that restarted A would drop B's images and track A forever)."""
     root, poses = planar_memory
     memory = load_memory(root)
     tracker, h, pubs, images_pub, camera, points = _tracker_and_topics(context)

@@ -14,6 +14,7 @@ CHUNK = 16  # pairs sent to a worker at a time
 
 
 def serial(function, tasks):
+    """The tasks' results, computed here, in order."""
     return map(function, tasks)
 
 
@@ -28,7 +29,7 @@ def local(jobs: int = None):
     def mapper(function, tasks):
         tasks = list(tasks)
         if jobs <= 1 or len(tasks) < LOCAL_FROM:
-            return map(function, tasks)
+            return serial(function, tasks)
         if not pools:
             pools.append(ProcessPoolExecutor(jobs, mp_context=get_context("spawn")))
         return pools[0].map(function, tasks, chunksize=CHUNK)
