@@ -7,10 +7,12 @@ with recorded tracked points), waiting each time for the tracker's points and un
 controller has answered with as many commands as it did live. The commands are assigned to
 the frame they answer (schedule); with `check`, each replayed Twist must equal the recorded
 one within `tolerance` on every component, and the first frame where they do not is reported.
-The nodes are deterministic on one machine (same code, same inputs: the same commands to the
-last bit), not across machines: floating-point kernels (SIMD paths, the C library's) round
-differently, and the tracker's and controller's state carry it on from frame to frame
-(docs/bags.md).
+The replayed tracker does not idle at the end (`idle_when_ended` false): which frames the live
+tracker tracked after the controller's `done` depended on when that status reached it, and the
+replay feeds it exactly those frames. The nodes are deterministic on one machine (same code,
+same inputs: the same commands to the last bit), not across machines: floating-point kernels
+(SIMD paths, the C library's) round differently, and the tracker's and controller's state carry
+it on from frame to frame (docs/bags.md).
 """
 
 import json
@@ -165,7 +167,12 @@ def replay(
     try:
         nodes = [
             Tracker(
-                context=context, parameter_overrides=sim + [Parameter("debug_image", value=False)]
+                context=context,
+                parameter_overrides=sim
+                + [
+                    Parameter("debug_image", value=False),
+                    Parameter("idle_when_ended", value=False),
+                ],
             ),
             ServoController(
                 context=context,
