@@ -102,10 +102,12 @@ def start_nodes(
 
 
 def spawn(command: list, log: Path) -> subprocess.Popen:
-    """A process in its own process group (stop_nodes signals the group), its output in `log`."""
-    return subprocess.Popen(
-        command, stdout=open(log, "w"), stderr=subprocess.STDOUT, start_new_session=True
-    )
+    """A process in its own process group (stop_nodes signals the group), its output in `log`
+    (the child's own copy of the file: this process does not keep it open)."""
+    with open(log, "w") as out:
+        return subprocess.Popen(
+            command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
 
 
 def _namespaced(namespace: str) -> list:
